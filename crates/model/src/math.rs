@@ -1,0 +1,56 @@
+//! Scalar and planar-geometry aliases shared by every model, generic over dual numbers.
+
+use nalgebra::{SVector, Vector2};
+use num_dual::DualNum;
+
+/// The scalar every equation is written in: `f64` for simulation, a num-dual
+/// vector dual for exact Jacobians. Nothing else about the type is assumed.
+pub trait Scalar: DualNum<Primitive = f64> + Copy + Send + Sync {}
+impl<T: DualNum<Primitive = f64> + Copy + Send + Sync> Scalar for T {}
+
+/// A planar vector over the scalar `T`.
+pub type Vec2<T> = Vector2<T>;
+
+/// A state or input vector of fixed size over the scalar `T`.
+pub type Vector<T, const N: usize> = SVector<T, N>;
+
+/// Lifts an `f64` into the scalar type (a constant: zero derivative part).
+#[inline]
+pub fn c<T: Scalar>(v: f64) -> T {
+    T::from(v)
+}
+
+/// Rotates `v` by the angle whose sine and cosine are given.
+#[inline]
+pub fn rotate<T: Scalar>(sin: T, cos: T, v: Vec2<T>) -> Vec2<T> {
+    Vec2::new(cos * v.x - sin * v.y, sin * v.x + cos * v.y)
+}
+
+/// Rotates `v` by minus the angle whose sine and cosine are given.
+#[inline]
+pub fn rotate_back<T: Scalar>(sin: T, cos: T, v: Vec2<T>) -> Vec2<T> {
+    Vec2::new(cos * v.x + sin * v.y, -sin * v.x + cos * v.y)
+}
+
+/// `ω × a` for a planar angular velocity `ω` about +z, i.e. `J a` with `J` the
+/// rotation by +90°.
+#[inline]
+pub fn perp<T: Scalar>(a: Vec2<T>) -> Vec2<T> {
+    Vec2::new(-a.y, a.x)
+}
+
+/// The planar cross product `a × b` (the z component).
+#[inline]
+pub fn cross<T: Scalar>(a: Vec2<T>, b: Vec2<T>) -> T {
+    a.x * b.y - a.y * b.x
+}
+
+/// Wraps an angle into (-π, π].
+pub fn wrap_angle(a: f64) -> f64 {
+    let two_pi = std::f64::consts::TAU;
+    let mut w = a.rem_euclid(two_pi);
+    if w > std::f64::consts::PI {
+        w -= two_pi;
+    }
+    w
+}

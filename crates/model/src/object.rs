@@ -1,0 +1,1 @@
+//! Object descriptions: legs, footprint, contacts and priors (filled by the scenario work).
