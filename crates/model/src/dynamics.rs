@@ -1,0 +1,386 @@
+//! The three object dynamics models of the paper, written once over a generic scalar.
+//!
+//! State of the inertial models (point mass on a wheel, two wheels), in the
+//! world frame: `[x, y, θ, ẋ, ẏ, θ̇]`, the pose and velocity of the object
+//! frame's origin (what motion capture measures). The friction-only model is
+//! quasi-static and its state is the pose `[x, y, θ]` alone. The input is the
+//! world-frame force `[F_x, F_y]` the gripper applies at the grasped leg, whose
+//! position in the object frame is given with every call; the gripper is a
+//! revolute joint, so it applies no torque. `docs/model.md` writes the
+//! equations out.
+
+use crate::error::ModelError;
+use crate::math::{Scalar, Vec2, Vector, c, cross, perp, rotate};
+use crate::params::{FrictionOnlyParams, ParamSet, PointMassWheelParams, TwoWheelParams};
+use serde::Deserialize;
+
+/// How a discrete step integrates: total step `dt` split into `substeps` equal substeps.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepConfig {
+    dt: f64,
+    substeps: u32,
+}
+
+impl StepConfig {
+    /// The paper's control period, 0.1 s, in ten 10 ms substeps.
+    pub const PAPER: StepConfig = StepConfig { dt: 0.1, substeps: 10 };
+
+    /// A validated configuration: `dt` finite and positive, at least one substep.
+    pub fn new(dt: f64, substeps: u32) -> Result<Self, ModelError> {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(ModelError::InvalidStep(format!("dt must be finite and positive, got {dt}")));
+        }
+        if substeps == 0 {
+            return Err(ModelError::InvalidStep("substeps must be at least 1".into()));
+        }
+        Ok(Self { dt, substeps })
+    }
+
+    /// The whole step [s].
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// The number of substeps.
+    pub fn substeps(&self) -> u32 {
+        self.substeps
+    }
+
+    /// The substep length [s].
+    pub fn h(&self) -> f64 {
+        self.dt / f64::from(self.substeps)
+    }
+}
+
+/// The three model families, for files, command lines and dispatch.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ModelKind {
+    /// Model 1, Φ1: a point mass on one wheel.
+    PointMassWheel,
+    /// Model 2, Φ2: two fixed wheels on one shaft.
+    TwoWheel,
+    /// Model 3, Φ3: friction only, quasi-static.
+    FrictionOnly,
+}
+
+impl ModelKind {
+    /// All three, in the paper's order.
+    pub const ALL: [ModelKind; 3] = [ModelKind::PointMassWheel, ModelKind::TwoWheel, ModelKind::FrictionOnly];
+
+    /// The snake_case name used in files and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            ModelKind::PointMassWheel => "point_mass_wheel",
+            ModelKind::TwoWheel => "two_wheel",
+            ModelKind::FrictionOnly => "friction_only",
+        }
+    }
+
+    /// The parameter names, in the flat-vector order.
+    pub fn param_names(self) -> &'static [&'static str] {
+        match self {
+            ModelKind::PointMassWheel => &<PointMassWheelParams as ParamSet<f64, 7>>::NAMES,
+            ModelKind::TwoWheel => &<TwoWheelParams as ParamSet<f64, 11>>::NAMES,
+            ModelKind::FrictionOnly => &<FrictionOnlyParams as ParamSet<f64, 6>>::NAMES,
+        }
+    }
+
+    /// The state dimension.
+    pub fn state_dim(self) -> usize {
+        match self {
+            ModelKind::PointMassWheel | ModelKind::TwoWheel => 6,
+            ModelKind::FrictionOnly => 3,
+        }
+    }
+}
+
+/// A dynamics model with `NX` states and `NP` parameters, driven by a planar force.
+///
+/// Implementors write only the substep and the continuous derivative; the
+/// discrete step and every derivative are built on them, so there is one
+/// copy of the equations.
+pub trait Dynamics<const NX: usize, const NP: usize>: Copy + Send + Sync + 'static {
+    /// The parameter set over a scalar type.
+    type Params<T: Scalar>: ParamSet<T, NP>;
+
+    /// Which family this is.
+    const KIND: ModelKind;
+
+    /// The continuous-time derivative ẋ = f_c(x, u).
+    fn derivative<T: Scalar>(x: &Vector<T, NX>, force: &Vec2<T>, leg: &Vec2<f64>, p: &Self::Params<T>) -> Vector<T, NX>;
+
+    /// One substep of length `h` of the discrete integrator.
+    fn substep<T: Scalar>(x: &Vector<T, NX>, force: &Vec2<T>, leg: &Vec2<f64>, p: &Self::Params<T>, h: f64) -> Vector<T, NX>;
+
+    /// The discrete step x_{i+1} = f(x_i, u_i, δt, Φ): the force is held over
+    /// the step (zero-order hold) and the substeps run in sequence.
+    fn step<T: Scalar>(
+        x: &Vector<T, NX>,
+        force: &Vec2<T>,
+        leg: &Vec2<f64>,
+        p: &Self::Params<T>,
+        cfg: &StepConfig,
+    ) -> Vector<T, NX> {
+        let h = cfg.h();
+        let mut state = *x;
+        for _ in 0..cfg.substeps() {
+            state = Self::substep(&state, force, leg, p, h);
+        }
+        state
+    }
+}
+
+/// Model 1: a point mass on a wheel (Φ1).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PointMassWheel;
+
+/// Model 2: two fixed wheels on one shaft (Φ2).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct TwoWheel;
+
+/// Model 3: friction only, quasi-static (Φ3).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct FrictionOnly;
+
+/// A viscous wheel: position in the object frame, orientation of its frame in
+/// the object frame, and friction along its frame's x (axle) and y (rolling) axes.
+#[derive(Clone, Copy)]
+struct Wheel<T> {
+    position: Vec2<T>,
+    angle: T,
+    mu_x: T,
+    mu_y: T,
+}
+
+/// The rigid body's inertial data and the wheels that carry it.
+struct Body<T, const W: usize> {
+    m: T,
+    inertia: T,
+    com: Vec2<T>,
+    wheels: [Wheel<T>; W],
+}
+
+/// A symmetric 3×3 matrix over the generalized velocity ν = (ċ_x, ċ_y, ω).
+type Mat3<T> = [[T; 3]; 3];
+
+/// The pose-dependent terms of the equations of motion in COM coordinates:
+/// the damping matrix D (generalized friction is −Dν) and the generalized
+/// robot force Q_r = [F; (ℓ − c) × F].
+struct Terms<T> {
+    damping: Mat3<T>,
+    robot: [T; 3],
+}
+
+/// Builds D and Q_r at heading `theta`.
+///
+/// A wheel at offset `a` from the COM (world frame) moves with
+/// v = ċ + ω J a = B ν, B = [I₂ | J a]; its friction −K v, K = Q diag(μ_x, μ_y) Qᵀ
+/// with Q the wheel frame's world rotation, acts on the body as Bᵀ(−K v).
+/// So D = Σ Bᵀ K B, symmetric and positive semidefinite, which is what makes
+/// friction dissipative whatever the parameters.
+fn terms<T: Scalar, const W: usize>(
+    theta: T,
+    com: Vec2<T>,
+    wheels: &[Wheel<T>; W],
+    leg: &Vec2<f64>,
+    force: &Vec2<T>,
+) -> Terms<T> {
+    let (s, co) = theta.sin_cos();
+    let zero = c::<T>(0.0);
+    let mut d = [[zero; 3]; 3];
+    for w in wheels {
+        let (sw, cw) = (theta + w.angle).sin_cos();
+        let k11 = w.mu_x * cw * cw + w.mu_y * sw * sw;
+        let k22 = w.mu_x * sw * sw + w.mu_y * cw * cw;
+        let k12 = (w.mu_x - w.mu_y) * sw * cw;
+        let ja = perp(rotate(s, co, w.position - com));
+        let kja = Vec2::new(k11 * ja.x + k12 * ja.y, k12 * ja.x + k22 * ja.y);
+        d[0][0] += k11;
+        d[0][1] += k12;
+        d[1][0] += k12;
+        d[1][1] += k22;
+        d[0][2] += kja.x;
+        d[1][2] += kja.y;
+        d[2][0] += kja.x;
+        d[2][1] += kja.y;
+        d[2][2] += ja.x * kja.x + ja.y * kja.y;
+    }
+    let leg_t = Vec2::new(c::<T>(leg.x), c::<T>(leg.y));
+    let arm = rotate(s, co, leg_t - com);
+    Terms { damping: d, robot: [force.x, force.y, cross(arm, *force)] }
+}
+
+/// Solves the 3×3 system A y = b by the adjugate; A here is always M + hD or D
+/// with positive diagonal, so it is symmetric positive definite.
+fn solve3<T: Scalar>(a: &Mat3<T>, b: &[T; 3]) -> [T; 3] {
+    let c00 = a[1][1] * a[2][2] - a[1][2] * a[2][1];
+    let c01 = a[1][2] * a[2][0] - a[1][0] * a[2][2];
+    let c02 = a[1][0] * a[2][1] - a[1][1] * a[2][0];
+    let c10 = a[0][2] * a[2][1] - a[0][1] * a[2][2];
+    let c11 = a[0][0] * a[2][2] - a[0][2] * a[2][0];
+    let c12 = a[0][1] * a[2][0] - a[0][0] * a[2][1];
+    let c20 = a[0][1] * a[1][2] - a[0][2] * a[1][1];
+    let c21 = a[0][2] * a[1][0] - a[0][0] * a[1][2];
+    let c22 = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+    let det = a[0][0] * c00 + a[0][1] * c01 + a[0][2] * c02;
+    let inv = det.recip();
+    [
+        (c00 * b[0] + c10 * b[1] + c20 * b[2]) * inv,
+        (c01 * b[0] + c11 * b[1] + c21 * b[2]) * inv,
+        (c02 * b[0] + c12 * b[1] + c22 * b[2]) * inv,
+    ]
+}
+
+/// COM position and generalized velocity ν = (ċ, ω) from the origin state.
+fn to_com<T: Scalar>(x: &Vector<T, 6>, com: Vec2<T>) -> (Vec2<T>, [T; 3]) {
+    let (s, co) = x[2].sin_cos();
+    let a = rotate(s, co, com);
+    let w = x[5];
+    let ja = perp(a);
+    (Vec2::new(x[0] + a.x, x[1] + a.y), [x[3] + w * ja.x, x[4] + w * ja.y, w])
+}
+
+/// The origin state from the COM position, heading and generalized velocity.
+fn from_com<T: Scalar>(c_pos: Vec2<T>, theta: T, nu: &[T; 3], com: Vec2<T>) -> Vector<T, 6> {
+    let (s, co) = theta.sin_cos();
+    let a = rotate(s, co, com);
+    let ja = perp(a);
+    Vector::<T, 6>::new(c_pos.x - a.x, c_pos.y - a.y, theta, nu[0] - nu[2] * ja.x, nu[1] - nu[2] * ja.y, nu[2])
+}
+
+impl<T: Scalar, const W: usize> Body<T, W> {
+    /// ẋ for the origin state: Newton–Euler about the COM, M ν̇ = −Dν + Q_r,
+    /// then moved to the origin with p̈ = c̈ − α J a + ω² a.
+    fn derivative(&self, x: &Vector<T, 6>, force: &Vec2<T>, leg: &Vec2<f64>) -> Vector<T, 6> {
+        let (_, nu) = to_com(x, self.com);
+        let t = terms(x[2], self.com, &self.wheels, leg, force);
+        let mut acc = [c::<T>(0.0); 3];
+        for i in 0..3 {
+            let friction = t.damping[i][0] * nu[0] + t.damping[i][1] * nu[1] + t.damping[i][2] * nu[2];
+            acc[i] = t.robot[i] - friction;
+        }
+        let (ax, ay, alpha) = (acc[0] / self.m, acc[1] / self.m, acc[2] / self.inertia);
+        let (s, co) = x[2].sin_cos();
+        let a = rotate(s, co, self.com);
+        let ja = perp(a);
+        let w2 = x[5] * x[5];
+        Vector::<T, 6>::new(x[3], x[4], x[5], ax - alpha * ja.x + w2 * a.x, ay - alpha * ja.y + w2 * a.y, alpha)
+    }
+
+    /// Semi-implicit Euler: velocity implicit through (M + hD) ν⁺ = M ν + h Q_r
+    /// with D and Q_r frozen at the substep's start, then the pose advanced
+    /// with ν⁺. Stable for any friction stiffness and never adds energy.
+    fn substep(&self, x: &Vector<T, 6>, force: &Vec2<T>, leg: &Vec2<f64>, h: f64) -> Vector<T, 6> {
+        let (c_pos, nu) = to_com(x, self.com);
+        let t = terms(x[2], self.com, &self.wheels, leg, force);
+        let mass = [self.m, self.m, self.inertia];
+        let mut a = t.damping;
+        let mut rhs = [c::<T>(0.0); 3];
+        for i in 0..3 {
+            for j in 0..3 {
+                a[i][j] *= h;
+            }
+            a[i][i] += mass[i];
+            rhs[i] = mass[i] * nu[i] + t.robot[i] * h;
+        }
+        let next = solve3(&a, &rhs);
+        let c_next = Vec2::new(c_pos.x + next[0] * h, c_pos.y + next[1] * h);
+        from_com(c_next, x[2] + next[2] * h, &next, self.com)
+    }
+}
+
+fn point_mass_body<T: Scalar>(p: &PointMassWheelParams<T>) -> Body<T, 1> {
+    let com = Vec2::new(p.x_c, p.y_c);
+    Body {
+        m: p.m,
+        inertia: p.inertia,
+        com,
+        wheels: [Wheel { position: com, angle: p.theta_mu, mu_x: p.mu_x, mu_y: p.mu_y }],
+    }
+}
+
+fn two_wheel_body<T: Scalar>(p: &TwoWheelParams<T>) -> Body<T, 2> {
+    let zero = c::<T>(0.0);
+    Body {
+        m: p.m,
+        inertia: p.inertia,
+        com: Vec2::new(p.x_c, p.y_c),
+        wheels: [
+            Wheel { position: Vec2::new(p.x_s + p.b, p.y_s), angle: zero, mu_x: p.mu_x_r, mu_y: p.mu_y_r },
+            Wheel { position: Vec2::new(p.x_s - p.b, p.y_s), angle: zero, mu_x: p.mu_x_l, mu_y: p.mu_y_l },
+        ],
+    }
+}
+
+impl Dynamics<6, 7> for PointMassWheel {
+    type Params<T: Scalar> = PointMassWheelParams<T>;
+    const KIND: ModelKind = ModelKind::PointMassWheel;
+
+    fn derivative<T: Scalar>(x: &Vector<T, 6>, force: &Vec2<T>, leg: &Vec2<f64>, p: &Self::Params<T>) -> Vector<T, 6> {
+        point_mass_body(p).derivative(x, force, leg)
+    }
+
+    fn substep<T: Scalar>(x: &Vector<T, 6>, force: &Vec2<T>, leg: &Vec2<f64>, p: &Self::Params<T>, h: f64) -> Vector<T, 6> {
+        point_mass_body(p).substep(x, force, leg, h)
+    }
+}
+
+impl Dynamics<6, 11> for TwoWheel {
+    type Params<T: Scalar> = TwoWheelParams<T>;
+    const KIND: ModelKind = ModelKind::TwoWheel;
+
+    fn derivative<T: Scalar>(x: &Vector<T, 6>, force: &Vec2<T>, leg: &Vec2<f64>, p: &Self::Params<T>) -> Vector<T, 6> {
+        two_wheel_body(p).derivative(x, force, leg)
+    }
+
+    fn substep<T: Scalar>(x: &Vector<T, 6>, force: &Vec2<T>, leg: &Vec2<f64>, p: &Self::Params<T>, h: f64) -> Vector<T, 6> {
+        two_wheel_body(p).substep(x, force, leg, h)
+    }
+}
+
+impl FrictionOnly {
+    /// The quasi-static twist: COM velocity and turn rate from D ν = Q_r, with
+    /// D = blockdiag(K, μ_θ) for the wheel at the centre of resistance.
+    fn twist<T: Scalar>(theta: T, force: &Vec2<T>, leg: &Vec2<f64>, p: &FrictionOnlyParams<T>) -> [T; 3] {
+        let com = Vec2::new(p.x_c, p.y_c);
+        let wheel = Wheel { position: com, angle: p.theta_mu, mu_x: p.mu_x, mu_y: p.mu_y };
+        let mut t = terms(theta, com, &[wheel], leg, force);
+        t.damping[2][2] += p.mu_theta;
+        solve3(&t.damping, &t.robot)
+    }
+}
+
+impl Dynamics<3, 6> for FrictionOnly {
+    type Params<T: Scalar> = FrictionOnlyParams<T>;
+    const KIND: ModelKind = ModelKind::FrictionOnly;
+
+    /// ẋ = the origin's velocity: ṗ = ċ − ω J a, θ̇ = ω.
+    fn derivative<T: Scalar>(x: &Vector<T, 3>, force: &Vec2<T>, leg: &Vec2<f64>, p: &Self::Params<T>) -> Vector<T, 3> {
+        let nu = Self::twist(x[2], force, leg, p);
+        let (s, co) = x[2].sin_cos();
+        let ja = perp(rotate(s, co, Vec2::new(p.x_c, p.y_c)));
+        Vector::<T, 3>::new(nu[0] - nu[2] * ja.x, nu[1] - nu[2] * ja.y, nu[2])
+    }
+
+    /// Explicit Euler of the centre of resistance's pose. Nothing here is
+    /// stiff (the velocity is a function of the heading only), and stepping
+    /// the centre rather than the origin keeps a pure turn about it exact.
+    fn substep<T: Scalar>(x: &Vector<T, 3>, force: &Vec2<T>, leg: &Vec2<f64>, p: &Self::Params<T>, h: f64) -> Vector<T, 3> {
+        let com = Vec2::new(p.x_c, p.y_c);
+        let nu = Self::twist(x[2], force, leg, p);
+        let (s, co) = x[2].sin_cos();
+        let a = rotate(s, co, com);
+        let theta = x[2] + nu[2] * h;
+        let (s1, c1) = theta.sin_cos();
+        let a1 = rotate(s1, c1, com);
+        Vector::<T, 3>::new(x[0] + a.x + nu[0] * h - a1.x, x[1] + a.y + nu[1] * h - a1.y, theta)
+    }
+}
+
+/// Kinetic energy ½ m |ċ|² + ½ I ω² of an inertial model's state, for
+/// diagnostics and the dissipation tests.
+pub fn kinetic_energy(x: &Vector<f64, 6>, m: f64, inertia: f64, com: Vec2<f64>) -> f64 {
+    let (_, nu) = to_com(x, com);
+    0.5 * m * (nu[0] * nu[0] + nu[1] * nu[1]) + 0.5 * inertia * nu[2] * nu[2]
+}

@@ -1,0 +1,131 @@
+//! Dual-number Jacobians ∂f/∂x, ∂f/∂u, ∂f/∂Φ against central finite differences, for all three models.
+
+mod common;
+
+use caster_model::{
+    Dynamics, FrictionOnly, ParamSet, PointMassWheel, StepConfig, TwoWheel, Vec2, jacobians, linearize,
+    param_jacobian,
+};
+use common::*;
+use nalgebra::{DMatrix, SVector};
+
+/// Largest entrywise error relative to the matrix's own scale (floored at 1
+/// so that exactly-zero blocks are compared absolutely).
+fn rel_err(exact: &DMatrix<f64>, fd: &DMatrix<f64>) -> f64 {
+    let scale = exact.amax().max(1.0);
+    (exact - fd).amax() / scale
+}
+
+/// Central differences of `f` at `z`, with step `eps · max(|z_i|, 1)`.
+fn central_diff(f: impl Fn(&[f64]) -> Vec<f64>, z: &[f64], eps: f64) -> DMatrix<f64> {
+    let n_out = f(z).len();
+    let mut jac = DMatrix::zeros(n_out, z.len());
+    for j in 0..z.len() {
+        let h = eps * z[j].abs().max(1.0);
+        let (mut zp, mut zm) = (z.to_vec(), z.to_vec());
+        zp[j] += h;
+        zm[j] -= h;
+        let (fp, fm) = (f(&zp), f(&zm));
+        for i in 0..n_out {
+            jac[(i, j)] = (fp[i] - fm[i]) / (2.0 * h);
+        }
+    }
+    jac
+}
+
+fn check_model<M: Dynamics<NX, NP>, const NX: usize, const NP: usize>(
+    draw: impl Fn(&mut rand::rngs::StdRng) -> (SVector<f64, NX>, M::Params<f64>),
+    seed: u64,
+) {
+    let cfg = StepConfig::PAPER;
+    let mut r = rng(seed);
+    let mut worst = [0.0f64; 3];
+    for _ in 0..50 {
+        let (x, p) = draw(&mut r);
+        let u = force(&mut r);
+        let leg = leg(&mut r);
+        let j = jacobians::<M, NX, NP>(&x, &u, &leg, &p, &cfg);
+        let (f_p, dp) = param_jacobian::<M, NX, NP>(&x, &u, &leg, &p, &cfg);
+        let plain = M::step(&x, &u, &leg, &p, &cfg);
+        assert_eq!(j.f, plain, "dual real part must equal the f64 step");
+        assert_eq!(f_p, plain);
+
+        let fx = |z: &[f64]| M::step(&SVector::from_column_slice(z), &u, &leg, &p, &cfg).as_slice().to_vec();
+        let fu = |z: &[f64]| M::step(&x, &Vec2::new(z[0], z[1]), &leg, &p, &cfg).as_slice().to_vec();
+        let fp = |z: &[f64]| {
+            let params = M::Params::<f64>::from_array(std::array::from_fn(|i| z[i]));
+            M::step(&x, &u, &leg, &params, &cfg).as_slice().to_vec()
+        };
+        let eps = 1e-6;
+        let exact_a = DMatrix::from_column_slice(NX, NX, j.a.as_slice());
+        let exact_b = DMatrix::from_column_slice(NX, 2, j.b.as_slice());
+        let exact_p = DMatrix::from_column_slice(NX, NP, dp.as_slice());
+        let errs = [
+            rel_err(&exact_a, &central_diff(fx, x.as_slice(), eps)),
+            rel_err(&exact_b, &central_diff(fu, u.as_slice(), eps)),
+            rel_err(&exact_p, &central_diff(fp, &p.to_array(), eps)),
+        ];
+        for k in 0..3 {
+            worst[k] = worst[k].max(errs[k]);
+        }
+    }
+    for (name, e) in ["df/dx", "df/du", "df/dphi"].iter().zip(worst) {
+        assert!(e <= 1e-6, "{:?} {name}: relative error {e:e} > 1e-6", M::KIND);
+    }
+}
+
+#[test]
+fn point_mass_wheel_jacobians_match_finite_differences() {
+    check_model::<PointMassWheel, 6, 7>(|r| (state6(r), point_mass(r)), 1);
+}
+
+#[test]
+fn two_wheel_jacobians_match_finite_differences() {
+    check_model::<TwoWheel, 6, 11>(|r| (state6(r), two_wheel(r)), 2);
+}
+
+#[test]
+fn friction_only_jacobians_match_finite_differences() {
+    check_model::<FrictionOnly, 3, 6>(|r| (state3(r), friction_only(r)), 3);
+}
+
+#[test]
+fn linearization_is_exact_at_the_nominal_point_and_first_order_nearby() {
+    let cfg = StepConfig::PAPER;
+    let mut r = rng(4);
+    let p = point_mass(&mut r);
+    let leg = leg(&mut r);
+    let mut states = vec![state6(&mut r)];
+    let inputs: Vec<_> = (0..15).map(|_| force(&mut r)).collect();
+    for u in &inputs {
+        let next = PointMassWheel::step(states.last().expect("nonempty"), u, &leg, &p, &cfg);
+        states.push(next);
+    }
+    let lin = linearize::<PointMassWheel, 6, 7>(&states, &inputs, &leg, &p, &cfg).expect("lengths match");
+    assert_eq!(lin.len(), inputs.len());
+    for (h, step) in lin.iter().enumerate() {
+        let at_nominal = step.a * states[h] + step.b * inputs[h] + step.c;
+        assert!((at_nominal - states[h + 1]).amax() < 1e-12);
+        // A perturbation δ gives a model error of O(|δ|²): shrinking δ tenfold
+        // must shrink the error about a hundredfold.
+        let dir = SVector::<f64, 6>::new(0.3, -0.2, 0.5, 0.1, 0.2, -0.4);
+        let err = |scale: f64| {
+            let x = states[h] + dir * scale;
+            let truth = PointMassWheel::step(&x, &inputs[h], &leg, &p, &cfg);
+            (step.a * x + step.b * inputs[h] + step.c - truth).amax()
+        };
+        let (e1, e2) = (err(1e-2), err(1e-3));
+        assert!(e2 < e1 / 30.0 || e1 < 1e-12, "step {h}: {e1:e} then {e2:e} is not second order");
+    }
+}
+
+#[test]
+fn linearize_rejects_mismatched_lengths() {
+    let mut r = rng(5);
+    let p = point_mass(&mut r);
+    let states = vec![state6(&mut r); 3];
+    let inputs = vec![force(&mut r); 3];
+    let err = linearize::<PointMassWheel, 6, 7>(&states, &inputs, &Vec2::zeros(), &p, &StepConfig::PAPER)
+        .expect_err("3 states and 3 inputs is one state short");
+    assert!(err.to_string().contains("3 states and 3 inputs"), "{err}");
+}
