@@ -1,4 +1,5 @@
-//! Criterion bench `model_step`: one discrete step, and one step with all Jacobians, per model.
+//! Criterion bench `model_step`: one discrete step, with ∂f/∂x and ∂f/∂u (the MPC's need), and with all
+//! Jacobians including ∂f/∂Φ (the learner's), per model.
 
 use caster_model::{
     Dynamics, FrictionOnly, FrictionOnlyParams, PointMassWheel, PointMassWheelParams, StepConfig, TwoWheel,
@@ -20,7 +21,10 @@ fn bench_model<M: Dynamics<NX, NP>, const NX: usize, const NP: usize>(
     c.bench_function(&format!("{name}/step"), |b| {
         b.iter(|| M::step(black_box(&x), black_box(&u), &leg, black_box(&p), &cfg))
     });
-    c.bench_function(&format!("{name}/step_with_jacobians"), |b| {
+    c.bench_function(&format!("{name}/step_with_state_input_jacobians"), |b| {
+        b.iter(|| jacobians::<M, NX, NP>(black_box(&x), black_box(&u), &leg, black_box(&p), &cfg))
+    });
+    c.bench_function(&format!("{name}/step_with_all_jacobians"), |b| {
         b.iter(|| {
             let j = jacobians::<M, NX, NP>(black_box(&x), black_box(&u), &leg, black_box(&p), &cfg);
             let dp = param_jacobian::<M, NX, NP>(black_box(&x), black_box(&u), &leg, black_box(&p), &cfg);
@@ -36,7 +40,15 @@ fn benches(c: &mut Criterion) {
         c,
         "point_mass_wheel",
         x6,
-        PointMassWheelParams { m: 2.5, inertia: 0.2, x_c: 0.02, y_c: 0.05, mu_x: 40.0, mu_y: 4.0, theta_mu: 0.1 },
+        PointMassWheelParams {
+            m: 2.5,
+            inertia: 0.2,
+            x_c: 0.02,
+            y_c: 0.05,
+            mu_x: 40.0,
+            mu_y: 4.0,
+            theta_mu: 0.1,
+        },
     );
     bench_model::<TwoWheel, 6, 11>(
         c,
@@ -60,7 +72,14 @@ fn benches(c: &mut Criterion) {
         c,
         "friction_only",
         x3,
-        FrictionOnlyParams { x_c: 0.02, y_c: 0.05, mu_x: 40.0, mu_y: 4.0, mu_theta: 2.0, theta_mu: 0.1 },
+        FrictionOnlyParams {
+            x_c: 0.02,
+            y_c: 0.05,
+            mu_x: 40.0,
+            mu_y: 4.0,
+            mu_theta: 2.0,
+            theta_mu: 0.1,
+        },
     );
 }
 

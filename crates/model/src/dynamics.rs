@@ -28,7 +28,9 @@ impl StepConfig {
     /// A validated configuration: `dt` finite and positive, at least one substep.
     pub fn new(dt: f64, substeps: u32) -> Result<Self, ModelError> {
         if !(dt.is_finite() && dt > 0.0) {
-            return Err(ModelError::InvalidStep(format!("dt must be finite and positive, got {dt}")));
+            return Err(ModelError::InvalidStep(format!(
+                "dt must be finite and positive, got {dt}"
+            )));
         }
         if substeps == 0 {
             return Err(ModelError::InvalidStep("substeps must be at least 1".into()));
@@ -108,10 +110,17 @@ pub trait Dynamics<const NX: usize, const NP: usize>: Copy + Send + Sync + 'stat
     const KIND: ModelKind;
 
     /// The continuous-time derivative ẋ = f_c(x, u).
-    fn derivative<T: Scalar>(x: &Vector<T, NX>, force: &Vec2<T>, leg: &Vec2<f64>, p: &Self::Params<T>) -> Vector<T, NX>;
+    fn derivative<T: Scalar>(x: &Vector<T, NX>, force: &Vec2<T>, leg: &Vec2<f64>, p: &Self::Params<T>)
+    -> Vector<T, NX>;
 
     /// One substep of length `h` of the discrete integrator.
-    fn substep<T: Scalar>(x: &Vector<T, NX>, force: &Vec2<T>, leg: &Vec2<f64>, p: &Self::Params<T>, h: f64) -> Vector<T, NX>;
+    fn substep<T: Scalar>(
+        x: &Vector<T, NX>,
+        force: &Vec2<T>,
+        leg: &Vec2<f64>,
+        p: &Self::Params<T>,
+        h: f64,
+    ) -> Vector<T, NX>;
 
     /// The discrete step x_{i+1} = f(x_i, u_i, δt, Φ): the force is held over
     /// the step (zero-order hold) and the substeps run in sequence.
@@ -208,7 +217,10 @@ fn terms<T: Scalar, const W: usize>(
     }
     let leg_t = Vec2::new(c::<T>(leg.x), c::<T>(leg.y));
     let arm = rotate(s, co, leg_t - com);
-    Terms { damping: d, robot: [force.x, force.y, cross(arm, *force)] }
+    Terms {
+        damping: d,
+        robot: [force.x, force.y, cross(arm, *force)],
+    }
 }
 
 /// Solves the 3×3 system A y = b by the adjugate; A here is always M + hD or D
@@ -246,7 +258,14 @@ fn from_com<T: Scalar>(c_pos: Vec2<T>, theta: T, nu: &[T; 3], com: Vec2<T>) -> V
     let (s, co) = theta.sin_cos();
     let a = rotate(s, co, com);
     let ja = perp(a);
-    Vector::<T, 6>::new(c_pos.x - a.x, c_pos.y - a.y, theta, nu[0] - nu[2] * ja.x, nu[1] - nu[2] * ja.y, nu[2])
+    Vector::<T, 6>::new(
+        c_pos.x - a.x,
+        c_pos.y - a.y,
+        theta,
+        nu[0] - nu[2] * ja.x,
+        nu[1] - nu[2] * ja.y,
+        nu[2],
+    )
 }
 
 impl<T: Scalar, const W: usize> Body<T, W> {
@@ -265,7 +284,14 @@ impl<T: Scalar, const W: usize> Body<T, W> {
         let a = rotate(s, co, self.com);
         let ja = perp(a);
         let w2 = x[5] * x[5];
-        Vector::<T, 6>::new(x[3], x[4], x[5], ax - alpha * ja.x + w2 * a.x, ay - alpha * ja.y + w2 * a.y, alpha)
+        Vector::<T, 6>::new(
+            x[3],
+            x[4],
+            x[5],
+            ax - alpha * ja.x + w2 * a.x,
+            ay - alpha * ja.y + w2 * a.y,
+            alpha,
+        )
     }
 
     /// Semi-implicit Euler: velocity implicit through (M + hD) ν⁺ = M ν + h Q_r
@@ -296,7 +322,12 @@ fn point_mass_body<T: Scalar>(p: &PointMassWheelParams<T>) -> Body<T, 1> {
         m: p.m,
         inertia: p.inertia,
         com,
-        wheels: [Wheel { position: com, angle: p.theta_mu, mu_x: p.mu_x, mu_y: p.mu_y }],
+        wheels: [Wheel {
+            position: com,
+            angle: p.theta_mu,
+            mu_x: p.mu_x,
+            mu_y: p.mu_y,
+        }],
     }
 }
 
@@ -307,8 +338,18 @@ fn two_wheel_body<T: Scalar>(p: &TwoWheelParams<T>) -> Body<T, 2> {
         inertia: p.inertia,
         com: Vec2::new(p.x_c, p.y_c),
         wheels: [
-            Wheel { position: Vec2::new(p.x_s + p.b, p.y_s), angle: zero, mu_x: p.mu_x_r, mu_y: p.mu_y_r },
-            Wheel { position: Vec2::new(p.x_s - p.b, p.y_s), angle: zero, mu_x: p.mu_x_l, mu_y: p.mu_y_l },
+            Wheel {
+                position: Vec2::new(p.x_s + p.b, p.y_s),
+                angle: zero,
+                mu_x: p.mu_x_r,
+                mu_y: p.mu_y_r,
+            },
+            Wheel {
+                position: Vec2::new(p.x_s - p.b, p.y_s),
+                angle: zero,
+                mu_x: p.mu_x_l,
+                mu_y: p.mu_y_l,
+            },
         ],
     }
 }
@@ -321,7 +362,13 @@ impl Dynamics<6, 7> for PointMassWheel {
         point_mass_body(p).derivative(x, force, leg)
     }
 
-    fn substep<T: Scalar>(x: &Vector<T, 6>, force: &Vec2<T>, leg: &Vec2<f64>, p: &Self::Params<T>, h: f64) -> Vector<T, 6> {
+    fn substep<T: Scalar>(
+        x: &Vector<T, 6>,
+        force: &Vec2<T>,
+        leg: &Vec2<f64>,
+        p: &Self::Params<T>,
+        h: f64,
+    ) -> Vector<T, 6> {
         point_mass_body(p).substep(x, force, leg, h)
     }
 }
@@ -334,7 +381,13 @@ impl Dynamics<6, 11> for TwoWheel {
         two_wheel_body(p).derivative(x, force, leg)
     }
 
-    fn substep<T: Scalar>(x: &Vector<T, 6>, force: &Vec2<T>, leg: &Vec2<f64>, p: &Self::Params<T>, h: f64) -> Vector<T, 6> {
+    fn substep<T: Scalar>(
+        x: &Vector<T, 6>,
+        force: &Vec2<T>,
+        leg: &Vec2<f64>,
+        p: &Self::Params<T>,
+        h: f64,
+    ) -> Vector<T, 6> {
         two_wheel_body(p).substep(x, force, leg, h)
     }
 }
@@ -344,7 +397,12 @@ impl FrictionOnly {
     /// D = blockdiag(K, μ_θ) for the wheel at the centre of resistance.
     fn twist<T: Scalar>(theta: T, force: &Vec2<T>, leg: &Vec2<f64>, p: &FrictionOnlyParams<T>) -> [T; 3] {
         let com = Vec2::new(p.x_c, p.y_c);
-        let wheel = Wheel { position: com, angle: p.theta_mu, mu_x: p.mu_x, mu_y: p.mu_y };
+        let wheel = Wheel {
+            position: com,
+            angle: p.theta_mu,
+            mu_x: p.mu_x,
+            mu_y: p.mu_y,
+        };
         let mut t = terms(theta, com, &[wheel], leg, force);
         t.damping[2][2] += p.mu_theta;
         solve3(&t.damping, &t.robot)
@@ -366,7 +424,13 @@ impl Dynamics<3, 6> for FrictionOnly {
     /// Explicit Euler of the centre of resistance's pose. Nothing here is
     /// stiff (the velocity is a function of the heading only), and stepping
     /// the centre rather than the origin keeps a pure turn about it exact.
-    fn substep<T: Scalar>(x: &Vector<T, 3>, force: &Vec2<T>, leg: &Vec2<f64>, p: &Self::Params<T>, h: f64) -> Vector<T, 3> {
+    fn substep<T: Scalar>(
+        x: &Vector<T, 3>,
+        force: &Vec2<T>,
+        leg: &Vec2<f64>,
+        p: &Self::Params<T>,
+        h: f64,
+    ) -> Vector<T, 3> {
         let com = Vec2::new(p.x_c, p.y_c);
         let nu = Self::twist(x[2], force, leg, p);
         let (s, co) = x[2].sin_cos();

@@ -45,8 +45,7 @@ pub fn jacobians<M: Dynamics<NX, NP>, const NX: usize, const NP: usize>(
     p: &M::Params<f64>,
     cfg: &StepConfig,
 ) -> Jacobians<NX> {
-    let seeded_x: Vector<DualSVec64<NX>, NX> =
-        Vector::from_fn(|i, _| DualSVec64::<NX>::from_re(x[i]).derivative(i));
+    let seeded_x: Vector<DualSVec64<NX>, NX> = Vector::from_fn(|i, _| DualSVec64::<NX>::from_re(x[i]).derivative(i));
     let u_x = u.map(DualSVec64::<NX>::from_re);
     let out_x = M::step(&seeded_x, &u_x, leg, &lift_params::<M, _, NX, NP>(p), cfg);
 
@@ -73,7 +72,13 @@ pub fn param_jacobian<M: Dynamics<NX, NP>, const NX: usize, const NP: usize>(
     let seeded = M::Params::<DualSVec64<NP>>::from_array(std::array::from_fn(|i| {
         DualSVec64::<NP>::from_re(flat[i]).derivative(i)
     }));
-    let out = M::step(&x.map(DualSVec64::<NP>::from_re), &u.map(DualSVec64::<NP>::from_re), leg, &seeded, cfg);
+    let out = M::step(
+        &x.map(DualSVec64::<NP>::from_re),
+        &u.map(DualSVec64::<NP>::from_re),
+        leg,
+        &seeded,
+        cfg,
+    );
     (
         out.map(|d| d.re),
         SMatrix::from_fn(|r, col| out[r].eps.unwrap_generic(Const::<NP>, U1)[col]),
@@ -91,14 +96,21 @@ pub fn linearize<M: Dynamics<NX, NP>, const NX: usize, const NP: usize>(
     cfg: &StepConfig,
 ) -> Result<Vec<LinearStep<NX>>, ModelError> {
     if states.len() != inputs.len() + 1 {
-        return Err(ModelError::TrajectoryLength { states: states.len(), inputs: inputs.len() });
+        return Err(ModelError::TrajectoryLength {
+            states: states.len(),
+            inputs: inputs.len(),
+        });
     }
     Ok(states
         .iter()
         .zip(inputs)
         .map(|(x, u)| {
             let j = jacobians::<M, NX, NP>(x, u, leg, p, cfg);
-            LinearStep { a: j.a, b: j.b, c: j.f - j.a * x - j.b * u }
+            LinearStep {
+                a: j.a,
+                b: j.b,
+                c: j.f - j.a * x - j.b * u,
+            }
         })
         .collect())
 }

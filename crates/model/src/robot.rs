@@ -61,7 +61,11 @@ impl Create2 {
         ];
         for (field, value) in fields {
             if !(value.is_finite() && value > 0.0) {
-                return Err(ModelError::InvalidRobot { field, value, reason: "must be finite and positive" });
+                return Err(ModelError::InvalidRobot {
+                    field,
+                    value,
+                    reason: "must be finite and positive",
+                });
             }
         }
         if self.gripper_offset < self.body_radius {
@@ -102,7 +106,10 @@ impl Create2 {
 
     /// The body command that the wheel speeds (left, right) produce.
     pub fn twist_from_wheels(&self, left: f64, right: f64) -> Twist {
-        Twist { v: 0.5 * (left + right), omega: (right - left) / self.wheel_base }
+        Twist {
+            v: 0.5 * (left + right),
+            omega: (right - left) / self.wheel_base,
+        }
     }
 
     /// Maps any command onto the feasible set; feasible commands come back unchanged.
@@ -164,7 +171,10 @@ impl Create2 {
     /// for a robot heading `theta`.
     pub fn gripper_force(&self, theta: f64, force: Vec2<f64>) -> GripperForce {
         let (s, co) = theta.sin_cos();
-        GripperForce { axial: co * force.x + s * force.y, lateral: -s * force.x + co * force.y }
+        GripperForce {
+            axial: co * force.x + s * force.y,
+            lateral: -s * force.x + co * force.y,
+        }
     }
 
     /// Whether the gripper can exert the world-frame `force` with the robot heading

@@ -3,8 +3,7 @@
 mod common;
 
 use caster_model::{
-    Dynamics, FrictionOnly, ParamSet, PointMassWheel, StepConfig, TwoWheel, Vec2, jacobians, linearize,
-    param_jacobian,
+    Dynamics, FrictionOnly, ParamSet, PointMassWheel, StepConfig, TwoWheel, Vec2, jacobians, linearize, param_jacobian,
 };
 use common::*;
 use nalgebra::{DMatrix, SVector};
@@ -50,7 +49,11 @@ fn check_model<M: Dynamics<NX, NP>, const NX: usize, const NP: usize>(
         assert_eq!(j.f, plain, "dual real part must equal the f64 step");
         assert_eq!(f_p, plain);
 
-        let fx = |z: &[f64]| M::step(&SVector::from_column_slice(z), &u, &leg, &p, &cfg).as_slice().to_vec();
+        let fx = |z: &[f64]| {
+            M::step(&SVector::from_column_slice(z), &u, &leg, &p, &cfg)
+                .as_slice()
+                .to_vec()
+        };
         let fu = |z: &[f64]| M::step(&x, &Vec2::new(z[0], z[1]), &leg, &p, &cfg).as_slice().to_vec();
         let fp = |z: &[f64]| {
             let params = M::Params::<f64>::from_array(std::array::from_fn(|i| z[i]));
@@ -115,7 +118,10 @@ fn linearization_is_exact_at_the_nominal_point_and_first_order_nearby() {
             (step.a * x + step.b * inputs[h] + step.c - truth).amax()
         };
         let (e1, e2) = (err(1e-2), err(1e-3));
-        assert!(e2 < e1 / 30.0 || e1 < 1e-12, "step {h}: {e1:e} then {e2:e} is not second order");
+        assert!(
+            e2 < e1 / 30.0 || e1 < 1e-12,
+            "step {h}: {e1:e} then {e2:e} is not second order"
+        );
     }
 }
 

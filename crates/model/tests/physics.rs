@@ -24,7 +24,10 @@ fn kinetic_energy_never_increases_without_force() {
         let com1 = Vec2::new(p1.x_c, p1.y_c);
         let com2 = Vec2::new(p2.x_c, p2.y_c);
         for _ in 0..50 {
-            let (e1, e2) = (kinetic_energy(&x1, p1.m, p1.inertia, com1), kinetic_energy(&x2, p2.m, p2.inertia, com2));
+            let (e1, e2) = (
+                kinetic_energy(&x1, p1.m, p1.inertia, com1),
+                kinetic_energy(&x2, p2.m, p2.inertia, com2),
+            );
             x1 = PointMassWheel::step(&x1, &zero, &leg, &p1, &cfg);
             x2 = TwoWheel::step(&x2, &zero, &leg, &p2, &cfg);
             assert!(kinetic_energy(&x1, p1.m, p1.inertia, com1) <= e1 * (1.0 + 1e-12) + 1e-15);
@@ -43,9 +46,15 @@ fn assert_decay(simulated: impl Fn(u32) -> f64, v0: f64, k: f64, t: f64) {
         let h = 0.1 / f64::from(substeps);
         let v = simulated(substeps);
         let log_err = (v / analytic).ln().abs();
-        assert!(log_err <= t * k * k * h / 2.0 * 1.0001, "substeps {substeps}: log error {log_err}");
+        assert!(
+            log_err <= t * k * k * h / 2.0 * 1.0001,
+            "substeps {substeps}: log error {log_err}"
+        );
         assert!(v > analytic, "implicit Euler decays slower than the exact solution");
-        assert!(log_err < prev_err * 0.55, "error must halve with h: {prev_err} then {log_err}");
+        assert!(
+            log_err < prev_err * 0.55,
+            "error must halve with h: {prev_err} then {log_err}"
+        );
         prev_err = log_err;
     }
 }
@@ -54,7 +63,15 @@ fn assert_decay(simulated: impl Fn(u32) -> f64, v0: f64, k: f64, t: f64) {
 fn rolling_translation_decays_exponentially_point_mass() {
     // Wheel turned by θ_μ in an object at heading θ: the rolling axis (wheel y)
     // points at world angle θ + θ_μ + π/2.
-    let p = PointMassWheelParams { m: 2.5, inertia: 0.3, x_c: 0.05, y_c: -0.02, mu_x: 60.0, mu_y: 4.0, theta_mu: 0.3 };
+    let p = PointMassWheelParams {
+        m: 2.5,
+        inertia: 0.3,
+        x_c: 0.05,
+        y_c: -0.02,
+        mu_x: 60.0,
+        mu_y: 4.0,
+        theta_mu: 0.3,
+    };
     let theta = 0.7_f64;
     let dir = theta + p.theta_mu + std::f64::consts::FRAC_PI_2;
     let v0 = 0.4;
@@ -126,7 +143,10 @@ fn force_through_the_centre_of_mass_causes_no_rotation() {
         for _ in 0..20 {
             x = PointMassWheel::step(&x, &f, &com1, &p1, &cfg);
         }
-        assert!(x[5].abs() < 1e-12 && (x[2] - theta).abs() < 1e-12, "model 1 rotated: {x}");
+        assert!(
+            x[5].abs() < 1e-12 && (x[2] - theta).abs() < 1e-12,
+            "model 1 rotated: {x}"
+        );
         // Model 2 with symmetric rolling friction and the COM on the shaft centre.
         let mut p2 = two_wheel(&mut r);
         p2.mu_y_l = p2.mu_y_r;
@@ -138,7 +158,10 @@ fn force_through_the_centre_of_mass_causes_no_rotation() {
         for _ in 0..20 {
             x = TwoWheel::step(&x, &f, &com2, &p2, &cfg);
         }
-        assert!(x[5].abs() < 1e-12 && (x[2] - theta).abs() < 1e-12, "model 2 rotated: {x}");
+        assert!(
+            x[5].abs() < 1e-12 && (x[2] - theta).abs() < 1e-12,
+            "model 2 rotated: {x}"
+        );
         // Model 3: the force through the centre of resistance.
         let p3 = friction_only(&mut r);
         let com3 = Vec2::new(p3.x_c, p3.y_c);
@@ -216,11 +239,21 @@ fn friction_only_velocity_is_proportional_to_force() {
         let vel = |u: &Vec2<f64>| FrictionOnly::derivative(&x, u, &leg, &p);
         let scale = vel(&f).amax().max(1e-12);
         assert!((vel(&(f * k)) - vel(&f) * k).amax() < 1e-12 * scale * k, "homogeneous");
-        assert!((vel(&(f + g)) - vel(&f) - vel(&g)).amax() < 1e-12 * scale.max(vel(&g).amax()), "additive");
+        assert!(
+            (vel(&(f + g)) - vel(&f) - vel(&g)).amax() < 1e-12 * scale.max(vel(&g).amax()),
+            "additive"
+        );
         assert_eq!(vel(&Vec2::zeros()), SVector::<f64, 3>::zeros(), "no force, no motion");
     }
     // Along the wheel's axes the gain is exactly 1/μ.
-    let p = FrictionOnlyParams { x_c: 0.0, y_c: 0.0, mu_x: 40.0, mu_y: 5.0, mu_theta: 2.0, theta_mu: 0.0 };
+    let p = FrictionOnlyParams {
+        x_c: 0.0,
+        y_c: 0.0,
+        mu_x: 40.0,
+        mu_y: 5.0,
+        mu_theta: 2.0,
+        theta_mu: 0.0,
+    };
     let x = SVector::<f64, 3>::zeros();
     let v = FrictionOnly::derivative(&x, &Vec2::new(0.0, 10.0), &Vec2::zeros(), &p);
     assert!((v[1] - 10.0 / 5.0).abs() < 1e-14 && v[0].abs() < 1e-14 && v[2].abs() < 1e-14);
@@ -249,7 +282,15 @@ fn discrete_step_converges_to_the_continuous_derivative() {
 fn stiff_lateral_friction_stays_stable_at_the_control_step() {
     // μ/m = 400 1/s with one substep of 0.1 s: explicit Euler would blow up
     // (|1 − hμ/m| = 39); the implicit velocity update decays monotonically.
-    let p = PointMassWheelParams { m: 2.0, inertia: 0.2, x_c: 0.0, y_c: 0.0, mu_x: 800.0, mu_y: 2.0, theta_mu: 0.0 };
+    let p = PointMassWheelParams {
+        m: 2.0,
+        inertia: 0.2,
+        x_c: 0.0,
+        y_c: 0.0,
+        mu_x: 800.0,
+        mu_y: 2.0,
+        theta_mu: 0.0,
+    };
     let cfg = StepConfig::new(0.1, 1).expect("valid");
     let mut x = SVector::<f64, 6>::new(0.0, 0.0, 0.0, 0.5, 0.0, 0.0);
     let mut prev = 0.5;
@@ -271,7 +312,12 @@ fn parameters_round_trip_and_validate() {
     let bad = TwoWheelParams { m: -1.0, ..p };
     let err = bad.validate().expect_err("negative mass");
     assert!(err.to_string().contains("`m`"), "{err}");
-    let nan = PointMassWheelParams { mu_y: f64::NAN, ..point_mass(&mut r) };
+    let nan = PointMassWheelParams {
+        mu_y: f64::NAN,
+        ..point_mass(&mut r)
+    };
     assert!(nan.validate().expect_err("NaN").to_string().contains("mu_y"));
-    assert!(StepConfig::new(0.0, 1).is_err() && StepConfig::new(0.1, 0).is_err() && StepConfig::new(f64::NAN, 1).is_err());
+    assert!(
+        StepConfig::new(0.0, 1).is_err() && StepConfig::new(0.1, 0).is_err() && StepConfig::new(f64::NAN, 1).is_err()
+    );
 }

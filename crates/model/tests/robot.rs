@@ -24,7 +24,10 @@ fn clipped_commands_are_always_feasible_and_feasible_ones_unchanged() {
     robot.validate().expect("valid robot");
     let mut r = rng(20);
     for _ in 0..20_000 {
-        let cmd = Twist { v: r.random_range(-2.0..2.0), omega: r.random_range(-8.0..8.0) };
+        let cmd = Twist {
+            v: r.random_range(-2.0..2.0),
+            omega: r.random_range(-8.0..8.0),
+        };
         let out = robot.clip(cmd);
         assert!(robot.is_feasible(out, 1e-12), "{cmd:?} clipped to infeasible {out:?}");
         let (l, rr) = robot.wheel_speeds(out);
@@ -32,7 +35,10 @@ fn clipped_commands_are_always_feasible_and_feasible_ones_unchanged() {
         assert!(out.v.abs() <= robot.max_speed);
         assert!(out.omega == 0.0 || out.v.abs() <= robot.max_radius * out.omega.abs() * (1.0 + 1e-12));
         let again = robot.clip(out);
-        assert!((again.v - out.v).abs() <= 1e-12 && (again.omega - out.omega).abs() <= 1e-12, "idempotent");
+        assert!(
+            (again.v - out.v).abs() <= 1e-12 && (again.omega - out.omega).abs() <= 1e-12,
+            "idempotent"
+        );
         if robot.is_feasible(cmd, 0.0) {
             assert_eq!(out, cmd, "feasible commands pass through");
         }
@@ -43,7 +49,13 @@ fn clipped_commands_are_always_feasible_and_feasible_ones_unchanged() {
         let out = robot.clip(straight);
         assert!(out.omega == 0.0 && (out.v - 0.5f64.copysign(straight.v)).abs() < 1e-15);
     }
-    assert_eq!(robot.clip(Twist { v: f64::NAN, omega: 1.0 }), Twist { v: 0.0, omega: 0.0 });
+    assert_eq!(
+        robot.clip(Twist {
+            v: f64::NAN,
+            omega: 1.0
+        }),
+        Twist { v: 0.0, omega: 0.0 }
+    );
 }
 
 #[test]
@@ -89,11 +101,29 @@ fn gripper_point_and_force_split() {
 fn invalid_robots_name_the_field() {
     let mut robot = create2();
     robot.max_speed = -0.5;
-    assert!(robot.validate().expect_err("negative").to_string().contains("max_speed"));
+    assert!(
+        robot
+            .validate()
+            .expect_err("negative")
+            .to_string()
+            .contains("max_speed")
+    );
     let mut robot = create2();
     robot.gripper_offset = 0.1;
-    assert!(robot.validate().expect_err("inside body").to_string().contains("gripper_offset"));
+    assert!(
+        robot
+            .validate()
+            .expect_err("inside body")
+            .to_string()
+            .contains("gripper_offset")
+    );
     let mut robot = create2();
     robot.lateral_force_max = f64::INFINITY;
-    assert!(robot.validate().expect_err("inf").to_string().contains("lateral_force_max"));
+    assert!(
+        robot
+            .validate()
+            .expect_err("inf")
+            .to_string()
+            .contains("lateral_force_max")
+    );
 }

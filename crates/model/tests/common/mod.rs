@@ -22,7 +22,11 @@ pub fn state6(r: &mut StdRng) -> SVector<f64, 6> {
 }
 
 pub fn state3(r: &mut StdRng) -> SVector<f64, 3> {
-    SVector::<f64, 3>::new(r.random_range(-3.0..3.0), r.random_range(-3.0..3.0), r.random_range(-3.1..3.1))
+    SVector::<f64, 3>::new(
+        r.random_range(-3.0..3.0),
+        r.random_range(-3.0..3.0),
+        r.random_range(-3.1..3.1),
+    )
 }
 
 pub fn force(r: &mut StdRng) -> Vec2<f64> {

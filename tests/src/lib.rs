@@ -1,0 +1,1 @@
+//! Cross-crate integration tests; they live in `tests/` and read the files in `scenarios/`.

@@ -1,0 +1,140 @@
+//! Every file in `scenarios/` parses and validates, and every task works with every object.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use caster_model::{Create2, ObjectSpec};
+use caster_scenario::{
+    Room, Task, parse_object, parse_robot, parse_room, parse_tasks, validate_overrides, validate_task,
+};
+
+fn dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios")
+}
+
+fn read(path: &Path) -> String {
+    fs::read_to_string(path).unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()))
+}
+
+fn origin(path: &Path) -> String {
+    path.strip_prefix(dir()).unwrap_or(path).display().to_string()
+}
+
+fn load<T, E: std::fmt::Display>(name: &str, parse: impl Fn(&str, &str) -> Result<T, E>) -> T {
+    let path = dir().join(name);
+    parse(&read(&path), &origin(&path)).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn objects() -> Vec<ObjectSpec> {
+    let objects_dir = dir().join("objects");
+    let mut paths: Vec<PathBuf> = fs::read_dir(&objects_dir)
+        .unwrap_or_else(|e| panic!("cannot list {}: {e}", objects_dir.display()))
+        .filter_map(|entry| entry.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    paths.sort();
+    paths
+        .iter()
+        .map(|path| {
+            let spec = parse_object(&read(path), &origin(path)).unwrap_or_else(|e| panic!("{e}"));
+            let stem = path
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            assert_eq!(
+                spec.name,
+                stem,
+                "{}: the object's name must match its file name",
+                origin(path)
+            );
+            spec
+        })
+        .collect()
+}
+
+#[test]
+fn the_four_objects_parse_and_validate() {
+    let names: Vec<String> = objects().into_iter().map(|o| o.name).collect();
+    assert_eq!(names, ["blue_chair", "gray_chair", "rack", "walker"]);
+}
+
+#[test]
+fn objects_are_in_the_papers_ranges() {
+    for o in objects() {
+        assert!((2.0..=5.0).contains(&o.mass), "{}: mass {} kg", o.name, o.mass);
+        for axis in 0..2 {
+            let lo = o.footprint.iter().map(|p| p[axis]).fold(f64::INFINITY, f64::min);
+            let hi = o.footprint.iter().map(|p| p[axis]).fold(f64::NEG_INFINITY, f64::max);
+            assert!(
+                (0.3..=0.9).contains(&(hi - lo)),
+                "{}: footprint size {} m",
+                o.name,
+                hi - lo
+            );
+        }
+        for p in [
+            o.priors.point_mass_wheel().map(|_| ()),
+            o.priors.two_wheel().map(|_| ()),
+            o.priors.friction_only().map(|_| ()),
+        ] {
+            assert_eq!(p, Ok(()), "{}", o.name);
+        }
+    }
+}
+
+#[test]
+fn room_and_robot_parse_and_validate() {
+    let room: Room = load("room.toml", parse_room);
+    assert_eq!(room.obstacles.len(), 4);
+    let robot: Create2 = load("robot.toml", parse_robot);
+    assert_eq!(robot.body_radius, 0.17);
+}
+
+#[test]
+fn every_task_is_valid_for_every_object() {
+    let room: Room = load("room.toml", parse_room);
+    let robot: Create2 = load("robot.toml", parse_robot);
+    let tasks: Vec<Task> = load("tasks.toml", parse_tasks);
+    let objects = objects();
+    let names: Vec<&str> = objects.iter().map(|o| o.name.as_str()).collect();
+    assert_eq!(validate_overrides(&tasks, &names), Ok(()));
+    assert_eq!(tasks.iter().map(|t| t.id).collect::<Vec<_>>(), [1, 2, 3, 4]);
+    let mut failures = Vec::new();
+    for task in &tasks {
+        for object in &objects {
+            if let Err(e) = validate_task(&room, &robot, object, task) {
+                failures.push(e.to_string());
+            }
+        }
+    }
+    assert!(
+        failures.is_empty(),
+        "invalid task x object pairs:\n{}",
+        failures.join("\n")
+    );
+}
+
+#[test]
+fn every_override_is_needed() {
+    // An override must fix a real collision: without it, its object would fail the task.
+    let room: Room = load("room.toml", parse_room);
+    let robot: Create2 = load("robot.toml", parse_robot);
+    let tasks: Vec<Task> = load("tasks.toml", parse_tasks);
+    let objects = objects();
+    for task in &tasks {
+        for o in &task.overrides {
+            let object = objects
+                .iter()
+                .find(|x| x.name == o.object)
+                .unwrap_or_else(|| panic!("no object {}", o.object));
+            let mut bare = task.clone();
+            bare.overrides.clear();
+            assert!(
+                validate_task(&room, &robot, object, &bare).is_err(),
+                "task {}: the override for `{}` is not needed",
+                task.id,
+                o.object
+            );
+        }
+    }
+}

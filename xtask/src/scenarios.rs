@@ -1,0 +1,169 @@
+//! `cargo xtask scenarios`: loads and validates every scenario file and prints a summary.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use caster_model::{Create2, ObjectSpec};
+use caster_scenario::{
+    Room, Task, parse_object, parse_robot, parse_room, parse_tasks, validate_overrides, validate_task,
+};
+
+/// Everything in a scenarios directory, parsed and checked file by file.
+struct Loaded {
+    robot: Create2,
+    room: Room,
+    tasks: Vec<Task>,
+    objects: Vec<ObjectSpec>,
+}
+
+/// Loads and validates `robot.toml`, `room.toml`, `tasks.toml` and
+/// `objects/*.toml` in `dir`, checks every task with every object, and prints
+/// a short table. Fails naming the file (and field) at the first unusable
+/// file, or listing every task × object pair that does not work.
+pub fn run(dir: &Path) -> Result<()> {
+    let loaded = load(dir)?;
+    let names: Vec<&str> = loaded.objects.iter().map(|o| o.name.as_str()).collect();
+    validate_overrides(&loaded.tasks, &names)?;
+    let mut failures = Vec::new();
+    for task in &loaded.tasks {
+        for object in &loaded.objects {
+            if let Err(e) = validate_task(&loaded.room, &loaded.robot, object, task) {
+                failures.push(e.to_string());
+            }
+        }
+    }
+    if !failures.is_empty() {
+        bail!(
+            "{} task × object pairs are invalid:\n  {}",
+            failures.len(),
+            failures.join("\n  ")
+        );
+    }
+    let report = summary(&loaded);
+    // Printing the summary is this command's whole output.
+    #[allow(clippy::print_stdout)]
+    {
+        print!("{report}");
+    }
+    Ok(())
+}
+
+fn read(path: &Path) -> Result<String> {
+    fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))
+}
+
+/// The name a file goes by in messages: relative to the scenarios folder's
+/// parent (`scenarios/objects/walker.toml`), whatever directory the task runs in.
+fn origin(dir: &Path, path: &Path) -> String {
+    match (dir.file_name(), path.strip_prefix(dir)) {
+        (Some(name), Ok(rel)) => Path::new(name).join(rel).display().to_string(),
+        _ => path.display().to_string(),
+    }
+}
+
+fn load(dir: &Path) -> Result<Loaded> {
+    let file = |name: &str| {
+        let path = dir.join(name);
+        let origin = origin(dir, &path);
+        (path, origin)
+    };
+    let (path, name) = file("robot.toml");
+    let robot = parse_robot(&read(&path)?, &name).with_context(|| format!("invalid robot file {name}"))?;
+    let (path, name) = file("room.toml");
+    let room = parse_room(&read(&path)?, &name).with_context(|| format!("invalid room file {name}"))?;
+    let (path, name) = file("tasks.toml");
+    let tasks = parse_tasks(&read(&path)?, &name).with_context(|| format!("invalid tasks file {name}"))?;
+
+    let (objects_dir, _) = file("objects");
+    let mut paths: Vec<PathBuf> = fs::read_dir(&objects_dir)
+        .with_context(|| format!("cannot list {}", objects_dir.display()))?
+        .map(|entry| entry.map(|e| e.path()))
+        .collect::<Result<_, _>>()
+        .with_context(|| format!("cannot list {}", objects_dir.display()))?;
+    paths.retain(|p| p.extension().is_some_and(|x| x == "toml"));
+    paths.sort();
+    if paths.is_empty() {
+        bail!("{} holds no object file (*.toml)", objects_dir.display());
+    }
+    let mut objects = Vec::with_capacity(paths.len());
+    for path in &paths {
+        let name = origin(dir, path);
+        let spec = parse_object(&read(path)?, &name).with_context(|| format!("invalid object file {name}"))?;
+        // Overrides and reports refer to objects by name, files by stem; keep them one.
+        let stem = path.file_stem().map(|s| s.to_string_lossy()).unwrap_or_default();
+        if spec.name != stem {
+            bail!(
+                "{name}: the object is named `{}`; it must match the file name `{stem}`",
+                spec.name
+            );
+        }
+        objects.push(spec);
+    }
+    Ok(Loaded {
+        robot,
+        room,
+        tasks,
+        objects,
+    })
+}
+
+fn extent(points: &[[f64; 2]], axis: usize) -> f64 {
+    let lo = points.iter().map(|p| p[axis]).fold(f64::INFINITY, f64::min);
+    let hi = points.iter().map(|p| p[axis]).fold(f64::NEG_INFINITY, f64::max);
+    hi - lo
+}
+
+fn summary(l: &Loaded) -> String {
+    let mut out = String::new();
+    let mut line = |s: String| {
+        out.push_str(&s);
+        out.push('\n');
+    };
+    line(format!(
+        "{:<12} {:>9} {:>13} {:>10} {:>13}",
+        "object", "mass [kg]", "size x×y [m]", "graspable", "lateral [N]"
+    ));
+    for o in &l.objects {
+        let graspable = o.legs.iter().filter(|leg| leg.graspable).count();
+        let lateral = match o.lateral_force_max {
+            Some(f) => format!("{f}"),
+            None => format!("{} (robot)", l.robot.lateral_force_max),
+        };
+        line(format!(
+            "{:<12} {:>9.2} {:>13} {:>10} {:>13}",
+            o.name,
+            o.mass,
+            format!("{:.2}×{:.2}", extent(&o.footprint, 0), extent(&o.footprint, 1)),
+            format!("{graspable}/{}", o.legs.len()),
+            lateral
+        ));
+    }
+    let w = l.room.walls;
+    let obstacles: Vec<&str> = l.room.obstacles.iter().map(|o| o.name.as_str()).collect();
+    line(String::new());
+    line(format!(
+        "room {}: {:.2}×{:.2} m, obstacles: {}",
+        l.room.name,
+        w.x_max - w.x_min,
+        w.y_max - w.y_min,
+        obstacles.join(", ")
+    ));
+    line(String::new());
+    line(format!("{:<3} {:<70} {}", "id", "task", "overrides"));
+    for t in &l.tasks {
+        let overrides: Vec<&str> = t.overrides.iter().map(|o| o.object.as_str()).collect();
+        let overrides = if overrides.is_empty() {
+            "-".to_string()
+        } else {
+            overrides.join(", ")
+        };
+        line(format!("{:<3} {:<70} {overrides}", t.id, t.name));
+    }
+    line(String::new());
+    line(format!(
+        "all {} task × object pairs valid",
+        l.tasks.len() * l.objects.len()
+    ));
+    out
+}
