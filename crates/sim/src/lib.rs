@@ -1,3 +1,28 @@
-//! The noisy plant: a contact-rich rigid-body simulator of legged objects and the robot.
+//! The noisy plant: a contact-rich rigid-body simulator of legged objects and the robot that moves them.
 //!
-//! Empty until the simulator issue lands: this crate exports nothing yet.
+//! `hifi` mode builds the object from its file's ground truth (fixed wheels,
+//! swivel casters with trail, glides with Coulomb friction), richer than any
+//! learned model; `model` mode moves it by one of the three learned model
+//! families instead. Both share the robot (traction-limited drive wheels,
+//! first-order noisy wheel speeds), the spring-damper grasp that slips past
+//! the gripper's lateral limit, the robot body's contact with the other legs,
+//! exact room collision checks, and the motion-capture and force sensors.
+//! Every random draw comes from one seeded ChaCha8 stream. See `docs/sim.md`.
+
+pub mod body;
+pub mod collision;
+pub mod config;
+pub mod contact;
+pub mod error;
+pub mod filter;
+pub mod plant;
+pub mod robot;
+pub mod world;
+
+pub use body::{BodyState, PlantLeg, PlantObject};
+pub use collision::Body;
+pub use config::{BodyContact, ForceSensor, GraspConfig, Mocap, RobotPlant, SimConfig};
+pub use error::SimError;
+pub use filter::{Butterworth, FilterError};
+pub use plant::{LearnedParams, Plant, ProcessNoise};
+pub use world::{Event, EventKind, Gripper, Observation, Sim, Truth};

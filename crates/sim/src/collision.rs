@@ -1,0 +1,184 @@
+//! Exact collision checks with parry2d-f64: the object's footprint and the robot's body against
+//! the room, and the robot's body against the object's legs.
+
+use caster_model::Vec2;
+use caster_scenario::Room;
+use parry2d_f64::math::{Pose, Vector};
+use parry2d_f64::query;
+use parry2d_f64::shape::{Ball, ConvexPolygon};
+
+/// Something that can touch something else.
+#[derive(Clone, Debug, PartialEq, Eq, Hash)]
+pub enum Body {
+    /// The manipulated object's footprint.
+    Object,
+    /// The robot's round body.
+    Robot,
+    /// One leg of the object, by index.
+    Leg(usize),
+    /// A room obstacle, by name.
+    Obstacle(String),
+    /// The room's walls.
+    Wall,
+}
+
+/// The room, as parry shapes, built once.
+pub struct RoomShapes {
+    walls: caster_scenario::Rect,
+    obstacles: Vec<(String, ConvexPolygon)>,
+}
+
+fn pv(v: Vec2<f64>) -> Vector {
+    Vector::new(v.x, v.y)
+}
+
+/// A parry pose from a planar pose (x, y, θ).
+pub fn pose(p: [f64; 3]) -> Pose {
+    Pose::new(Vector::new(p[0], p[1]), p[2])
+}
+
+/// A parry convex polygon from counter-clockwise vertices.
+pub fn polygon(points: &[[f64; 2]]) -> Option<ConvexPolygon> {
+    ConvexPolygon::from_convex_polyline_unmodified(points.iter().map(|p| Vector::new(p[0], p[1])).collect())
+}
+
+impl RoomShapes {
+    /// The room's parry shapes; `None` if an obstacle polygon is degenerate
+    /// (a validated room never is).
+    pub fn new(room: &Room) -> Option<Self> {
+        let obstacles = room
+            .obstacles
+            .iter()
+            .map(|o| polygon(&o.polygon).map(|p| (o.name.clone(), p)))
+            .collect::<Option<Vec<_>>>()?;
+        Some(RoomShapes {
+            walls: room.walls,
+            obstacles,
+        })
+    }
+
+    /// Everything in the room the polygon `shape` at `at` touches (or overlaps).
+    pub fn polygon_hits(&self, shape: &ConvexPolygon, at: [f64; 3]) -> Vec<Body> {
+        let p = pose(at);
+        let mut hits = Vec::new();
+        if shape.points().iter().any(|v| {
+            let w = p * *v;
+            let m = CONTACT_TOL;
+            !(self.walls.x_min + m < w.x
+                && w.x < self.walls.x_max - m
+                && self.walls.y_min + m < w.y
+                && w.y < self.walls.y_max - m)
+        }) {
+            hits.push(Body::Wall);
+        }
+        for (name, obstacle) in &self.obstacles {
+            if touches(&p, shape, obstacle) {
+                hits.push(Body::Obstacle(name.clone()));
+            }
+        }
+        hits
+    }
+
+    /// Everything in the room a disk of `radius` centred at `centre` touches.
+    pub fn disk_hits(&self, centre: Vec2<f64>, radius: f64) -> Vec<Body> {
+        let mut hits = Vec::new();
+        let w = &self.walls;
+        let r = radius + CONTACT_TOL;
+        if centre.x - r <= w.x_min || centre.x + r >= w.x_max || centre.y - r <= w.y_min || centre.y + r >= w.y_max {
+            hits.push(Body::Wall);
+        }
+        let p = Pose::new(pv(centre), 0.0);
+        let ball = Ball::new(radius);
+        for (name, obstacle) in &self.obstacles {
+            if touches(&p, &ball, obstacle) {
+                hits.push(Body::Obstacle(name.clone()));
+            }
+        }
+        hits
+    }
+}
+
+/// Separations up to this count as touching, as in scenario validation [m].
+const CONTACT_TOL: f64 = 1e-9;
+
+/// Whether two shapes touch or overlap, by parry's exact distance.
+fn touches(p1: &Pose, s1: &dyn parry2d_f64::shape::Shape, s2: &dyn parry2d_f64::shape::Shape) -> bool {
+    query::distance(p1, s1, &Pose::IDENTITY, s2).is_ok_and(|d| d.distance <= CONTACT_TOL)
+}
+
+/// Penetration of two disks: the unit normal from `a` to `b` and the depth,
+/// or `None` if they do not overlap. Parry's ball–ball contact.
+pub fn disk_contact(a: Vec2<f64>, ra: f64, b: Vec2<f64>, rb: f64) -> Option<(Vec2<f64>, f64)> {
+    let contact = query::contact(
+        &Pose::new(pv(a), 0.0),
+        &Ball::new(ra),
+        &Pose::new(pv(b), 0.0),
+        &Ball::new(rb),
+        0.0,
+    )
+    .ok()
+    .flatten()?;
+    (contact.dist < 0.0).then(|| (Vec2::new(contact.normal1.x, contact.normal1.y), -contact.dist))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use caster_scenario::{Obstacle, Rect};
+
+    fn room() -> RoomShapes {
+        let r = Room {
+            name: "t".into(),
+            walls: Rect {
+                x_min: 0.0,
+                x_max: 5.0,
+                y_min: 0.0,
+                y_max: 4.0,
+            },
+            obstacles: vec![Obstacle {
+                name: "box".into(),
+                polygon: vec![[2.0, 1.0], [3.0, 1.0], [3.0, 2.0], [2.0, 2.0]],
+            }],
+        };
+        RoomShapes::new(&r).expect("convex")
+    }
+
+    #[test]
+    fn touching_separated_and_overlapping_by_hand() {
+        let room = room();
+        let square = polygon(&[[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]]).expect("convex");
+        // Touching: right face at x = 2.0 exactly, the obstacle's left face.
+        assert_eq!(
+            room.polygon_hits(&square, [1.5, 1.5, 0.0]),
+            vec![Body::Obstacle("box".into())]
+        );
+        // Separated by 1 mm.
+        assert!(room.polygon_hits(&square, [1.499, 1.5, 0.0]).is_empty());
+        // Overlapping by 1 cm.
+        assert_eq!(
+            room.polygon_hits(&square, [1.51, 1.5, 0.0]),
+            vec![Body::Obstacle("box".into())]
+        );
+        // Rotated 45°: the corner reaches 0.5·√2 ≈ 0.7071 from the centre.
+        let q = std::f64::consts::FRAC_PI_4;
+        assert!(room.polygon_hits(&square, [2.0 - 0.7081, 1.5, q]).is_empty());
+        assert!(!room.polygon_hits(&square, [2.0 - 0.7061, 1.5, q]).is_empty());
+        // Walls: 1 mm inside is clear, touching x = 0 is a hit.
+        assert!(room.polygon_hits(&square, [0.501, 3.0, 0.0]).is_empty());
+        assert_eq!(room.polygon_hits(&square, [0.5, 3.0, 0.0]), vec![Body::Wall]);
+        // The robot disk.
+        assert!(room.disk_hits(Vec2::new(1.829, 1.5), 0.17).is_empty());
+        assert_eq!(
+            room.disk_hits(Vec2::new(1.83, 1.5), 0.17),
+            vec![Body::Obstacle("box".into())]
+        );
+        assert_eq!(room.disk_hits(Vec2::new(0.17, 3.0), 0.17), vec![Body::Wall]);
+    }
+
+    #[test]
+    fn disk_contact_depth_and_normal() {
+        assert!(disk_contact(Vec2::new(0.0, 0.0), 0.17, Vec2::new(0.2, 0.0), 0.02).is_none());
+        let (n, depth) = disk_contact(Vec2::new(0.0, 0.0), 0.17, Vec2::new(0.18, 0.0), 0.02).expect("overlap");
+        assert!((n - Vec2::new(1.0, 0.0)).norm() < 1e-12 && (depth - 0.01).abs() < 1e-12);
+    }
+}

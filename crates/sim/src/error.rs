@@ -1,0 +1,43 @@
+//! Typed errors of the simulator.
+
+/// What can stop a simulation from being built or stepped.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimError {
+    /// A configuration value is unusable.
+    #[error("simulator setting `{field}` is {value}: {reason}")]
+    Config {
+        /// The dotted field name.
+        field: &'static str,
+        /// The offending value.
+        value: f64,
+        /// Why it is rejected.
+        reason: &'static str,
+    },
+    /// The object description cannot be simulated.
+    #[error("object `{object}`: {reason}")]
+    Object {
+        /// The object's name.
+        object: String,
+        /// Why it cannot be simulated.
+        reason: String,
+    },
+    /// A learned-model plant was given unusable parameters.
+    #[error("model plant: {0}")]
+    Model(#[from] caster_model::ModelError),
+    /// An initial state is non-finite.
+    #[error("initial {what} {value:?} is not finite")]
+    Initial {
+        /// Which pose.
+        what: &'static str,
+        /// Its value.
+        value: [f64; 3],
+    },
+    /// A command is non-finite; the plant refuses it rather than guessing.
+    #[error("command v = {v}, ω = {omega} is not finite")]
+    Command {
+        /// Forward speed.
+        v: f64,
+        /// Turn rate.
+        omega: f64,
+    },
+}
