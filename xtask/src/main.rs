@@ -1,5 +1,7 @@
 //! `cargo xtask`: the project's runner for everything that touches files, the command line or plots.
 
+mod datasets;
+mod plot;
 mod scenarios;
 
 use clap::{Parser, Subcommand};
@@ -22,12 +24,35 @@ enum Task {
         #[arg(long, default_value = "scenarios")]
         dir: PathBuf,
     },
+    /// Regenerate the synthetic force/motion datasets from the scenario
+    /// objects, deterministically (see docs/datasets.md).
+    Datasets {
+        /// Verify the committed files instead of writing: fails naming the
+        /// first file that differs from what the generator makes.
+        #[arg(long)]
+        check: bool,
+        /// Also draw an SVG per object of a few trajectories and their forces.
+        #[arg(long)]
+        plot: bool,
+        /// The scenario folder.
+        #[arg(long, default_value = "scenarios")]
+        scenarios: PathBuf,
+        /// The datasets folder.
+        #[arg(long, default_value = "datasets")]
+        dir: PathBuf,
+    },
 }
 
 fn main() -> anyhow::Result<()> {
     let cli = Cli::parse();
     match cli.task {
         Task::Scenarios { dir } => scenarios::run(&workspace_path(dir)),
+        Task::Datasets {
+            check,
+            plot,
+            scenarios,
+            dir,
+        } => datasets::run(&workspace_path(scenarios), &workspace_path(dir), check, plot),
     }
 }
 

@@ -10,11 +10,11 @@ use caster_scenario::{
 };
 
 /// Everything in a scenarios directory, parsed and checked file by file.
-struct Loaded {
-    robot: Create2,
-    room: Room,
-    tasks: Vec<Task>,
-    objects: Vec<ObjectSpec>,
+pub(crate) struct Loaded {
+    pub(crate) robot: Create2,
+    pub(crate) room: Room,
+    pub(crate) tasks: Vec<Task>,
+    pub(crate) objects: Vec<ObjectSpec>,
 }
 
 /// Loads and validates `robot.toml`, `room.toml`, `tasks.toml` and
@@ -62,7 +62,7 @@ fn origin(dir: &Path, path: &Path) -> String {
     }
 }
 
-fn load(dir: &Path) -> Result<Loaded> {
+pub(crate) fn load(dir: &Path) -> Result<Loaded> {
     let file = |name: &str| {
         let path = dir.join(name);
         let origin = origin(dir, &path);

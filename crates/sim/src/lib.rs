@@ -13,6 +13,7 @@ pub mod body;
 pub mod collision;
 pub mod config;
 pub mod contact;
+pub mod dataset;
 pub mod error;
 pub mod filter;
 pub mod plant;

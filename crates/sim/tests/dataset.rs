@@ -1,0 +1,44 @@
+//! The recording protocol: deterministic per seed, trials of the documented length on graspable legs.
+
+use caster_scenario::{parse_object, parse_robot};
+use caster_sim::SimConfig;
+use caster_sim::dataset::{Protocol, collect};
+
+#[test]
+fn same_seed_gives_identical_recordings_and_another_seed_does_not() {
+    let spec = parse_object(
+        include_str!("../../../scenarios/objects/gray_chair.toml"),
+        "gray_chair.toml",
+    )
+    .expect("shipped");
+    let robot = parse_robot(include_str!("../../../scenarios/robot.toml"), "robot.toml").expect("shipped");
+    let protocol = Protocol {
+        trials: 4,
+        train: 3,
+        ..Protocol::PAPER
+    };
+    let config = SimConfig::default();
+    let a = collect(&spec, &robot, &config, &protocol, 99).expect("records");
+    let b = collect(&spec, &robot, &config, &protocol, 99).expect("records");
+    let c = collect(&spec, &robot, &config, &protocol, 100).expect("records");
+    assert_eq!(a, b);
+    assert_ne!(a, c);
+    for trial in &a {
+        let duration = trial.rows.last().map_or(0.0, |r| r.t);
+        assert!(
+            (protocol.min_duration..=protocol.max_duration).contains(&duration),
+            "{duration} s"
+        );
+        assert!(spec.legs[trial.leg].graspable);
+        for (k, row) in trial.rows.iter().enumerate() {
+            assert!((row.t - 0.1 * k as f64).abs() < 1e-9);
+            assert!(
+                row.force
+                    .iter()
+                    .chain(&row.object)
+                    .chain(&row.robot)
+                    .all(|v| v.is_finite())
+            );
+        }
+    }
+}

@@ -1,0 +1,248 @@
+//! `cargo xtask datasets`: regenerates (or, with `--check`, verifies) the synthetic force/motion recordings.
+
+use crate::scenarios;
+use anyhow::{Context, Result, bail};
+use caster_model::{Contact, ObjectSpec};
+use caster_sim::dataset::{Protocol, Trial, collect};
+use caster_sim::{PlantObject, SimConfig};
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::fs;
+use std::path::{Path, PathBuf};
+
+/// The base seed; each object's seed adds a hash of its name, so adding an
+/// object never changes another's data.
+pub const BASE_SEED: u64 = 2026;
+
+/// The CSV header, fixed by `docs/datasets.md`.
+pub const HEADER: &str = "t,leg,fx,fy,x,y,theta,robot_x,robot_y,robot_theta";
+
+/// FNV-1a, a stable hash that does not depend on the Rust version.
+fn fnv1a(s: &str) -> u64 {
+    s.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+    })
+}
+
+/// The seed of one object's recordings.
+pub fn object_seed(name: &str) -> u64 {
+    BASE_SEED.wrapping_add(fnv1a(name) % 1_000_000_007)
+}
+
+/// Every file of one object's dataset, by path relative to the datasets folder.
+fn render(
+    spec: &ObjectSpec,
+    config: &SimConfig,
+    protocol: &Protocol,
+    trials: &[Trial],
+    seed: u64,
+) -> Result<BTreeMap<PathBuf, String>> {
+    let mut files = BTreeMap::new();
+    let dir = PathBuf::from(&spec.name);
+    for (i, trial) in trials.iter().enumerate() {
+        let (split, k) = if i < protocol.train {
+            ("train", i)
+        } else {
+            ("test", i - protocol.train)
+        };
+        files.insert(dir.join(split).join(format!("{k:03}.csv")), csv(trial));
+    }
+    files.insert(dir.join("truth.toml"), truth(spec, config, protocol, trials, seed)?);
+    Ok(files)
+}
+
+fn csv(trial: &Trial) -> String {
+    let mut out = String::with_capacity(64 * (trial.rows.len() + 1));
+    out.push_str(HEADER);
+    out.push('\n');
+    for r in &trial.rows {
+        // Fixed decimals keep the files byte-for-byte reproducible and small:
+        // 0.1 mm and 1e-4 rad are below the motion-capture noise.
+        let _ = writeln!(
+            out,
+            "{:.1},{},{:.4},{:.4},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5}",
+            r.t, r.leg, r.force.x, r.force.y, r.object[0], r.object[1], r.object[2], r.robot[0], r.robot[1], r.robot[2]
+        );
+    }
+    out
+}
+
+fn truth(spec: &ObjectSpec, config: &SimConfig, protocol: &Protocol, trials: &[Trial], seed: u64) -> Result<String> {
+    let plant = PlantObject::from_spec(spec, config.gravity).with_context(|| format!("object `{}`", spec.name))?;
+    let mut t = String::new();
+    let _ = writeln!(
+        t,
+        "# Ground truth of the `{}` recordings: written by `cargo xtask datasets`; do not edit.",
+        spec.name
+    );
+    let _ = writeln!(
+        t,
+        "# Plant: the `hifi` contact simulator of crates/sim. Protocol: docs/datasets.md.\n"
+    );
+    let _ = writeln!(t, "object = \"{}\"\nseed = {seed}\nplant = \"hifi\"\n", spec.name);
+    let _ = writeln!(
+        t,
+        "[protocol]\ntrials = {}\ntrain = {}\ntest = {}",
+        protocol.trials,
+        protocol.train,
+        protocol.trials - protocol.train
+    );
+    let _ = writeln!(
+        t,
+        "min_duration = {:?}\nmax_duration = {:?}",
+        protocol.min_duration, protocol.max_duration
+    );
+    let _ = writeln!(
+        t,
+        "sample_rate_hz = {:?}\nforce_filter = \"butterworth order {} cutoff {:?} Hz, zero-phase\"\n",
+        1.0 / config.control_dt,
+        protocol.filter_order,
+        protocol.filter_cutoff_hz
+    );
+    let m = config.mocap;
+    let _ = writeln!(
+        t,
+        "[sensors]\nmocap_position_sd = {:?}\nmocap_angle_sd = {:?}\nmocap_latency = {:?}\nforce_noise_sd = {:?}\nwheel_speed_noise_sd = {:?}\n",
+        m.position_sd, m.angle_sd, m.latency, config.force_sensor.noise_sd, config.robot.wheel_noise_sd
+    );
+    let _ = writeln!(
+        t,
+        "[body]\nmass = {:?}\ninertia = {:?}\ncom = [{:?}, {:?}]\n",
+        spec.mass, spec.inertia, spec.com[0], spec.com[1]
+    );
+    for (leg, p) in spec.legs.iter().zip(&plant.legs) {
+        let _ = writeln!(
+            t,
+            "[[legs]]\nname = \"{}\"\nposition = [{:?}, {:?}]\nload = {:.4}",
+            leg.name, leg.position[0], leg.position[1], p.load
+        );
+        let contact = match leg.contact {
+            Contact::Wheel {
+                angle,
+                rolling,
+                lateral,
+            } => format!("{{ kind = \"wheel\", angle = {angle:?}, rolling = {rolling:?}, lateral = {lateral:?} }}"),
+            Contact::Caster {
+                trail,
+                rolling,
+                lateral,
+                swivel_damping,
+            } => format!(
+                "{{ kind = \"caster\", trail = {trail:?}, rolling = {rolling:?}, lateral = {lateral:?}, swivel_damping = {swivel_damping:?} }}"
+            ),
+            Contact::Glide { mu, viscous, v_reg } => {
+                format!("{{ kind = \"glide\", mu = {mu:?}, viscous = {viscous:?}, v_reg = {v_reg:?} }}")
+            }
+        };
+        let _ = writeln!(t, "contact = {contact}\n");
+    }
+    for (i, trial) in trials.iter().enumerate() {
+        let _ = writeln!(
+            t,
+            "[[trials]]\nindex = {i}\nseed = {}\nleg = {}\nmode = \"{}\"\napproach = {:.4}\nduration = {:.1}\n",
+            trial.seed,
+            trial.leg,
+            if trial.push { "push" } else { "pull" },
+            trial.approach,
+            trial.rows.last().map_or(0.0, |r| r.t)
+        );
+    }
+    Ok(t)
+}
+
+/// Generates every object's dataset in memory.
+fn generate(scenario_dir: &Path) -> Result<BTreeMap<PathBuf, String>> {
+    let loaded = scenarios::load(scenario_dir)?;
+    let config = SimConfig::default();
+    let protocol = Protocol::PAPER;
+    let mut files = BTreeMap::new();
+    for spec in &loaded.objects {
+        let seed = object_seed(&spec.name);
+        let trials = collect(spec, &loaded.robot, &config, &protocol, seed)
+            .with_context(|| format!("recording `{}`", spec.name))?;
+        files.extend(render(spec, &config, &protocol, &trials, seed)?);
+    }
+    Ok(files)
+}
+
+/// Every file under `dir` whose name ends in `.csv` or is `truth.toml`, relative to `dir`.
+fn existing(dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut found = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        let Ok(entries) = fs::read_dir(&d) else { continue };
+        for entry in entries {
+            let path = entry.with_context(|| format!("listing {}", d.display()))?.path();
+            if path.is_dir() {
+                stack.push(path);
+            } else if path.extension().is_some_and(|e| e == "csv")
+                || path.file_name().is_some_and(|n| n == "truth.toml")
+            {
+                found.push(path.strip_prefix(dir).unwrap_or(&path).to_path_buf());
+            }
+        }
+    }
+    found.sort();
+    Ok(found)
+}
+
+/// `cargo xtask datasets [--check] [--plot]`.
+pub fn run(scenario_dir: &Path, out_dir: &Path, check: bool, plot: bool) -> Result<()> {
+    let files = generate(scenario_dir)?;
+    if check {
+        for (rel, text) in &files {
+            let path = out_dir.join(rel);
+            let on_disk = fs::read_to_string(&path)
+                .with_context(|| format!("{} is missing: run `cargo xtask datasets`", path.display()))?;
+            if &on_disk != text {
+                let line = on_disk
+                    .lines()
+                    .zip(text.lines())
+                    .position(|(a, b)| a != b)
+                    .map_or(0, |i| i + 1);
+                bail!(
+                    "{} differs from what the generator makes (first at line {line}): run `cargo xtask datasets`",
+                    path.display()
+                );
+            }
+        }
+        for rel in existing(out_dir)? {
+            if !files.contains_key(&rel) {
+                bail!(
+                    "{} is not made by the generator: remove it or run `cargo xtask datasets`",
+                    out_dir.join(rel).display()
+                );
+            }
+        }
+        report(&format!("datasets: all {} files match the generator", files.len()));
+    } else {
+        for rel in existing(out_dir)? {
+            if !files.contains_key(&rel) {
+                fs::remove_file(out_dir.join(&rel)).with_context(|| format!("removing stale {}", rel.display()))?;
+            }
+        }
+        let mut bytes = 0;
+        for (rel, text) in &files {
+            let path = out_dir.join(rel);
+            if let Some(parent) = path.parent() {
+                fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
+            }
+            fs::write(&path, text).with_context(|| format!("writing {}", path.display()))?;
+            bytes += text.len();
+        }
+        report(&format!(
+            "datasets: wrote {} files, {:.2} MB",
+            files.len(),
+            bytes as f64 / 1e6
+        ));
+    }
+    if plot {
+        crate::plot::datasets(scenario_dir, out_dir)?;
+    }
+    Ok(())
+}
+
+#[allow(clippy::print_stdout)]
+fn report(line: &str) {
+    println!("{line}");
+}

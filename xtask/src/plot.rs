@@ -1,0 +1,145 @@
+//! SVG previews of the datasets: object and robot paths with orientation arrows, and the force over time.
+
+use anyhow::{Context, Result, anyhow};
+use plotters::prelude::*;
+use std::fs;
+use std::path::Path;
+
+/// How many trials of the training split each preview shows.
+const SHOWN: usize = 4;
+
+struct Rows {
+    t: Vec<f64>,
+    fx: Vec<f64>,
+    fy: Vec<f64>,
+    object: Vec<[f64; 3]>,
+    robot: Vec<[f64; 3]>,
+}
+
+fn read_csv(path: &Path) -> Result<Rows> {
+    let text = fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut rows = Rows {
+        t: vec![],
+        fx: vec![],
+        fy: vec![],
+        object: vec![],
+        robot: vec![],
+    };
+    for (n, line) in text.lines().enumerate().skip(1) {
+        let v: Vec<f64> = line
+            .split(',')
+            .map(|f| f.parse::<f64>())
+            .collect::<Result<_, _>>()
+            .with_context(|| format!("{}:{}: not a row of numbers", path.display(), n + 1))?;
+        if v.len() != 10 {
+            return Err(anyhow!("{}:{}: {} fields, expected 10", path.display(), n + 1, v.len()));
+        }
+        rows.t.push(v[0]);
+        rows.fx.push(v[2]);
+        rows.fy.push(v[3]);
+        rows.object.push([v[4], v[5], v[6]]);
+        rows.robot.push([v[7], v[8], v[9]]);
+    }
+    Ok(rows)
+}
+
+/// Writes `<datasets>/<object>/preview.svg` for every object folder.
+pub fn datasets(_scenarios: &Path, dir: &Path) -> Result<()> {
+    let mut objects: Vec<_> = fs::read_dir(dir)
+        .with_context(|| format!("cannot list {}", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.join("train").is_dir())
+        .collect();
+    objects.sort();
+    for object in objects {
+        let trials = (0..SHOWN)
+            .map(|k| read_csv(&object.join("train").join(format!("{k:03}.csv"))))
+            .collect::<Result<Vec<_>>>()?;
+        let out = object.join("preview.svg");
+        let name = object
+            .file_name()
+            .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+        draw(&out, &name, &trials).map_err(|e| anyhow!("drawing {}: {e}", out.display()))?;
+    }
+    Ok(())
+}
+
+fn draw(out: &Path, name: &str, trials: &[Rows]) -> Result<(), Box<dyn std::error::Error>> {
+    let root = SVGBackend::new(out, (1200, 600)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (left, right) = root.split_horizontally(600);
+    let all = trials.iter().flat_map(|r| r.object.iter().chain(&r.robot));
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for p in all {
+        (x0, x1, y0, y1) = (x0.min(p[0]), x1.max(p[0]), y0.min(p[1]), y1.max(p[1]));
+    }
+    let span = (x1 - x0).max(y1 - y0) / 2.0 + 0.2;
+    let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
+    let mut paths = ChartBuilder::on(&left)
+        .caption(
+            format!("{name}: object (solid) and robot (dashed) paths [m]"),
+            ("sans-serif", 16),
+        )
+        .margin(10)
+        .x_label_area_size(30)
+        .y_label_area_size(40)
+        .build_cartesian_2d(cx - span..cx + span, cy - span..cy + span)?;
+    paths.configure_mesh().draw()?;
+    let mut forces = ChartBuilder::on(&right)
+        .caption(
+            "force on the leg, world frame: fx (solid), fy (dashed) [N]",
+            ("sans-serif", 16),
+        )
+        .margin(10)
+        .x_label_area_size(30)
+        .y_label_area_size(40)
+        .build_cartesian_2d(
+            0.0..trials.iter().flat_map(|r| r.t.last()).fold(1.0_f64, |a, &b| a.max(b)),
+            trials
+                .iter()
+                .flat_map(|r| r.fx.iter().chain(&r.fy))
+                .fold(-1.0_f64, |a, &b| a.min(b))
+                - 0.5
+                ..trials
+                    .iter()
+                    .flat_map(|r| r.fx.iter().chain(&r.fy))
+                    .fold(1.0_f64, |a, &b| a.max(b))
+                    + 0.5,
+        )?;
+    forces.configure_mesh().x_desc("t [s]").draw()?;
+    for (i, r) in trials.iter().enumerate() {
+        let color = Palette99::pick(i).to_rgba();
+        paths.draw_series(LineSeries::new(
+            r.object.iter().map(|p| (p[0], p[1])),
+            color.stroke_width(2),
+        ))?;
+        paths.draw_series(DashedLineSeries::new(
+            r.robot.iter().map(|p| (p[0], p[1])),
+            4,
+            4,
+            color.stroke_width(1),
+        ))?;
+        // Orientation arrows every 10 samples: the object frame's +y ("forward").
+        for p in r.object.iter().step_by(10) {
+            let (s, c) = p[2].sin_cos();
+            let tip = (p[0] - 0.12 * s, p[1] + 0.12 * c);
+            paths.draw_series(std::iter::once(PathElement::new(
+                vec![(p[0], p[1]), tip],
+                color.stroke_width(2),
+            )))?;
+            paths.draw_series(std::iter::once(Circle::new(tip, 2, color.filled())))?;
+        }
+        forces.draw_series(LineSeries::new(
+            r.t.iter().copied().zip(r.fx.iter().copied()),
+            color.stroke_width(2),
+        ))?;
+        forces.draw_series(DashedLineSeries::new(
+            r.t.iter().copied().zip(r.fy.iter().copied()),
+            4,
+            4,
+            color.stroke_width(1),
+        ))?;
+    }
+    root.present()?;
+    Ok(())
+}
