@@ -4,7 +4,7 @@ use crate::scenarios;
 use anyhow::{Context, Result, bail};
 use caster_model::{Contact, ObjectSpec};
 use caster_sim::dataset::{Protocol, Trial, collect};
-use caster_sim::{PlantObject, SimConfig};
+use caster_sim::{Plant, PlantObject, SimConfig, physics_substeps};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::fs;
@@ -151,18 +151,42 @@ fn truth(spec: &ObjectSpec, config: &SimConfig, protocol: &Protocol, trials: &[T
 }
 
 /// Generates every object's dataset in memory.
-fn generate(scenario_dir: &Path) -> Result<BTreeMap<PathBuf, String>> {
+fn generate(scenario_dir: &Path) -> Result<(BTreeMap<PathBuf, String>, Vec<String>)> {
     let loaded = scenarios::load(scenario_dir)?;
     let config = SimConfig::default();
     let protocol = Protocol::PAPER;
     let mut files = BTreeMap::new();
+    let mut summaries = Vec::new();
     for spec in &loaded.objects {
         let seed = object_seed(&spec.name);
         let trials = collect(spec, &loaded.robot, &config, &protocol, seed)
             .with_context(|| format!("recording `{}`", spec.name))?;
         files.extend(render(spec, &config, &protocol, &trials, seed)?);
+        let plant = PlantObject::from_spec(spec, config.gravity).with_context(|| format!("object `{}`", spec.name))?;
+        let physics_dt = config.control_dt / f64::from(physics_substeps(&plant, &Plant::Hifi, &config));
+        summaries.push(summary(&spec.name, seed, physics_dt, &trials));
     }
-    Ok(files)
+    Ok((files, summaries))
+}
+
+/// One line of the summary table.
+fn summary(name: &str, seed: u64, physics_dt: f64, trials: &[Trial]) -> String {
+    let pushes = trials.iter().filter(|t| t.push).count();
+    let durations: Vec<f64> = trials.iter().map(|t| t.rows.last().map_or(0.0, |r| r.t)).collect();
+    let min = durations.iter().copied().fold(f64::INFINITY, f64::min);
+    let max = durations.iter().copied().fold(0.0, f64::max);
+    let mean = durations.iter().sum::<f64>() / durations.len().max(1) as f64;
+    // A trial's seed is base + 1000 i + attempt, so its attempt number is recoverable.
+    let redrawn: u64 = trials
+        .iter()
+        .enumerate()
+        .map(|(i, t)| t.seed.wrapping_sub(seed).wrapping_sub(1000 * i as u64))
+        .sum();
+    format!(
+        "{name:<12} {seed:<11} {pushes:>4}  {:>4}  {min:>6.1} / {mean:>4.1} / {max:>4.1}        {redrawn:>4}             {:.3}",
+        trials.len() - pushes,
+        physics_dt * 1e3
+    )
 }
 
 /// Every file under `dir` whose name ends in `.csv` or is `truth.toml`, relative to `dir`.
@@ -188,7 +212,11 @@ fn existing(dir: &Path) -> Result<Vec<PathBuf>> {
 
 /// `cargo xtask datasets [--check] [--plot]`.
 pub fn run(scenario_dir: &Path, out_dir: &Path, check: bool, plot: bool) -> Result<()> {
-    let files = generate(scenario_dir)?;
+    let (files, summaries) = generate(scenario_dir)?;
+    report("object       seed        push  pull  duration min/mean/max [s]  redrawn attempts  physics dt [ms]");
+    for line in &summaries {
+        report(line);
+    }
     if check {
         for (rel, text) in &files {
             let path = out_dir.join(rel);

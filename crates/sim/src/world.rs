@@ -131,12 +131,8 @@ pub struct Sim {
 }
 
 impl Sim {
-    /// A simulation of `spec` in `room`, both at rest at the given poses.
-    ///
-    /// The physics substep is the largest that divides the control period,
-    /// is at most `max_physics_dt`, and keeps h·k ≤ 0.5 for the stiffest
-    /// contact rate k, so the explicit integration of the contacts stays
-    /// well inside its stability bound.
+    /// A simulation of `spec` in `room`, both at rest at the given poses,
+    /// with the physics substep of [`physics_substeps`].
     pub fn new(
         spec: &ObjectSpec,
         robot: &Create2,
@@ -162,13 +158,7 @@ impl Sim {
         };
         let footprint = polygon(&object.footprint).ok_or_else(|| bad_geometry("its footprint is degenerate"))?;
         let room_shapes = RoomShapes::new(room).ok_or_else(|| bad_geometry("the room has a degenerate obstacle"))?;
-        let rate = match plant {
-            Plant::Hifi => object.stiffness_rate(),
-            Plant::Model { .. } => 0.0,
-        };
-        let grasp_rate = config.grasp.damping / spec.mass.min(config.robot.mass);
-        let h_max = config.max_physics_dt.min(0.5 / rate.max(grasp_rate).max(1e-9));
-        let substeps = (config.control_dt / h_max).ceil().max(1.0) as u32;
+        let substeps = physics_substeps(&object, &plant, &config);
         let h = config.control_dt / f64::from(substeps);
         let obj = match plant {
             Plant::Hifi => ObjectState::Hifi(object.at_rest(object_pose)),
@@ -540,6 +530,20 @@ impl Sim {
             grasped: self.grasped,
         }
     }
+}
+
+/// Physics substeps per control period: the fewest that keep the substep at
+/// most `max_physics_dt` and h·k ≤ 0.5 for the stiffest rate k of the floor
+/// contacts (`hifi` only) and of the grasp damper, so the explicit
+/// integration stays well inside its stability bound.
+pub fn physics_substeps(object: &PlantObject, plant: &Plant, config: &SimConfig) -> u32 {
+    let rate = match plant {
+        Plant::Hifi => object.stiffness_rate(),
+        Plant::Model { .. } => 0.0,
+    };
+    let grasp_rate = config.grasp.damping / object.mass.min(config.robot.mass);
+    let h_max = config.max_physics_dt.min(0.5 / rate.max(grasp_rate).max(1e-9));
+    (config.control_dt / h_max).ceil().max(1.0) as u32
 }
 
 fn zero_normal() -> Normal<f64> {

@@ -378,3 +378,34 @@ fn model_plant_moves_by_the_learned_model() {
         .expect("negative mass");
     assert!(err.to_string().contains("`m`"), "{err}");
 }
+
+#[test]
+fn motion_capture_latency_reports_the_pose_of_one_period_ago() {
+    let robot = robot();
+    let spec = walker();
+    let mut config = quiet();
+    config.mocap.latency = 0.1;
+    let mut sim = Sim::new(
+        &spec,
+        &robot,
+        &open_room(),
+        Plant::Hifi,
+        config,
+        [0.0, 0.0, 0.0],
+        [1.0, 1.0, 0.0],
+        2,
+    )
+    .expect("valid");
+    let mut previous = sim.truth().robot_pose;
+    for _ in 0..10 {
+        let obs = sim.step(Twist { v: 0.3, omega: 0.3 }, Gripper::Open).expect("finite");
+        for k in 0..3 {
+            assert!(
+                (obs.robot_pose[k] - previous[k]).abs() < 1e-12,
+                "{:?} vs {previous:?}",
+                obs.robot_pose
+            );
+        }
+        previous = sim.truth().robot_pose;
+    }
+}
