@@ -159,7 +159,7 @@ fn generate(scenario_dir: &Path) -> Result<(BTreeMap<PathBuf, String>, Vec<Strin
     let mut summaries = Vec::new();
     for spec in &loaded.objects {
         let seed = object_seed(&spec.name);
-        let trials = collect(spec, &loaded.robot, &config, &protocol, seed)
+        let trials = collect(spec, &loaded.robot, &config, Plant::Hifi, &protocol, seed)
             .with_context(|| format!("recording `{}`", spec.name))?;
         files.extend(render(spec, &config, &protocol, &trials, seed)?);
         let plant = PlantObject::from_spec(spec, config.gravity).with_context(|| format!("object `{}`", spec.name))?;

@@ -56,8 +56,11 @@ pub struct Mocap {
 /// The one-axis force sensor on the gripper.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ForceSensor {
-    /// Noise standard deviation [N].
+    /// Noise standard deviation, per measured axis [N].
     pub noise_sd: f64,
+    /// Whether it also measures across the gripper axis (a two-axis sensor).
+    /// The paper's robot had a one-axis sensor, so this is `false` by default.
+    pub lateral: bool,
 }
 
 /// Everything about the plant that is not the object or the room.
@@ -113,7 +116,10 @@ impl Default for SimConfig {
                 angle_sd: 0.005,
                 latency: 0.0,
             },
-            force_sensor: ForceSensor { noise_sd: 0.2 },
+            force_sensor: ForceSensor {
+                noise_sd: 0.2,
+                lateral: false,
+            },
         }
     }
 }

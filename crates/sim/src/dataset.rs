@@ -90,7 +90,9 @@ pub fn lab() -> Room {
     }
 }
 
-/// Records all trials of one object. Trial `i` uses leg `i mod n` of the
+/// Records all trials of one object on `plant` (the datasets use
+/// `Plant::Hifi`; a `Plant::Model` makes data whose true parameters are
+/// known, for recovery tests). Trial `i` uses leg `i mod n` of the
 /// `n` graspable legs and the seed `seed + 1000 i + attempt`; an attempt is
 /// redrawn when the grasp slips (or anything hits a wall) before
 /// `min_duration`.
@@ -98,6 +100,7 @@ pub fn collect(
     spec: &ObjectSpec,
     robot: &Create2,
     config: &SimConfig,
+    plant: Plant,
     protocol: &Protocol,
     seed: u64,
 ) -> Result<Vec<Trial>, SimError> {
@@ -118,7 +121,7 @@ pub fn collect(
         let mut kept = None;
         for attempt in 0..protocol.max_attempts {
             let trial_seed = seed.wrapping_add(1000 * i as u64 + attempt as u64);
-            if let Some(trial) = record_trial(spec, robot, config, protocol, &filter, &room, leg, trial_seed)? {
+            if let Some(trial) = record_trial(spec, robot, config, plant, protocol, &filter, &room, leg, trial_seed)? {
                 kept = Some(trial);
                 break;
             }
@@ -149,6 +152,7 @@ fn record_trial(
     spec: &ObjectSpec,
     robot: &Create2,
     config: &SimConfig,
+    plant: Plant,
     protocol: &Protocol,
     filter: &Butterworth,
     room: &Room,
@@ -203,16 +207,7 @@ fn record_trial(
         wrap_angle(theta0 + heading),
     ];
 
-    let mut sim = Sim::new(
-        spec,
-        robot,
-        room,
-        Plant::Hifi,
-        *config,
-        [0.0, 0.0, theta0],
-        robot_pose,
-        seed,
-    )?;
+    let mut sim = Sim::new(spec, robot, room, plant, *config, [0.0, 0.0, theta0], robot_pose, seed)?;
     let first = sim.step(Twist { v: 0.0, omega: 0.0 }, Gripper::Close)?;
     if first.grasped != Some(leg) {
         return Ok(None);
@@ -235,21 +230,27 @@ fn record_trial(
     if kept + 1e-9 < protocol.min_duration {
         return Ok(None);
     }
-    let axial: Vec<f64> = observations.iter().map(|o| o.axial_force).collect();
-    let smooth = filter.filtfilt(&axial).map_err(|e| SimError::Object {
-        object: spec.name.clone(),
-        reason: format!("force filter: {e}"),
-    })?;
+    let smooth = |series: Vec<f64>| {
+        filter.filtfilt(&series).map_err(|e| SimError::Object {
+            object: spec.name.clone(),
+            reason: format!("force filter: {e}"),
+        })
+    };
+    let axial = smooth(observations.iter().map(|o| o.axial_force).collect())?;
+    let lateral = match config.force_sensor.lateral {
+        true => smooth(observations.iter().map(|o| o.lateral_force.unwrap_or(0.0)).collect())?,
+        false => vec![0.0; observations.len()],
+    };
     let rows = observations
         .iter()
-        .zip(smooth)
+        .zip(axial.iter().zip(&lateral))
         .enumerate()
-        .map(|(k, (o, f))| {
+        .map(|(k, (o, (&f, &l)))| {
             let (s, c) = o.robot_pose[2].sin_cos();
             Row {
                 t: k as f64 * config.control_dt,
                 leg,
-                force: Vec2::new(c * f, s * f),
+                force: Vec2::new(c * f - s * l, s * f + c * l),
                 object: o.object_pose,
                 robot: o.robot_pose,
             }

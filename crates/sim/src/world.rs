@@ -74,6 +74,9 @@ pub struct Observation {
     pub robot_pose: [f64; 3],
     /// Force sensor: force on the leg along the gripper axis, push positive [N].
     pub axial_force: f64,
+    /// Force on the leg across the gripper axis, positive to the robot's left
+    /// [N], if the sensor measures it (`ForceSensor::lateral`).
+    pub lateral_force: Option<f64>,
     /// The leg held, if any.
     pub grasped: Option<usize>,
 }
@@ -520,13 +523,20 @@ impl Sim {
         };
         let object_pose = noisy(object_pose, &mut self.rng);
         let robot_pose = noisy(robot_pose, &mut self.rng);
-        let axial = self.robot.gripper_force(self.bot.theta, self.grasp_force).axial;
-        let axial_force = axial + self.gaussian(self.config.force_sensor.noise_sd);
+        let split = self.robot.gripper_force(self.bot.theta, self.grasp_force);
+        let sd = self.config.force_sensor.noise_sd;
+        let axial_force = split.axial + self.gaussian(sd);
+        let lateral_force = self
+            .config
+            .force_sensor
+            .lateral
+            .then(|| split.lateral + self.gaussian(sd));
         Observation {
             t: self.t,
             object_pose,
             robot_pose,
             axial_force,
+            lateral_force,
             grasped: self.grasped,
         }
     }

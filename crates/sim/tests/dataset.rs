@@ -1,8 +1,8 @@
 //! The recording protocol: deterministic per seed, trials of the documented length on graspable legs.
 
 use caster_scenario::{parse_object, parse_robot};
-use caster_sim::SimConfig;
 use caster_sim::dataset::{Protocol, collect};
+use caster_sim::{Plant, SimConfig};
 
 #[test]
 fn same_seed_gives_identical_recordings_and_another_seed_does_not() {
@@ -18,9 +18,9 @@ fn same_seed_gives_identical_recordings_and_another_seed_does_not() {
         ..Protocol::PAPER
     };
     let config = SimConfig::default();
-    let a = collect(&spec, &robot, &config, &protocol, 99).expect("records");
-    let b = collect(&spec, &robot, &config, &protocol, 99).expect("records");
-    let c = collect(&spec, &robot, &config, &protocol, 100).expect("records");
+    let a = collect(&spec, &robot, &config, Plant::Hifi, &protocol, 99).expect("records");
+    let b = collect(&spec, &robot, &config, Plant::Hifi, &protocol, 99).expect("records");
+    let c = collect(&spec, &robot, &config, Plant::Hifi, &protocol, 100).expect("records");
     assert_eq!(a, b);
     assert_ne!(a, c);
     for trial in &a {
