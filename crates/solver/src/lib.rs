@@ -1,3 +1,27 @@
-//! Mixed-integer convex MPC with Big-M polygon obstacles, solved by branch and bound.
+//! Mixed-integer convex MPC for moving a legged object (or the robot) among polygon obstacles.
 //!
-//! Empty until the solver issue lands: this crate exports nothing yet.
+//! The paper's problems (`opt_manipulate`, `opt_motion`, `nominal_traj`) are
+//! built as MIQPs: Big-M "outside at least one side" rows for every parry2d
+//! polygon, inflated by the planned body's clearance, with M from the
+//! variable bounds and a presolve that drops unreachable sides. They are
+//! solved by our own branch and bound over Clarabel relaxations, which
+//! reports its outcome as an explicit [`Status`]. Any problem can be written
+//! as free MPS for Gurobi or SCIP to check. See `docs/solver.md`.
+
+pub mod bnb;
+pub mod error;
+pub mod miqp;
+pub mod mpc;
+pub mod mps;
+pub mod node;
+pub mod obstacles;
+
+pub use bnb::{BnbSettings, Solution, Stats, Status, solve};
+pub use error::SolverError;
+pub use miqp::{Miqp, Row, Sense};
+pub use mpc::{
+    Built, ForceLimits, Horizon, ManipulationProblem, MotionProblem, Plan, Scene, WarmStart, Weights, nominal_traj,
+    opt_manipulate, opt_motion,
+};
+pub use node::{ClarabelNode, NodeSolution, NodeSolver, NodeStatus};
+pub use obstacles::{Bounds, HalfSpaces, Obstacle, Presolve, SideKey, inflate};

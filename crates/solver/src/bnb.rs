@@ -1,0 +1,367 @@
+//! Branch and bound over the binaries: depth-first until an incumbent exists, then best-bound;
+//! most-fractional branching; pruning by bound within a relative gap.
+
+use crate::error::SolverError;
+use crate::miqp::Miqp;
+use crate::node::{NodeSolver, NodeStatus};
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+use std::time::{Duration, Instant};
+
+/// How the search runs; build with [`BnbSettings::new`] and the `with_*`
+/// methods, which validate.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BnbSettings {
+    gap_rel: f64,
+    gap_abs: f64,
+    node_limit: usize,
+    time_limit: Duration,
+    integrality_tol: f64,
+}
+
+impl Default for BnbSettings {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl BnbSettings {
+    /// Relative gap 1e-4, absolute gap 1e-9, 20 000 nodes, 10 s, integrality 1e-5.
+    pub fn new() -> Self {
+        BnbSettings {
+            gap_rel: 1e-4,
+            gap_abs: 1e-9,
+            node_limit: 20_000,
+            time_limit: Duration::from_secs(10),
+            integrality_tol: 1e-5,
+        }
+    }
+
+    /// The relative optimality gap at which a node is pruned, in [0, 1).
+    pub fn with_gap(mut self, rel: f64, abs: f64) -> Result<Self, SolverError> {
+        if !(rel.is_finite() && (0.0..1.0).contains(&rel) && abs.is_finite() && abs >= 0.0) {
+            return Err(SolverError::Settings(format!(
+                "gap must be finite, rel in [0, 1), abs ≥ 0: got {rel}, {abs}"
+            )));
+        }
+        self.gap_rel = rel;
+        self.gap_abs = abs;
+        Ok(self)
+    }
+
+    /// The most relaxations to solve, at least 1.
+    pub fn with_node_limit(mut self, nodes: usize) -> Result<Self, SolverError> {
+        if nodes == 0 {
+            return Err(SolverError::Settings("node limit must be at least 1".into()));
+        }
+        self.node_limit = nodes;
+        Ok(self)
+    }
+
+    /// The wall-clock limit, positive.
+    pub fn with_time_limit(mut self, limit: Duration) -> Result<Self, SolverError> {
+        if limit.is_zero() {
+            return Err(SolverError::Settings("time limit must be positive".into()));
+        }
+        self.time_limit = limit;
+        Ok(self)
+    }
+
+    /// The relative optimality gap.
+    pub fn gap_rel(&self) -> f64 {
+        self.gap_rel
+    }
+}
+
+/// How a solve ended.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Status {
+    /// The incumbent is optimal within the gap.
+    Optimal,
+    /// Stopped by a limit (or by relaxations that failed) with an incumbent
+    /// whose relative gap to the best bound is `gap` (infinite if a failed
+    /// relaxation left part of the tree without a bound).
+    Feasible {
+        /// (incumbent − bound) / max(|incumbent|, 1).
+        gap: f64,
+    },
+    /// Proved infeasible.
+    Infeasible,
+    /// Node limit reached without an incumbent.
+    NodeLimit,
+    /// Time limit reached without an incumbent.
+    TimeLimit,
+    /// Relaxations failed where it mattered and no incumbent was found.
+    NumericalFailure,
+}
+
+/// What the search did.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Stats {
+    /// Nodes taken from the tree (each one relaxation).
+    pub nodes: usize,
+    /// Relaxations solved, warm start included.
+    pub qp_solves: usize,
+    /// Interior-point iterations over all relaxations.
+    pub iterations: u64,
+    /// Relaxations that failed (neither solved nor proved infeasible).
+    pub failed_relaxations: usize,
+    /// Whether the warm start gave the first incumbent.
+    pub warm_start_used: bool,
+    /// Time in relaxations.
+    pub qp_time: Duration,
+    /// Total time.
+    pub total_time: Duration,
+}
+
+/// The result of [`solve`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct Solution {
+    /// How it ended.
+    pub status: Status,
+    /// The best point found (binaries exactly 0 or 1), if any.
+    pub x: Option<Vec<f64>>,
+    /// Its objective (infinite if none).
+    pub objective: f64,
+    /// The best lower bound proved.
+    pub bound: f64,
+    /// Statistics.
+    pub stats: Stats,
+}
+
+struct Node {
+    /// (binary variable, fixed value).
+    fixed: Vec<(usize, f64)>,
+    /// The parent relaxation's bound.
+    bound: f64,
+}
+
+impl PartialEq for Node {
+    fn eq(&self, other: &Self) -> bool {
+        self.bound == other.bound
+    }
+}
+impl Eq for Node {}
+impl PartialOrd for Node {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl Ord for Node {
+    /// Reversed, so the max-heap pops the smallest bound.
+    fn cmp(&self, other: &Self) -> Ordering {
+        other.bound.total_cmp(&self.bound)
+    }
+}
+
+/// Solves `problem` to optimality within the gap. `warm` is an assignment of
+/// (some) binaries, e.g. the previous MPC solution shifted: it is completed by
+/// one relaxation with those binaries fixed, and if that is integral it is
+/// the first incumbent. It can only save work: pruning uses the bound, so
+/// the optimum found does not depend on it.
+pub fn solve(
+    problem: &Miqp,
+    node_solver: &mut dyn NodeSolver,
+    settings: &BnbSettings,
+    warm: Option<&[(usize, f64)]>,
+) -> Result<Solution, SolverError> {
+    let start = Instant::now();
+    problem.check().map_err(SolverError::Problem)?;
+    let mut stats = Stats::default();
+    let mut best: Option<(Vec<f64>, f64)> = None;
+    if problem.infeasible.is_some() {
+        return Ok(Solution {
+            status: Status::Infeasible,
+            x: None,
+            objective: f64::INFINITY,
+            bound: f64::INFINITY,
+            stats,
+        });
+    }
+    let tol = settings.integrality_tol;
+    let is_binary: Vec<bool> = {
+        let mut v = vec![false; problem.n_vars()];
+        for &b in &problem.binaries {
+            v[b] = true;
+        }
+        v
+    };
+    let mut relax = |fixed: &[(usize, f64)], stats: &mut Stats| {
+        let (mut lb, mut ub) = (problem.lb.clone(), problem.ub.clone());
+        for &(j, v) in fixed {
+            lb[j] = v;
+            ub[j] = v;
+        }
+        let t = Instant::now();
+        let sol = node_solver.solve(problem, &lb, &ub);
+        stats.qp_time += t.elapsed();
+        stats.qp_solves += 1;
+        stats.iterations += u64::from(sol.iterations);
+        if matches!(sol.status, NodeStatus::Failed(_)) {
+            stats.failed_relaxations += 1;
+        }
+        sol
+    };
+    // The most fractional binary of x, or None if all are integral.
+    let fractional = |x: &[f64]| {
+        problem
+            .binaries
+            .iter()
+            .map(|&b| (b, (x[b] - x[b].round()).abs()))
+            .filter(|&(_, f)| f > tol)
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(b, _)| b)
+    };
+    let rounded = |x: &[f64]| -> Vec<f64> {
+        x.iter()
+            .enumerate()
+            .map(|(i, &v)| if is_binary[i] { v.round() } else { v })
+            .collect()
+    };
+
+    if let Some(warm) = warm {
+        let fixed: Vec<(usize, f64)> = warm
+            .iter()
+            .filter(|(j, _)| is_binary.get(*j) == Some(&true))
+            .map(|&(j, v)| (j, v.round().clamp(0.0, 1.0)))
+            .collect();
+        let sol = relax(&fixed, &mut stats);
+        if matches!(sol.status, NodeStatus::Solved | NodeStatus::Inaccurate) && fractional(&sol.x).is_none() {
+            best = Some((rounded(&sol.x), sol.objective));
+            stats.warm_start_used = true;
+        }
+    }
+
+    let threshold = |incumbent: f64| incumbent - settings.gap_abs.max(settings.gap_rel * incumbent.abs());
+    let mut depth_first: Vec<Node> = vec![Node {
+        fixed: Vec::new(),
+        bound: f64::NEG_INFINITY,
+    }];
+    let mut best_first: BinaryHeap<Node> = BinaryHeap::new();
+    let mut unresolved = false;
+    let mut limit: Option<Status> = None;
+    loop {
+        // Depth-first while there is no incumbent; best-bound after.
+        if best.is_some() && !depth_first.is_empty() {
+            best_first.extend(depth_first.drain(..));
+        }
+        let node = match depth_first.pop().or_else(|| best_first.pop()) {
+            Some(n) => n,
+            None => break,
+        };
+        if let Some((_, inc)) = &best
+            && node.bound >= threshold(*inc)
+        {
+            continue;
+        }
+        if stats.nodes >= settings.node_limit {
+            limit = Some(Status::NodeLimit);
+            best_first.push(node);
+            break;
+        }
+        if start.elapsed() >= settings.time_limit {
+            limit = Some(Status::TimeLimit);
+            best_first.push(node);
+            break;
+        }
+        stats.nodes += 1;
+        let sol = relax(&node.fixed, &mut stats);
+        let unfixed = || {
+            problem
+                .binaries
+                .iter()
+                .copied()
+                .find(|b| !node.fixed.iter().any(|(j, _)| j == b))
+        };
+        let (branch_on, bound) = match sol.status {
+            NodeStatus::Infeasible => continue,
+            NodeStatus::Failed(_) => match unfixed() {
+                // No bound here, but the children cover this node, so
+                // branching on any free binary loses nothing.
+                Some(b) => (b, node.bound),
+                None => {
+                    unresolved = true;
+                    continue;
+                }
+            },
+            NodeStatus::Solved | NodeStatus::Inaccurate => {
+                let bound = sol.bound.max(node.bound);
+                if let Some((_, inc)) = &best
+                    && bound >= threshold(*inc)
+                {
+                    continue;
+                }
+                match fractional(&sol.x) {
+                    None => {
+                        let x = rounded(&sol.x);
+                        let obj = problem.objective(&x);
+                        if best.as_ref().is_none_or(|(_, inc)| obj < *inc) {
+                            best = Some((x, obj));
+                        }
+                        continue;
+                    }
+                    Some(b) => (b, bound),
+                }
+            }
+        };
+        // Children: the side nearer the relaxation's value is explored first.
+        let value = sol.x.get(branch_on).copied().unwrap_or(0.5);
+        let first = if value >= 0.5 { 1.0 } else { 0.0 };
+        for v in [1.0 - first, first] {
+            let mut fixed = node.fixed.clone();
+            fixed.push((branch_on, v));
+            let child = Node { fixed, bound };
+            if best.is_some() {
+                best_first.push(child);
+            } else {
+                depth_first.push(child);
+            }
+        }
+    }
+    stats.total_time = start.elapsed();
+    let open_bound = best_first
+        .iter()
+        .chain(&depth_first)
+        .map(|n| n.bound)
+        .fold(f64::INFINITY, f64::min);
+    Ok(match best {
+        Some((x, obj)) => {
+            let bound = open_bound.min(obj);
+            let status = if limit.is_none() && !unresolved {
+                Status::Optimal
+            } else {
+                let gap = if unresolved {
+                    f64::INFINITY
+                } else {
+                    (obj - bound).max(0.0) / obj.abs().max(1.0)
+                };
+                if gap <= settings.gap_rel {
+                    Status::Optimal
+                } else {
+                    Status::Feasible { gap }
+                }
+            };
+            Solution {
+                status,
+                x: Some(x),
+                objective: obj,
+                bound,
+                stats,
+            }
+        }
+        None => {
+            let status = match limit {
+                Some(s) => s,
+                None if unresolved => Status::NumericalFailure,
+                None => Status::Infeasible,
+            };
+            Solution {
+                status,
+                x: None,
+                objective: f64::INFINITY,
+                bound: open_bound,
+                stats,
+            }
+        }
+    })
+}

@@ -1,0 +1,183 @@
+//! A mixed-integer quadratic program in one plain form: ½xᵀPx + qᵀx + c over bounded variables,
+//! some binary, subject to sparse linear rows.
+
+/// The sense of a linear row.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Sense {
+    /// a·x = rhs.
+    Eq,
+    /// a·x ≤ rhs.
+    Le,
+    /// a·x ≥ rhs.
+    Ge,
+}
+
+/// One sparse linear row.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Row {
+    /// Name, for export and messages.
+    pub name: String,
+    /// (variable index, coefficient), each variable at most once.
+    pub terms: Vec<(usize, f64)>,
+    /// Equality or inequality.
+    pub sense: Sense,
+    /// Right-hand side.
+    pub rhs: f64,
+}
+
+/// The problem. Every bound is finite: Big-M rows and the node solver need
+/// them so.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct Miqp {
+    /// Variable names.
+    pub names: Vec<String>,
+    /// Lower bounds.
+    pub lb: Vec<f64>,
+    /// Upper bounds.
+    pub ub: Vec<f64>,
+    /// Indices of the binary variables (their bounds are within [0, 1]).
+    pub binaries: Vec<usize>,
+    /// Linear objective q.
+    pub q: Vec<f64>,
+    /// Upper triangle of P as (row ≤ col, value), merged.
+    pub p: Vec<(usize, usize, f64)>,
+    /// Constant objective term.
+    pub constant: f64,
+    /// The linear rows.
+    pub rows: Vec<Row>,
+    /// Set when presolve proved the problem infeasible without solving it.
+    pub infeasible: Option<String>,
+}
+
+impl Miqp {
+    /// Number of variables.
+    pub fn n_vars(&self) -> usize {
+        self.names.len()
+    }
+
+    /// Adds a variable and returns its index.
+    pub fn add_var(&mut self, name: impl Into<String>, lb: f64, ub: f64, binary: bool) -> usize {
+        self.names.push(name.into());
+        self.lb.push(lb);
+        self.ub.push(ub);
+        self.q.push(0.0);
+        let i = self.names.len() - 1;
+        if binary {
+            self.binaries.push(i);
+        }
+        i
+    }
+
+    /// Adds a row; terms on the same variable are summed.
+    pub fn add_row(&mut self, name: impl Into<String>, terms: &[(usize, f64)], sense: Sense, rhs: f64) {
+        let mut merged: Vec<(usize, f64)> = Vec::with_capacity(terms.len());
+        for &(j, a) in terms {
+            match merged.iter_mut().find(|(k, _)| *k == j) {
+                Some(entry) => entry.1 += a,
+                None => merged.push((j, a)),
+            }
+        }
+        merged.retain(|&(_, a)| a != 0.0);
+        self.rows.push(Row {
+            name: name.into(),
+            terms: merged,
+            sense,
+            rhs,
+        });
+    }
+
+    /// Adds `value` to P[i][j] and P[j][i] (one upper-triangle entry; a
+    /// diagonal entry is added once).
+    pub fn add_p(&mut self, i: usize, j: usize, value: f64) {
+        let (r, c) = if i <= j { (i, j) } else { (j, i) };
+        match self.p.iter_mut().find(|(a, b, _)| *a == r && *b == c) {
+            Some(entry) => entry.2 += value,
+            None => self.p.push((r, c, value)),
+        }
+    }
+
+    /// Adds w (x_i − x_j − d)² to the objective (j = None: w (x_i − d)²).
+    pub fn add_square(&mut self, w: f64, i: usize, j: Option<usize>, d: f64) {
+        self.add_p(i, i, 2.0 * w);
+        self.q[i] -= 2.0 * w * d;
+        if let Some(j) = j {
+            self.add_p(j, j, 2.0 * w);
+            self.add_p(i, j, -2.0 * w);
+            self.q[j] += 2.0 * w * d;
+        }
+        self.constant += w * d * d;
+    }
+
+    /// ½xᵀPx + qᵀx + c.
+    pub fn objective(&self, x: &[f64]) -> f64 {
+        let mut v = self.constant;
+        for (i, qi) in self.q.iter().enumerate() {
+            v += qi * x[i];
+        }
+        for &(i, j, p) in &self.p {
+            v += if i == j { 0.5 * p * x[i] * x[i] } else { p * x[i] * x[j] };
+        }
+        v
+    }
+
+    /// The largest violation of any row or bound at `x` (0 when feasible).
+    pub fn max_violation(&self, x: &[f64]) -> f64 {
+        let mut worst = 0.0_f64;
+        for (i, &xi) in x.iter().enumerate() {
+            worst = worst.max(self.lb[i] - xi).max(xi - self.ub[i]);
+        }
+        for row in &self.rows {
+            let ax: f64 = row.terms.iter().map(|&(j, a)| a * x[j]).sum();
+            let v = match row.sense {
+                Sense::Eq => (ax - row.rhs).abs(),
+                Sense::Le => ax - row.rhs,
+                Sense::Ge => row.rhs - ax,
+            };
+            worst = worst.max(v);
+        }
+        worst
+    }
+
+    /// Checks the problem is well formed: finite data, lb ≤ ub, binaries in [0, 1].
+    pub fn check(&self) -> Result<(), String> {
+        for i in 0..self.n_vars() {
+            if !(self.lb[i].is_finite() && self.ub[i].is_finite() && self.lb[i] <= self.ub[i]) {
+                return Err(format!(
+                    "variable `{}` has bounds [{}, {}]",
+                    self.names[i], self.lb[i], self.ub[i]
+                ));
+            }
+            if !self.q[i].is_finite() {
+                return Err(format!(
+                    "variable `{}` has objective coefficient {}",
+                    self.names[i], self.q[i]
+                ));
+            }
+        }
+        for &b in &self.binaries {
+            if self.lb[b] < 0.0 || self.ub[b] > 1.0 {
+                return Err(format!(
+                    "binary `{}` has bounds [{}, {}]",
+                    self.names[b], self.lb[b], self.ub[b]
+                ));
+            }
+        }
+        for row in &self.rows {
+            if !row.rhs.is_finite() || row.terms.iter().any(|(j, a)| !a.is_finite() || *j >= self.n_vars()) {
+                return Err(format!(
+                    "row `{}` has a non-finite coefficient or a bad index",
+                    row.name
+                ));
+            }
+        }
+        if self
+            .p
+            .iter()
+            .any(|(i, j, v)| !v.is_finite() || i > j || *j >= self.n_vars())
+            || !self.constant.is_finite()
+        {
+            return Err("the quadratic objective is not finite or not upper-triangular".into());
+        }
+        Ok(())
+    }
+}

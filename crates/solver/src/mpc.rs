@@ -1,0 +1,565 @@
+//! The paper's three planning problems as MIQPs: `opt_manipulate` (object states and force under the
+//! linearized dynamics), `opt_motion` (the robot to a grasp pose, with the curvature disjunction),
+//! and `nominal_traj` (the object's path without dynamics).
+
+use crate::bnb::{self, BnbSettings, Stats, Status};
+use crate::error::SolverError;
+use crate::miqp::{Miqp, Sense};
+use crate::node::NodeSolver;
+use crate::obstacles::{Bounds, HalfSpaces, Obstacle, Presolve, SideKey, add_outside, inflate};
+use caster_model::{Create2, LinearStep, wrap_angle};
+use nalgebra::{Const, SMatrix, SVector, U1};
+use num_dual::DualSVec64;
+use std::collections::HashMap;
+
+/// The paper's cost weights: ω1 on the path length, ω2 on the terminal
+/// error, each split into position and heading so the controller can
+/// schedule heading weight up near the goal; plus a small force effort.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Weights {
+    /// ω1 on ‖Δ(x, y)‖² per step.
+    pub path_position: f64,
+    /// ω1 on (Δθ)² per step.
+    pub path_heading: f64,
+    /// ω2 on ‖(x, y)_H − goal‖².
+    pub terminal_position: f64,
+    /// ω2 on (θ_H − θ_goal)².
+    pub terminal_heading: f64,
+    /// On ‖u‖² per step; keeps the force unique when the path alone does
+    /// not fix it (not in the paper; 0 disables it).
+    pub effort: f64,
+}
+
+impl Weights {
+    fn check(&self) -> Result<(), SolverError> {
+        for (name, w) in [
+            ("path_position", self.path_position),
+            ("path_heading", self.path_heading),
+            ("terminal_position", self.terminal_position),
+            ("terminal_heading", self.terminal_heading),
+            ("effort", self.effort),
+        ] {
+            if !(w.is_finite() && w >= 0.0) {
+                return Err(SolverError::Mpc {
+                    field: "weights",
+                    reason: format!("{name} = {w} must be finite and ≥ 0"),
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The room as the planner sees it: walls and convex obstacles.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    /// The walls' inner faces.
+    pub walls: Bounds,
+    /// Obstacles.
+    pub obstacles: Vec<Obstacle>,
+}
+
+/// Horizon, step and the pose-rate limits ξ̇_max = (ẋ, ẏ, θ̇) of the planned body.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Horizon {
+    /// Steps H.
+    pub steps: usize,
+    /// dT [s].
+    pub dt: f64,
+    /// |Δξ / dT| ≤ rate, per component.
+    pub rate: [f64; 3],
+    /// If set, the final pose must lie within these half-widths (x, y, θ) of
+    /// the goal: a hard terminal set, for the last approach.
+    pub terminal: Option<[f64; 3]>,
+}
+
+impl Horizon {
+    fn check(&self) -> Result<(), SolverError> {
+        if self.steps == 0 {
+            return Err(SolverError::Mpc {
+                field: "horizon.steps",
+                reason: "must be at least 1".into(),
+            });
+        }
+        if !(self.dt.is_finite() && self.dt > 0.0) {
+            return Err(SolverError::Mpc {
+                field: "horizon.dt",
+                reason: format!("{} must be positive", self.dt),
+            });
+        }
+        if !self.rate.iter().all(|r| r.is_finite() && *r > 0.0) {
+            return Err(SolverError::Mpc {
+                field: "horizon.rate",
+                reason: format!("{:?} must be positive", self.rate),
+            });
+        }
+        if let Some(t) = self.terminal
+            && !t.iter().all(|r| r.is_finite() && *r >= 0.0)
+        {
+            return Err(SolverError::Mpc {
+                field: "horizon.terminal",
+                reason: format!("{t:?} must be finite and ≥ 0"),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Gripper force limits, as a box in the gripper frame for the robot
+/// heading at each step: |u·e| ≤ axial, |u·n| ≤ lateral. A box is linear, so
+/// the relaxations stay QPs.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ForceLimits {
+    /// Robot heading at each step (one value: the same for all steps) [rad].
+    pub headings: Vec<f64>,
+    /// Push/pull limit [N].
+    pub axial: f64,
+    /// Sideways limit [N].
+    pub lateral: f64,
+}
+
+/// A solved plan.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Plan {
+    /// How the search ended.
+    pub status: Status,
+    /// Objective of the plan.
+    pub objective: f64,
+    /// States x_0..x_H (empty without a plan).
+    pub states: Vec<Vec<f64>>,
+    /// Inputs u_0..u_{H−1}: forces (F_x, F_y) or robot commands (v, ω).
+    pub inputs: Vec<[f64; 2]>,
+    /// Value of every obstacle binary, by meaning.
+    pub binaries: Vec<(SideKey, bool)>,
+    /// Branch-and-bound statistics.
+    pub stats: Stats,
+    /// What presolve removed.
+    pub presolve: Presolve,
+}
+
+impl Plan {
+    /// The binaries shifted one step earlier, as the next step's warm start.
+    pub fn shifted(&self) -> WarmStart {
+        let mut map = HashMap::new();
+        for (k, v) in &self.binaries {
+            if k.step >= 1 {
+                map.insert(SideKey { step: k.step - 1, ..*k }, *v);
+            }
+            // The last step repeats its own value.
+            map.entry(*k).or_insert(*v);
+        }
+        WarmStart { binaries: map }
+    }
+
+    /// The planned poses (x, y, θ).
+    pub fn poses(&self) -> Vec<[f64; 3]> {
+        self.states.iter().map(|s| [s[0], s[1], s[2]]).collect()
+    }
+}
+
+/// Binary values to try first.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct WarmStart {
+    /// Obstacle binaries by meaning.
+    pub binaries: HashMap<SideKey, bool>,
+}
+
+/// A MIQP with the variable map needed to read a plan back.
+#[derive(Clone, Debug)]
+pub struct Built {
+    /// The problem.
+    pub miqp: Miqp,
+    x: Vec<Vec<usize>>,
+    u: Vec<[usize; 2]>,
+    keys: Vec<(SideKey, usize)>,
+    /// What presolve removed.
+    pub presolve: Presolve,
+}
+
+impl Built {
+    /// Solves it, warm-started by `warm` if given.
+    pub fn solve(
+        &self,
+        node: &mut dyn NodeSolver,
+        settings: &BnbSettings,
+        warm: Option<&WarmStart>,
+    ) -> Result<Plan, SolverError> {
+        let assignment: Option<Vec<(usize, f64)>> = warm.map(|w| {
+            self.keys
+                .iter()
+                .filter_map(|(k, j)| w.binaries.get(k).map(|&v| (*j, if v { 1.0 } else { 0.0 })))
+                .collect()
+        });
+        let sol = bnb::solve(&self.miqp, node, settings, assignment.as_deref())?;
+        let (states, inputs, binaries) = match &sol.x {
+            Some(x) => (
+                self.x.iter().map(|row| row.iter().map(|&j| x[j]).collect()).collect(),
+                self.u.iter().map(|&[a, b]| [x[a], x[b]]).collect(),
+                self.keys.iter().map(|(k, j)| (*k, x[*j] > 0.5)).collect(),
+            ),
+            None => (Vec::new(), Vec::new(), Vec::new()),
+        };
+        Ok(Plan {
+            status: sol.status,
+            objective: sol.objective,
+            states,
+            inputs,
+            binaries,
+            stats: sol.stats,
+            presolve: self.presolve,
+        })
+    }
+}
+
+/// Pose variables (the first three state components) over the horizon with
+/// their reachable boxes, rate rows, obstacle rows and the path/terminal cost.
+fn pose_trajectory(
+    name: &str,
+    x0: &[f64],
+    extra_bounds: &[(f64, f64)],
+    goal: [f64; 3],
+    horizon: &Horizon,
+    weights: &Weights,
+    scene: &Scene,
+    clearance: f64,
+) -> Result<Built, SolverError> {
+    horizon.check()?;
+    weights.check()?;
+    if !x0.iter().all(|v| v.is_finite()) {
+        return Err(SolverError::Mpc {
+            field: "start",
+            reason: format!("{x0:?} is not finite"),
+        });
+    }
+    if !goal.iter().all(|v| v.is_finite()) {
+        return Err(SolverError::Mpc {
+            field: "goal",
+            reason: format!("{goal:?} is not finite"),
+        });
+    }
+    let w = &scene.walls;
+    if !(w.x_lo + 2.0 * clearance < w.x_hi && w.y_lo + 2.0 * clearance < w.y_hi) {
+        return Err(SolverError::Mpc {
+            field: "scene.walls",
+            reason: format!("{w:?} leave no room for clearance {clearance}"),
+        });
+    }
+    let halves: Vec<HalfSpaces> = scene
+        .obstacles
+        .iter()
+        .map(|o| inflate(o, clearance))
+        .collect::<Result<_, _>>()?;
+    // The goal heading nearest the start's, so the cost never asks for a full turn.
+    let goal = [goal[0], goal[1], x0[2] + wrap_angle(goal[2] - x0[2])];
+    let (steps, dt) = (horizon.steps, horizon.dt);
+    let mut m = Miqp::default();
+    let mut presolve = Presolve::default();
+    let mut keys = Vec::new();
+    let mut x: Vec<Vec<usize>> = Vec::with_capacity(steps + 1);
+    for h in 0..=steps {
+        let reach = |k: usize| horizon.rate[k] * dt * h as f64;
+        // Inside the walls shrunk by the clearance, but never excluding the
+        // start (a start a little too close to a wall may still move away).
+        let x_lo = (x0[0] - reach(0)).max((w.x_lo + clearance).min(x0[0]));
+        let x_hi = (x0[0] + reach(0)).min((w.x_hi - clearance).max(x0[0]));
+        let y_lo = (x0[1] - reach(1)).max((w.y_lo + clearance).min(x0[1]));
+        let y_hi = (x0[1] + reach(1)).min((w.y_hi - clearance).max(x0[1]));
+        let mut row = Vec::with_capacity(x0.len());
+        if h == 0 {
+            for (k, v) in x0.iter().enumerate() {
+                row.push(m.add_var(format!("{name}_{k}_0"), *v, *v, false));
+            }
+        } else {
+            row.push(m.add_var(format!("{name}_x_{h}"), x_lo, x_hi, false));
+            row.push(m.add_var(format!("{name}_y_{h}"), y_lo, y_hi, false));
+            row.push(m.add_var(format!("{name}_th_{h}"), x0[2] - reach(2), x0[2] + reach(2), false));
+            for (k, &(lo, hi)) in extra_bounds.iter().enumerate() {
+                row.push(m.add_var(format!("{name}_{}_{h}", k + 3), lo, hi, false));
+            }
+            let prev = &x[h - 1];
+            for k in 0..3 {
+                let lim = horizon.rate[k] * dt;
+                m.add_row(
+                    format!("rate_{k}_{h}_hi"),
+                    &[(row[k], 1.0), (prev[k], -1.0)],
+                    Sense::Le,
+                    lim,
+                );
+                m.add_row(
+                    format!("rate_{k}_{h}_lo"),
+                    &[(row[k], 1.0), (prev[k], -1.0)],
+                    Sense::Ge,
+                    -lim,
+                );
+            }
+            m.add_square(weights.path_position, row[0], Some(prev[0]), 0.0);
+            m.add_square(weights.path_position, row[1], Some(prev[1]), 0.0);
+            m.add_square(weights.path_heading, row[2], Some(prev[2]), 0.0);
+            let bounds = Bounds { x_lo, x_hi, y_lo, y_hi };
+            for (o, half) in halves.iter().enumerate() {
+                keys.extend(add_outside(
+                    &mut m,
+                    &mut presolve,
+                    half,
+                    o,
+                    h,
+                    (row[0], row[1]),
+                    &bounds,
+                ));
+            }
+        }
+        x.push(row);
+    }
+    let last = &x[steps];
+    m.add_square(weights.terminal_position, last[0], None, goal[0]);
+    m.add_square(weights.terminal_position, last[1], None, goal[1]);
+    m.add_square(weights.terminal_heading, last[2], None, goal[2]);
+    if let Some(t) = horizon.terminal {
+        for k in 0..3 {
+            m.add_row(format!("terminal_{k}_hi"), &[(last[k], 1.0)], Sense::Le, goal[k] + t[k]);
+            m.add_row(format!("terminal_{k}_lo"), &[(last[k], 1.0)], Sense::Ge, goal[k] - t[k]);
+        }
+    }
+    Ok(Built {
+        miqp: m,
+        x,
+        u: Vec::new(),
+        keys,
+        presolve,
+    })
+}
+
+/// The object's manipulation problem for one grasped leg.
+#[derive(Clone, Debug)]
+pub struct ManipulationProblem<'a, const NX: usize> {
+    /// Measured object state x_0 (pose first).
+    pub start: SVector<f64, NX>,
+    /// Goal pose.
+    pub goal: [f64; 3],
+    /// (A_h, B_h, c_h) along the nominal trajectory, one per step.
+    pub linear: &'a [LinearStep<NX>],
+    /// Horizon and pose-rate limits (`linear.len()` must equal its steps).
+    pub horizon: Horizon,
+    /// Cost weights.
+    pub weights: Weights,
+    /// Gripper force limits.
+    pub force: ForceLimits,
+    /// Walls and obstacles.
+    pub scene: &'a Scene,
+    /// Clearance of the object about its origin [m].
+    pub clearance: f64,
+}
+
+/// Builds `opt_manipulate`.
+pub fn opt_manipulate<const NX: usize>(p: &ManipulationProblem<'_, NX>) -> Result<Built, SolverError> {
+    if p.linear.len() != p.horizon.steps {
+        return Err(SolverError::Mpc {
+            field: "linear",
+            reason: format!("{} linear steps for a horizon of {}", p.linear.len(), p.horizon.steps),
+        });
+    }
+    let f = &p.force;
+    if !(f.axial.is_finite() && f.axial > 0.0 && f.lateral.is_finite() && f.lateral > 0.0) {
+        return Err(SolverError::Mpc {
+            field: "force",
+            reason: format!("limits {} / {} must be positive", f.axial, f.lateral),
+        });
+    }
+    if f.headings.is_empty() || !f.headings.iter().all(|h| h.is_finite()) {
+        return Err(SolverError::Mpc {
+            field: "force.headings",
+            reason: "need finite headings, one or one per step".into(),
+        });
+    }
+    // Velocity states are bounded by the pose rates (or the start's, if larger).
+    let extra: Vec<(f64, f64)> = (3..NX)
+        .map(|k| {
+            let r = p.horizon.rate[(k - 3).min(2)].max(p.start[k].abs());
+            (-r, r)
+        })
+        .collect();
+    let mut b = pose_trajectory(
+        "x",
+        p.start.as_slice(),
+        &extra,
+        p.goal,
+        &p.horizon,
+        &p.weights,
+        p.scene,
+        p.clearance,
+    )?;
+    let m = &mut b.miqp;
+    for h in 0..p.horizon.steps {
+        let ux = m.add_var(format!("u_x_{h}"), -f.axial, f.axial, false);
+        let uy = m.add_var(format!("u_y_{h}"), -f.axial, f.axial, false);
+        let heading = f.headings[h.min(f.headings.len() - 1)];
+        let (s, c) = heading.sin_cos();
+        m.add_row(format!("axial_{h}_hi"), &[(ux, c), (uy, s)], Sense::Le, f.axial);
+        m.add_row(format!("axial_{h}_lo"), &[(ux, c), (uy, s)], Sense::Ge, -f.axial);
+        m.add_row(format!("lateral_{h}_hi"), &[(ux, -s), (uy, c)], Sense::Le, f.lateral);
+        m.add_row(format!("lateral_{h}_lo"), &[(ux, -s), (uy, c)], Sense::Ge, -f.lateral);
+        m.add_p(ux, ux, 2.0 * p.weights.effort);
+        m.add_p(uy, uy, 2.0 * p.weights.effort);
+        let step = &p.linear[h];
+        for r in 0..NX {
+            // x_{h+1,r} − Σ A x_h − Σ B u = c
+            let mut terms = vec![(b.x[h + 1][r], 1.0)];
+            for k in 0..NX {
+                terms.push((b.x[h][k], -step.a[(r, k)]));
+            }
+            terms.push((ux, -step.b[(r, 0)]));
+            terms.push((uy, -step.b[(r, 1)]));
+            m.add_row(format!("dyn_{r}_{h}"), &terms, Sense::Eq, step.c[r]);
+        }
+        b.u.push([ux, uy]);
+    }
+    Ok(b)
+}
+
+/// The path problem without dynamics: the poses alone, whose solution is the
+/// nominal trajectory the dynamics are linearized along.
+pub fn nominal_traj(
+    start: [f64; 3],
+    goal: [f64; 3],
+    horizon: &Horizon,
+    weights: &Weights,
+    scene: &Scene,
+    clearance: f64,
+) -> Result<Built, SolverError> {
+    pose_trajectory("n", &start, &[], goal, horizon, weights, scene, clearance)
+}
+
+/// The robot's motion problem to a grasp pose.
+#[derive(Clone, Debug)]
+pub struct MotionProblem<'a> {
+    /// The robot.
+    pub robot: &'a Create2,
+    /// Its pose.
+    pub start: [f64; 3],
+    /// The grasp pose to reach.
+    pub goal: [f64; 3],
+    /// Nominal commands (v, ω) per step to linearize the kinematics along
+    /// (empty: standing still).
+    pub nominal: &'a [[f64; 2]],
+    /// Horizon (`rate` bounds the pose change; set it from the robot's limits).
+    pub horizon: Horizon,
+    /// Cost weights (on the robot's pose).
+    pub weights: Weights,
+    /// Walls and obstacles (the object's legs among them, as the caller chooses).
+    pub scene: &'a Scene,
+}
+
+/// Builds `opt_motion`. The Create2 drives straight (ω = 0) or turns with
+/// |v| ≤ R_max |ω|: a disjunction of three convex sets, modelled exactly with
+/// two binaries per step, left (ω ≥ 0, |v| ≤ R ω) and right (ω ≤ 0,
+/// |v| ≤ −R ω), straight when neither; each by Big-M with M from the
+/// variable bounds. The kinematics are the robot model's exact arc step,
+/// linearized by dual numbers along the nominal commands.
+pub fn opt_motion(p: &MotionProblem<'_>) -> Result<Built, SolverError> {
+    p.robot.validate().map_err(|e| SolverError::Mpc {
+        field: "robot",
+        reason: e.to_string(),
+    })?;
+    let (steps, dt) = (p.horizon.steps, p.horizon.dt);
+    let mut b = pose_trajectory(
+        "r",
+        &p.start,
+        &[],
+        p.goal,
+        &p.horizon,
+        &p.weights,
+        p.scene,
+        p.robot.body_radius,
+    )?;
+    let (vmax, wmax, rmax) = (p.robot.max_speed, p.robot.max_omega(), p.robot.max_radius);
+    let half = 0.5 * p.robot.wheel_base;
+    // The nominal poses follow the nominal commands exactly.
+    let mut nominal_pose = p.start;
+    let m = &mut b.miqp;
+    for h in 0..steps {
+        let u_nom = p.nominal.get(h).copied().unwrap_or([0.0, 0.0]);
+        let (f, jac) = robot_jacobian(p.robot, nominal_pose, u_nom, dt);
+        let v = m.add_var(format!("v_{h}"), -vmax, vmax, false);
+        let w = m.add_var(format!("w_{h}"), -wmax, wmax, false);
+        let zl = m.add_var(format!("zl_{h}"), 0.0, 1.0, true);
+        let zr = m.add_var(format!("zr_{h}"), 0.0, 1.0, true);
+        m.add_row(format!("mode_{h}"), &[(zl, 1.0), (zr, 1.0)], Sense::Le, 1.0);
+        // Straight unless turning: |ω| ≤ ω_max (zl + zr).
+        m.add_row(
+            format!("straight_{h}_hi"),
+            &[(w, 1.0), (zl, -wmax), (zr, -wmax)],
+            Sense::Le,
+            0.0,
+        );
+        m.add_row(
+            format!("straight_{h}_lo"),
+            &[(w, 1.0), (zl, wmax), (zr, wmax)],
+            Sense::Ge,
+            0.0,
+        );
+        // Left: ω ≥ −ω_max (1 − zl), ±v − R ω ≤ M (1 − zl), M = v_max + R ω_max.
+        let big = vmax + rmax * wmax;
+        m.add_row(format!("left_{h}_w"), &[(w, 1.0), (zl, -wmax)], Sense::Ge, -wmax);
+        m.add_row(
+            format!("left_{h}_p"),
+            &[(v, 1.0), (w, -rmax), (zl, big)],
+            Sense::Le,
+            big,
+        );
+        m.add_row(
+            format!("left_{h}_n"),
+            &[(v, -1.0), (w, -rmax), (zl, big)],
+            Sense::Le,
+            big,
+        );
+        // Right: ω ≤ ω_max (1 − zr), ±v + R ω ≤ M (1 − zr).
+        m.add_row(format!("right_{h}_w"), &[(w, 1.0), (zr, wmax)], Sense::Le, wmax);
+        m.add_row(
+            format!("right_{h}_p"),
+            &[(v, 1.0), (w, rmax), (zr, big)],
+            Sense::Le,
+            big,
+        );
+        m.add_row(
+            format!("right_{h}_n"),
+            &[(v, -1.0), (w, rmax), (zr, big)],
+            Sense::Le,
+            big,
+        );
+        // Wheel speeds |v ± ω L/2| ≤ v_max.
+        for (sv, sw) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
+            m.add_row(
+                format!("wheel_{h}_{sv}_{sw}"),
+                &[(v, sv), (w, sw * half)],
+                Sense::Le,
+                vmax,
+            );
+        }
+        // r_{h+1} = f(r̄, ū) + J_r (r_h − r̄) + J_u (u − ū)
+        for i in 0..3 {
+            let mut terms = vec![(b.x[h + 1][i], 1.0)];
+            let mut rhs = f[i];
+            for k in 0..3 {
+                terms.push((b.x[h][k], -jac[(i, k)]));
+                rhs -= jac[(i, k)] * nominal_pose[k];
+            }
+            terms.push((v, -jac[(i, 3)]));
+            terms.push((w, -jac[(i, 4)]));
+            rhs -= jac[(i, 3)] * u_nom[0] + jac[(i, 4)] * u_nom[1];
+            m.add_row(format!("kin_{i}_{h}"), &terms, Sense::Eq, rhs);
+        }
+        b.u.push([v, w]);
+        nominal_pose = [f[0], f[1], f[2]];
+    }
+    Ok(b)
+}
+
+/// The robot's exact arc step and its Jacobian in (pose, v, ω).
+fn robot_jacobian(robot: &Create2, pose: [f64; 3], u: [f64; 2], dt: f64) -> ([f64; 3], SMatrix<f64, 3, 5>) {
+    let z: [f64; 5] = [pose[0], pose[1], pose[2], u[0], u[1]];
+    let d: [DualSVec64<5>; 5] = std::array::from_fn(|i| DualSVec64::<5>::from_re(z[i]).derivative(i));
+    let out = robot.step([d[0], d[1], d[2]], d[3], d[4], dt);
+    let f = [out[0].re, out[1].re, out[2].re];
+    let jac = SMatrix::<f64, 3, 5>::from_fn(|r, c| out[r].eps.unwrap_generic(Const::<5>, U1)[c]);
+    (f, jac)
+}

@@ -1,0 +1,186 @@
+//! Polygon obstacles as half-spaces, inflated by the planned body's clearance, and the Big-M
+//! "outside at least one side" rows with presolve.
+
+use crate::error::SolverError;
+use crate::miqp::{Miqp, Sense};
+use parry2d_f64::math::Vector;
+use parry2d_f64::shape::ConvexPolygon;
+
+/// A convex obstacle in the world frame.
+#[derive(Clone, Debug)]
+pub struct Obstacle {
+    /// Name, for rows and messages.
+    pub name: String,
+    /// The polygon.
+    pub shape: ConvexPolygon,
+}
+
+impl Obstacle {
+    /// An obstacle from counter-clockwise vertices.
+    pub fn from_points(name: impl Into<String>, points: &[[f64; 2]]) -> Result<Self, SolverError> {
+        let name = name.into();
+        let pts: Vec<Vector> = points.iter().map(|p| Vector::new(p[0], p[1])).collect();
+        let shape = ConvexPolygon::from_convex_polyline_unmodified(pts).ok_or_else(|| SolverError::Mpc {
+            field: "obstacles",
+            reason: format!("obstacle `{name}` is not a convex counter-clockwise polygon"),
+        })?;
+        Ok(Obstacle { name, shape })
+    }
+}
+
+/// The inside of an inflated obstacle: n_i · p ≤ b_i for every side i.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HalfSpaces {
+    /// Name of the obstacle.
+    pub name: String,
+    /// Outward unit normals.
+    pub normals: Vec<[f64; 2]>,
+    /// Offsets.
+    pub offsets: Vec<f64>,
+}
+
+/// The obstacle grown by `clearance` with parry's `offsetted` (each side
+/// pushed out by the clearance, which contains the Minkowski sum with a disk
+/// of that radius), as half-spaces.
+pub fn inflate(obstacle: &Obstacle, clearance: f64) -> Result<HalfSpaces, SolverError> {
+    if !(clearance.is_finite() && clearance >= 0.0) {
+        return Err(SolverError::Mpc {
+            field: "clearance",
+            reason: format!("{clearance} must be finite and ≥ 0"),
+        });
+    }
+    let grown = obstacle.shape.offsetted(clearance);
+    let points = grown.points();
+    let normals: Vec<[f64; 2]> = grown.normals().iter().map(|n| [n.x, n.y]).collect();
+    let offsets = normals
+        .iter()
+        .zip(points)
+        .map(|(n, p)| n[0] * p.x + n[1] * p.y)
+        .collect();
+    Ok(HalfSpaces {
+        name: obstacle.name.clone(),
+        normals,
+        offsets,
+    })
+}
+
+/// An axis-aligned box [x_lo, x_hi] × [y_lo, y_hi].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Bounds {
+    /// Smallest x.
+    pub x_lo: f64,
+    /// Largest x.
+    pub x_hi: f64,
+    /// Smallest y.
+    pub y_lo: f64,
+    /// Largest y.
+    pub y_hi: f64,
+}
+
+impl Bounds {
+    /// min and max of n · p over the box.
+    fn range(&self, n: [f64; 2]) -> (f64, f64) {
+        let xs = [n[0] * self.x_lo, n[0] * self.x_hi];
+        let ys = [n[1] * self.y_lo, n[1] * self.y_hi];
+        (xs[0].min(xs[1]) + ys[0].min(ys[1]), xs[0].max(xs[1]) + ys[0].max(ys[1]))
+    }
+}
+
+/// What presolve did to one (step, obstacle) pair, summed.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Presolve {
+    /// Pairs dropped because some side holds everywhere in the reachable box.
+    pub pairs_dropped: usize,
+    /// Sides whose binary was fixed to 0 (unreachable within the box).
+    pub sides_fixed: usize,
+    /// Pairs left with a single side: a plain linear row, no binary.
+    pub pairs_linear: usize,
+    /// Binaries created.
+    pub binaries: usize,
+}
+
+/// A binary's meaning, so a solution can be shifted into the next MPC step's warm start.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct SideKey {
+    /// Horizon step.
+    pub step: usize,
+    /// Obstacle index.
+    pub obstacle: usize,
+    /// Side index.
+    pub side: usize,
+}
+
+/// Adds "(px, py) is outside `h`" at one step. The Big-M of each side is the
+/// tightest valid one for the box: M_i = b_i − min_box n_i·p. Returns the
+/// binaries created, with their keys.
+pub fn add_outside(
+    miqp: &mut Miqp,
+    presolve: &mut Presolve,
+    h: &HalfSpaces,
+    obstacle: usize,
+    step: usize,
+    (px, py): (usize, usize),
+    bounds: &Bounds,
+) -> Vec<(SideKey, usize)> {
+    let ranges: Vec<(f64, f64)> = h.normals.iter().map(|n| bounds.range(*n)).collect();
+    if ranges.iter().zip(&h.offsets).any(|((lo, _), b)| lo >= b) {
+        presolve.pairs_dropped += 1;
+        return Vec::new();
+    }
+    let mut live = Vec::new();
+    for (i, ((lo, hi), (n, b))) in ranges.iter().zip(h.normals.iter().zip(&h.offsets)).enumerate() {
+        if hi < b {
+            presolve.sides_fixed += 1;
+        } else {
+            live.push((i, *n, *b, *b - lo));
+        }
+    }
+    match live.len() {
+        0 => {
+            miqp.infeasible.get_or_insert_with(|| {
+                format!(
+                    "at step {step} every reachable position is inside obstacle `{}`",
+                    h.name
+                )
+            });
+            Vec::new()
+        }
+        1 => {
+            let (i, n, b, _) = live[0];
+            presolve.pairs_linear += 1;
+            miqp.add_row(
+                format!("out_{}_{step}_{i}", h.name),
+                &[(px, n[0]), (py, n[1])],
+                Sense::Ge,
+                b,
+            );
+            Vec::new()
+        }
+        _ => {
+            let mut created = Vec::new();
+            let mut sum = Vec::new();
+            for (i, n, b, m) in live {
+                let v = miqp.add_var(format!("v_{}_{step}_{i}", h.name), 0.0, 1.0, true);
+                // n·p ≥ b − M (1 − v)  ⇔  n·p − M v ≥ b − M
+                miqp.add_row(
+                    format!("out_{}_{step}_{i}", h.name),
+                    &[(px, n[0]), (py, n[1]), (v, -m)],
+                    Sense::Ge,
+                    b - m,
+                );
+                sum.push((v, 1.0));
+                created.push((
+                    SideKey {
+                        step,
+                        obstacle,
+                        side: i,
+                    },
+                    v,
+                ));
+                presolve.binaries += 1;
+            }
+            miqp.add_row(format!("any_{}_{step}", h.name), &sum, Sense::Ge, 1.0);
+            created
+        }
+    }
+}

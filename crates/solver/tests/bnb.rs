@@ -1,0 +1,148 @@
+//! Branch and bound against brute-force enumeration of every binary assignment, on random small MIQPs.
+
+use caster_solver::{BnbSettings, ClarabelNode, Miqp, NodeSolver, NodeStatus, Sense, Status, solve};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// A random convex MIQP: continuous x in a box, binaries v, a positive
+/// definite objective over both, and Big-M style rows coupling them (some
+/// instances infeasible).
+fn instance(r: &mut ChaCha8Rng) -> Miqp {
+    let nc = r.random_range(2..6);
+    let nb = r.random_range(1..=12);
+    let mut m = Miqp::default();
+    let xs: Vec<usize> = (0..nc).map(|i| m.add_var(format!("x{i}"), -5.0, 5.0, false)).collect();
+    let vs: Vec<usize> = (0..nb).map(|i| m.add_var(format!("v{i}"), 0.0, 1.0, true)).collect();
+    let n = nc + nb;
+    // P = LᵀL + 0.1 I, upper triangle.
+    let l: Vec<Vec<f64>> = (0..n)
+        .map(|_| (0..n).map(|_| r.random_range(-1.0..1.0)).collect())
+        .collect();
+    for i in 0..n {
+        for j in i..n {
+            let mut v: f64 = (0..n).map(|k| l[k][i] * l[k][j]).sum();
+            if i == j {
+                v += 0.1;
+            }
+            m.add_p(i, j, v);
+        }
+        m.q[i] = r.random_range(-3.0..3.0);
+    }
+    // Disjunctive rows: a·x ≥ b − M (1 − v).
+    for (k, &v) in vs.iter().enumerate() {
+        let a: Vec<(usize, f64)> = xs.iter().map(|&x| (x, r.random_range(-1.0..1.0))).collect();
+        let b = r.random_range(-2.0..3.0);
+        let mut terms = a.clone();
+        terms.push((v, -20.0));
+        m.add_row(format!("dis{k}"), &terms, Sense::Ge, b - 20.0);
+    }
+    // Cardinality: between lo and hi binaries on.
+    let (lo, hi) = if r.random_bool(0.2) {
+        // Σv = 1/2: the relaxation is feasible, no assignment is.
+        (0.5, 0.5)
+    } else {
+        let lo = r.random_range(0..=nb.min(3)) as f64;
+        (lo, (lo + r.random_range(0..=2) as f64).min(nb as f64))
+    };
+    let all: Vec<(usize, f64)> = vs.iter().map(|&v| (v, 1.0)).collect();
+    m.add_row("card_lo", &all, Sense::Ge, lo);
+    m.add_row("card_hi", &all, Sense::Le, hi);
+    m
+}
+
+/// The best objective over all 2^k assignments, each solved by Clarabel.
+fn brute_force(m: &Miqp) -> Option<(f64, Vec<(usize, f64)>)> {
+    let mut node = ClarabelNode::default();
+    let k = m.binaries.len();
+    let mut best: Option<(f64, Vec<(usize, f64)>)> = None;
+    for mask in 0..(1u32 << k) {
+        let (mut lb, mut ub) = (m.lb.clone(), m.ub.clone());
+        let mut fixed = Vec::new();
+        for (bit, &j) in m.binaries.iter().enumerate() {
+            let v = f64::from((mask >> bit) & 1);
+            lb[j] = v;
+            ub[j] = v;
+            fixed.push((j, v));
+        }
+        let sol = node.solve(m, &lb, &ub);
+        if sol.status == NodeStatus::Solved && best.as_ref().is_none_or(|(b, _)| sol.objective < *b) {
+            best = Some((sol.objective, fixed));
+        }
+    }
+    best
+}
+
+#[test]
+fn branch_and_bound_matches_brute_force_and_warm_start_only_saves_nodes() {
+    let mut r = ChaCha8Rng::seed_from_u64(42);
+    let settings = BnbSettings::new().with_gap(1e-9, 1e-12).expect("valid");
+    let (mut feasible, mut infeasible) = (0, 0);
+    for case in 0..60 {
+        let m = instance(&mut r);
+        let brute = brute_force(&m);
+        let cold = solve(&m, &mut ClarabelNode::default(), &settings, None).expect("well formed");
+        match &brute {
+            None => {
+                infeasible += 1;
+                assert_eq!(cold.status, Status::Infeasible, "case {case}");
+            }
+            Some((best, assignment)) => {
+                feasible += 1;
+                assert_eq!(cold.status, Status::Optimal, "case {case}");
+                let rel = (cold.objective - best).abs() / best.abs().max(1.0);
+                assert!(rel < 1e-6, "case {case}: B&B {} vs brute force {best}", cold.objective);
+                let x = cold.x.as_ref().expect("a point");
+                assert!(
+                    m.max_violation(x) < 1e-6,
+                    "case {case}: violation {}",
+                    m.max_violation(x)
+                );
+                let warm = solve(&m, &mut ClarabelNode::default(), &settings, Some(assignment)).expect("well formed");
+                assert!(warm.stats.warm_start_used);
+                assert!(
+                    (warm.objective - cold.objective).abs() / best.abs().max(1.0) < 1e-6,
+                    "case {case}"
+                );
+                assert!(
+                    warm.stats.nodes <= cold.stats.nodes,
+                    "case {case}: warm {} > cold {}",
+                    warm.stats.nodes,
+                    cold.stats.nodes
+                );
+            }
+        }
+    }
+    assert!(
+        feasible >= 30 && infeasible >= 3,
+        "{feasible} feasible and {infeasible} infeasible instances"
+    );
+}
+
+#[test]
+fn limits_are_reported_and_settings_validated() {
+    let mut r = ChaCha8Rng::seed_from_u64(7);
+    let m = loop {
+        let m = instance(&mut r);
+        if m.binaries.len() >= 8 && brute_force(&m).is_some() {
+            break m;
+        }
+    };
+    let one = BnbSettings::new().with_node_limit(1).expect("valid");
+    let sol = solve(&m, &mut ClarabelNode::default(), &one, None).expect("well formed");
+    assert!(
+        matches!(
+            sol.status,
+            Status::NodeLimit | Status::Feasible { .. } | Status::Optimal
+        ),
+        "{:?}",
+        sol.status
+    );
+    assert!(sol.stats.nodes <= 1);
+    assert!(BnbSettings::new().with_gap(-1.0, 0.0).is_err());
+    assert!(BnbSettings::new().with_gap(f64::NAN, 0.0).is_err());
+    assert!(BnbSettings::new().with_node_limit(0).is_err());
+    assert!(BnbSettings::new().with_time_limit(std::time::Duration::ZERO).is_err());
+    let mut bad = m.clone();
+    bad.lb[0] = f64::NEG_INFINITY;
+    assert!(solve(&bad, &mut ClarabelNode::default(), &BnbSettings::new(), None).is_err());
+}
