@@ -225,6 +225,12 @@ fn pose_trajectory(
 ) -> Result<Built, SolverError> {
     horizon.check()?;
     weights.check()?;
+    if !(clearance.is_finite() && clearance >= 0.0) {
+        return Err(SolverError::Mpc {
+            field: "clearance",
+            reason: format!("{clearance} must be finite and ≥ 0"),
+        });
+    }
     if !x0.iter().all(|v| v.is_finite()) {
         return Err(SolverError::Mpc {
             field: "start",
@@ -427,6 +433,27 @@ pub fn nominal_traj(
     clearance: f64,
 ) -> Result<Built, SolverError> {
     pose_trajectory("n", &start, &[], goal, horizon, weights, scene, clearance)
+}
+
+/// Model states along planned poses: the poses, and for the inertial models
+/// (NX = 6) the velocities by forward differences (the last repeats), so a
+/// nominal path can be linearized along.
+pub fn nominal_states<const NX: usize>(poses: &[[f64; 3]], dt: f64) -> Vec<SVector<f64, NX>> {
+    (0..poses.len())
+        .map(|h| {
+            let mut x = SVector::<f64, NX>::zeros();
+            for k in 0..3.min(NX) {
+                x[k] = poses[h][k];
+            }
+            if NX >= 6 && poses.len() > 1 {
+                let (a, b) = if h + 1 < poses.len() { (h, h + 1) } else { (h - 1, h) };
+                for k in 0..3 {
+                    x[3 + k] = (poses[b][k] - poses[a][k]) / dt;
+                }
+            }
+            x
+        })
+        .collect()
 }
 
 /// The robot's motion problem to a grasp pose.

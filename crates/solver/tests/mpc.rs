@@ -1,0 +1,381 @@
+//! The MPC problems: obstacle clearance checked with parry, infeasibility reported, the linearized
+//! plan against the nonlinear model, the curvature disjunction, and the MPS round trip.
+
+use caster_model::{Create2, Dynamics, PointMassWheel, PointMassWheelParams, StepConfig, Vec2, linearize};
+use caster_solver::mps;
+use caster_solver::{
+    BnbSettings, Bounds, ClarabelNode, ForceLimits, Horizon, ManipulationProblem, MotionProblem, Obstacle, Scene,
+    Status, Weights, nominal_states, nominal_traj, opt_manipulate, opt_motion,
+};
+use nalgebra::SVector;
+use parry2d_f64::math::{Pose, Vector};
+use parry2d_f64::query;
+use parry2d_f64::shape::Ball;
+
+fn rect(name: &str, x0: f64, x1: f64, y0: f64, y1: f64) -> Obstacle {
+    Obstacle::from_points(name, &[[x0, y0], [x1, y0], [x1, y1], [x0, y1]]).expect("convex")
+}
+
+fn scene(obstacles: Vec<Obstacle>) -> Scene {
+    Scene {
+        walls: Bounds {
+            x_lo: 0.0,
+            x_hi: 5.0,
+            y_lo: 0.0,
+            y_hi: 4.0,
+        },
+        obstacles,
+    }
+}
+
+const WEIGHTS: Weights = Weights {
+    path_position: 1.0,
+    path_heading: 0.1,
+    terminal_position: 10.0,
+    terminal_heading: 1.0,
+    effort: 1e-4,
+};
+
+fn distance_to(obstacle: &Obstacle, p: [f64; 2]) -> f64 {
+    let d = query::distance(
+        &Pose::new(Vector::new(p[0], p[1]), 0.0),
+        &Ball::new(0.0),
+        &Pose::IDENTITY,
+        &obstacle.shape,
+    )
+    .expect("supported");
+    d.distance
+}
+
+#[test]
+fn planned_positions_keep_the_clearance_from_every_obstacle() {
+    let s = scene(vec![rect("bed", 1.5, 2.5, 0.8, 2.2), rect("table", 3.2, 3.8, 2.6, 3.4)]);
+    let horizon = Horizon {
+        steps: 20,
+        dt: 0.3,
+        rate: [0.4, 0.4, 0.5],
+        terminal: None,
+    };
+    let clearance = 0.3;
+    for (start, goal) in [
+        ([0.8, 1.5, 0.0], [4.2, 1.5, 0.0]),
+        ([0.6, 0.5, 0.0], [3.5, 3.7, 1.0]),
+        ([4.5, 3.0, 0.0], [1.0, 1.4, 0.5]),
+    ] {
+        let built = nominal_traj(start, goal, &horizon, &WEIGHTS, &s, clearance).expect("valid");
+        let plan = built
+            .solve(&mut ClarabelNode::default(), &BnbSettings::new(), None)
+            .expect("solves");
+        assert_eq!(plan.status, Status::Optimal, "{start:?} → {goal:?}");
+        for (h, p) in plan.poses().iter().enumerate().skip(1) {
+            for o in &s.obstacles {
+                let d = distance_to(o, [p[0], p[1]]);
+                assert!(d >= clearance - 1e-6, "step {h}: {p:?} is {d} from {}", o.name);
+            }
+            assert!(
+                p[0] >= clearance - 1e-6
+                    && p[0] <= 5.0 - clearance + 1e-6
+                    && p[1] >= clearance - 1e-6
+                    && p[1] <= 4.0 - clearance + 1e-6
+            );
+        }
+        let end = plan.poses()[horizon.steps];
+        let gap = |p: [f64; 3]| (p[0] - goal[0]).hypot(p[1] - goal[1]);
+        assert!(gap(end) < gap(start) - 1.0, "{start:?} → {goal:?} ends at {end:?}");
+        assert!(
+            plan.presolve.pairs_dropped > 0,
+            "far sides are presolved away: {:?}",
+            plan.presolve
+        );
+    }
+}
+
+#[test]
+fn a_walled_in_goal_is_infeasible_and_so_is_a_start_inside_an_obstacle() {
+    let walls = vec![
+        rect("w", 2.0, 2.2, 1.0, 3.0),
+        rect("e", 2.8, 3.0, 1.0, 3.0),
+        rect("s", 2.0, 3.0, 1.0, 1.2),
+        rect("n", 2.0, 3.0, 2.8, 3.0),
+    ];
+    let s = scene(walls);
+    let horizon = Horizon {
+        steps: 15,
+        dt: 0.3,
+        rate: [0.4, 0.4, 0.5],
+        terminal: Some([0.1, 0.1, 0.2]),
+    };
+    let built = nominal_traj([0.5, 0.5, 0.0], [2.5, 2.0, 0.0], &horizon, &WEIGHTS, &s, 0.1).expect("valid");
+    let plan = built
+        .solve(&mut ClarabelNode::default(), &BnbSettings::new(), None)
+        .expect("no error");
+    assert_eq!(plan.status, Status::Infeasible);
+    assert!(plan.states.is_empty());
+    let inside = nominal_traj(
+        [2.1, 2.0, 0.0],
+        [0.5, 0.5, 0.0],
+        &Horizon {
+            terminal: None,
+            ..horizon
+        },
+        &WEIGHTS,
+        &s,
+        0.1,
+    )
+    .expect("valid");
+    let plan = inside
+        .solve(&mut ClarabelNode::default(), &BnbSettings::new(), None)
+        .expect("no error");
+    assert_eq!(plan.status, Status::Infeasible);
+}
+
+fn walker() -> PointMassWheelParams {
+    PointMassWheelParams {
+        m: 2.5,
+        inertia: 0.15,
+        x_c: 0.0,
+        y_c: -0.03,
+        mu_x: 50.0,
+        mu_y: 15.0,
+        theta_mu: 0.0,
+    }
+}
+
+/// One manipulation plan for the walker pulled by its front-left leg.
+fn manipulation_plan(
+    start: SVector<f64, 6>,
+    goal: [f64; 3],
+    s: &Scene,
+    iterations: usize,
+) -> (caster_solver::Plan, Vec<caster_model::LinearStep<6>>) {
+    let dt = 0.1;
+    let horizon = Horizon {
+        steps: 15,
+        dt,
+        rate: [0.4, 0.4, 0.6],
+        terminal: None,
+    };
+    let nominal = nominal_traj([start[0], start[1], start[2]], goal, &horizon, &WEIGHTS, s, 0.36)
+        .expect("valid")
+        .solve(&mut ClarabelNode::default(), &BnbSettings::new(), None)
+        .expect("solves");
+    let mut states = nominal_states::<6>(&nominal.poses(), dt);
+    states[0] = start;
+    let inputs = vec![Vec2::zeros(); horizon.steps];
+    let leg = Vec2::new(-0.25, 0.2);
+    let linear =
+        linearize::<PointMassWheel, 6, 7>(&states, &inputs, &leg, &walker(), &StepConfig::PAPER).expect("lengths");
+    let force = ForceLimits {
+        headings: vec![start[2] + std::f64::consts::FRAC_PI_2],
+        axial: 20.0,
+        lateral: 10.0,
+    };
+    let solve = |linear: &[caster_model::LinearStep<6>]| {
+        let p = ManipulationProblem {
+            start,
+            goal,
+            linear,
+            horizon,
+            weights: WEIGHTS,
+            force: force.clone(),
+            scene: s,
+            clearance: 0.36,
+        };
+        opt_manipulate(&p)
+            .expect("valid")
+            .solve(&mut ClarabelNode::default(), &BnbSettings::new(), None)
+            .expect("solves")
+    };
+    let mut plan = solve(&linear);
+    let mut linear = linear;
+    // Re-linearize along the plan itself, as closed-loop MPC does along the
+    // previous step's plan.
+    for _ in 0..iterations {
+        let states: Vec<SVector<f64, 6>> = plan.states.iter().map(|x| SVector::from_column_slice(x)).collect();
+        let inputs: Vec<Vec2<f64>> = plan.inputs.iter().map(|u| Vec2::new(u[0], u[1])).collect();
+        linear =
+            linearize::<PointMassWheel, 6, 7>(&states, &inputs, &leg, &walker(), &StepConfig::PAPER).expect("lengths");
+        plan = solve(&linear);
+    }
+    (plan, linear)
+}
+
+#[test]
+fn the_linearized_plan_tracks_the_nonlinear_model_at_walking_speeds() {
+    let s = scene(vec![rect("bed", 0.0, 2.1, 1.6, 2.6)]);
+    let start = SVector::<f64, 6>::new(3.0, 1.0, 0.0, 0.0, 0.0, 0.0);
+    let drift = |plan: &caster_solver::Plan| {
+        let mut x = start;
+        let leg = Vec2::new(-0.25, 0.2);
+        let mut worst: f64 = 0.0;
+        for (h, u) in plan.inputs.iter().enumerate() {
+            x = PointMassWheel::step(&x, &Vec2::new(u[0], u[1]), &leg, &walker(), &StepConfig::PAPER);
+            let planned = &plan.states[h + 1];
+            worst = worst.max((x[0] - planned[0]).hypot(x[1] - planned[1]));
+        }
+        worst
+    };
+    let (first, _) = manipulation_plan(start, [1.5, 1.0, 0.3], &s, 0);
+    let (plan, _) = manipulation_plan(start, [1.5, 1.0, 0.3], &s, 2);
+    assert_eq!(plan.status, Status::Optimal);
+    let (d0, d2) = (drift(&first), drift(&plan));
+    // Stated tolerance: 1 cm over the 1.5 s horizon once linearized along
+    // the plan (closed-loop MPC linearizes along the previous plan).
+    assert!(
+        d2 < 0.01,
+        "nonlinear rollout drifts {d2} m from the plan (first linearization: {d0} m)"
+    );
+    assert!(d2 <= d0);
+    let plan = &plan;
+    let moved = (plan.states[15][0] - start[0]).abs();
+    assert!(moved > 0.05, "the plan moves the walker ({moved} m)");
+}
+
+#[test]
+fn mps_round_trips_exactly() {
+    let s = scene(vec![
+        rect("bed", 0.0, 2.1, 1.6, 2.6),
+        rect("cabinet", 4.4, 5.0, 0.0, 1.2),
+    ]);
+    let start = SVector::<f64, 6>::new(2.6, 1.2, 0.3, 0.0, 0.0, 0.0);
+    let dt = 0.1;
+    let states = vec![start; 16];
+    let inputs = vec![Vec2::zeros(); 15];
+    let linear =
+        linearize::<PointMassWheel, 6, 7>(&states, &inputs, &Vec2::new(0.25, 0.2), &walker(), &StepConfig::PAPER)
+            .expect("ok");
+    let force = ForceLimits {
+        headings: vec![0.3],
+        axial: 20.0,
+        lateral: 3.0,
+    };
+    let horizon = Horizon {
+        steps: 15,
+        dt,
+        rate: [0.5, 0.5, 1.0],
+        terminal: None,
+    };
+    let built = opt_manipulate(&ManipulationProblem {
+        start,
+        goal: [1.2, 1.1, 1.57],
+        linear: &linear,
+        horizon,
+        weights: WEIGHTS,
+        force,
+        scene: &s,
+        clearance: 0.36,
+    })
+    .expect("valid");
+    assert!(
+        !built.miqp.binaries.is_empty(),
+        "near the bed there are binaries to export"
+    );
+    let text = mps::write(&built.miqp, "walker_task1");
+    let back = mps::read(&text).expect("parses");
+    let m = &built.miqp;
+    assert_eq!(back.names, m.names);
+    assert_eq!((&back.lb, &back.ub, &back.q), (&m.lb, &m.ub, &m.q));
+    assert_eq!(back.binaries, m.binaries);
+    assert_eq!(back.constant, m.constant);
+    let sorted = |p: &[(usize, usize, f64)]| {
+        let mut p = p.to_vec();
+        p.sort_by(|a, b| (a.0, a.1).cmp(&(b.0, b.1)));
+        p
+    };
+    assert_eq!(sorted(&back.p), sorted(&m.p));
+    assert_eq!(back.rows.len(), m.rows.len());
+    for (a, b) in back.rows.iter().zip(&m.rows) {
+        let mut ta = a.terms.clone();
+        let mut tb = b.terms.clone();
+        ta.sort_by_key(|t| t.0);
+        tb.sort_by_key(|t| t.0);
+        assert_eq!((&a.name, a.sense, a.rhs, ta), (&b.name, b.sense, b.rhs, tb));
+    }
+    assert!(mps::read("ROWS\n X bad\n").is_err());
+}
+
+#[test]
+fn robot_motion_respects_the_curvature_disjunction() {
+    let robot = Create2 {
+        max_speed: 0.5,
+        max_radius: 2.0,
+        wheel_base: 0.235,
+        body_radius: 0.17,
+        gripper_offset: 0.25,
+        axial_force_max: 20.0,
+        lateral_force_max: 3.0,
+    };
+    let s = scene(vec![rect("bed", 0.0, 2.1, 1.6, 2.6)]);
+    let horizon = Horizon {
+        steps: 12,
+        dt: 0.2,
+        rate: [0.5, 0.5, robot.max_omega()],
+        terminal: None,
+    };
+    let p = MotionProblem {
+        robot: &robot,
+        start: [4.5, 2.0, std::f64::consts::PI],
+        goal: [3.6, 0.8, -1.2],
+        nominal: &[],
+        horizon,
+        weights: WEIGHTS,
+        scene: &s,
+    };
+    let plan = opt_motion(&p)
+        .expect("valid")
+        .solve(&mut ClarabelNode::default(), &BnbSettings::new(), None)
+        .expect("solves");
+    assert_eq!(plan.status, Status::Optimal);
+    for [v, w] in &plan.inputs {
+        let straight = w.abs() < 1e-6;
+        assert!(
+            straight || v.abs() <= robot.max_radius * w.abs() + 1e-6,
+            "v = {v}, ω = {w}"
+        );
+        assert!(v.abs() + 0.5 * robot.wheel_base * w.abs() <= robot.max_speed + 1e-6);
+    }
+    let end = plan.poses()[12];
+    let start_gap = (4.5f64 - 3.6).hypot(2.0 - 0.8);
+    assert!(
+        (end[0] - 3.6).hypot(end[1] - 0.8) < start_gap,
+        "it approaches the grasp pose: {end:?}"
+    );
+}
+
+#[test]
+fn bad_problems_are_errors_not_panics() {
+    let s = scene(vec![]);
+    let h = Horizon {
+        steps: 0,
+        dt: 0.1,
+        rate: [0.5, 0.5, 1.0],
+        terminal: None,
+    };
+    assert!(nominal_traj([1.0, 1.0, 0.0], [2.0, 2.0, 0.0], &h, &WEIGHTS, &s, 0.2).is_err());
+    let h = Horizon { steps: 5, ..h };
+    assert!(nominal_traj([f64::NAN, 1.0, 0.0], [2.0, 2.0, 0.0], &h, &WEIGHTS, &s, 0.2).is_err());
+    assert!(nominal_traj([1.0, 1.0, 0.0], [2.0, 2.0, 0.0], &h, &WEIGHTS, &s, -0.2).is_err());
+    let bad = Weights {
+        path_position: -1.0,
+        ..WEIGHTS
+    };
+    assert!(nominal_traj([1.0, 1.0, 0.0], [2.0, 2.0, 0.0], &h, &bad, &s, 0.2).is_err());
+    assert!(Obstacle::from_points("line", &[[0.0, 0.0], [1.0, 0.0]]).is_err());
+    let start = SVector::<f64, 6>::zeros();
+    let err = opt_manipulate(&ManipulationProblem {
+        start,
+        goal: [1.0, 1.0, 0.0],
+        linear: &[],
+        horizon: h,
+        weights: WEIGHTS,
+        force: ForceLimits {
+            headings: vec![0.0],
+            axial: 20.0,
+            lateral: 3.0,
+        },
+        scene: &s,
+        clearance: 0.2,
+    });
+    assert!(err.is_err());
+    let _ = PointMassWheel::KIND;
+}
