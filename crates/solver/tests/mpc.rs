@@ -279,7 +279,7 @@ fn mps_round_trips_exactly() {
     assert_eq!(back.constant, m.constant);
     let sorted = |p: &[(usize, usize, f64)]| {
         let mut p = p.to_vec();
-        p.sort_by(|a, b| (a.0, a.1).cmp(&(b.0, b.1)));
+        p.sort_by_key(|a| (a.0, a.1));
         p
     };
     assert_eq!(sorted(&back.p), sorted(&m.p));
