@@ -1,3 +1,42 @@
-//! Bayesian regression of object dynamics parameters by MCMC (NUTS).
+//! Bayesian regression of object dynamics parameters by NUTS, with ArviZ-equivalent diagnostics and model evaluation.
 //!
-//! Empty until the learner issue lands: this crate exports nothing yet.
+//! Data come in as dataset CSV text ([`parse_trajectory`]); [`posterior`]
+//! builds the log density of a model family's parameters Φ and noise scales
+//! (Gaussian one-step prediction through `caster_model::Dynamics::step`,
+//! truncated-normal priors, gradients by forward-mode duals); [`sample`] runs
+//! seeded NUTS chains (nuts-rs) in parallel; [`summarize`] gives mean, sd,
+//! 94% HDI, MCSE, bulk and tail ESS and R̂; [`evaluate`] predicts held-out
+//! trajectories with and without feedback. No IO here: `cargo xtask learn`
+//! and `cargo xtask evaluate-models` read and write the files. See `docs/learner.md`.
+
+pub mod data;
+pub mod density;
+pub mod diagnostics;
+pub mod error;
+pub mod evaluate;
+pub mod sampler;
+
+pub use data::{COLUMNS, Trajectory, parse_trajectory};
+pub use density::{
+    DEFAULT_SUBSTEPS, DensityError, Interval, LogDensity, NoiseModel, Posterior, Transition, posterior, transitions,
+};
+pub use diagnostics::{Summary, ebfmi, ess_bulk, ess_tail, hdi, mcse_mean, rhat, summarize};
+pub use error::LearnError;
+pub use evaluate::{Prediction, Rollout, evaluate, predict};
+pub use sampler::{ChainDraws, SamplerConfig, Samples, sample};
+
+/// The command-line name of a model family: `point-mass`, `two-wheel`, `friction-only`.
+pub fn model_cli_name(kind: caster_model::ModelKind) -> &'static str {
+    match kind {
+        caster_model::ModelKind::PointMassWheel => "point-mass",
+        caster_model::ModelKind::TwoWheel => "two-wheel",
+        caster_model::ModelKind::FrictionOnly => "friction-only",
+    }
+}
+
+/// The model family a command-line name denotes (also accepts the snake_case file names).
+pub fn parse_model(name: &str) -> Option<caster_model::ModelKind> {
+    caster_model::ModelKind::ALL
+        .into_iter()
+        .find(|k| model_cli_name(*k) == name || k.name() == name)
+}

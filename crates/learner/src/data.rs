@@ -1,0 +1,185 @@
+//! Dataset CSVs (`t,leg,fx,fy,x,y,theta,robot_x,robot_y,robot_theta`) parsed from text, and the model states built from them.
+
+use crate::error::LearnError;
+use caster_model::wrap_angle;
+
+/// The columns a dataset file has, in any order (`docs/datasets.md`).
+pub const COLUMNS: [&str; 10] = [
+    "t",
+    "leg",
+    "fx",
+    "fy",
+    "x",
+    "y",
+    "theta",
+    "robot_x",
+    "robot_y",
+    "robot_theta",
+];
+
+/// One recorded trajectory: time, grasped leg, world-frame force on it, and the object pose.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Trajectory {
+    /// The file name it was parsed from, for messages.
+    pub origin: String,
+    /// Sample times [s], strictly increasing.
+    pub t: Vec<f64>,
+    /// Index of the grasped leg in the object file, per sample.
+    pub leg: Vec<usize>,
+    /// World-frame force on the leg [N], per sample.
+    pub force: Vec<[f64; 2]>,
+    /// Object pose (x, y, θ) [m, m, rad], per sample; θ unwrapped (continuous).
+    pub pose: Vec<[f64; 3]>,
+}
+
+fn data_err(origin: &str, line: usize, reason: impl Into<String>) -> LearnError {
+    LearnError::Data {
+        origin: origin.to_string(),
+        line,
+        reason: reason.into(),
+    }
+}
+
+/// Parses one dataset CSV. `origin` names it in errors; `legs` is how many
+/// legs the object has (a `leg` value must index one of them).
+///
+/// Rejects, naming the line: a missing, unknown or repeated column, a row
+/// with the wrong number of fields, a field that is not a finite number, a
+/// `leg` that is not an index below `legs`, and a time that does not
+/// increase. A file with fewer than 3 samples is rejected as too short.
+/// Headings are unwrapped: each is moved by a multiple of 2π to be within π
+/// of its predecessor, so a file whose headings were wrapped gives the same
+/// continuous series as one whose headings were not.
+pub fn parse_trajectory(text: &str, origin: &str, legs: usize) -> Result<Trajectory, LearnError> {
+    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
+    let Some((header_idx, header)) = lines.next() else {
+        return Err(data_err(origin, 1, "empty file: expected the header line"));
+    };
+    let header_line = header_idx + 1;
+    let names: Vec<&str> = header.split(',').map(str::trim).collect();
+    let mut index = [usize::MAX; COLUMNS.len()];
+    for (pos, name) in names.iter().enumerate() {
+        let Some(k) = COLUMNS.iter().position(|c| c == name) else {
+            return Err(data_err(
+                origin,
+                header_line,
+                format!("unknown column `{name}`; the columns are {}", COLUMNS.join(",")),
+            ));
+        };
+        if index[k] != usize::MAX {
+            return Err(data_err(origin, header_line, format!("column `{name}` appears twice")));
+        }
+        index[k] = pos;
+    }
+    if let Some(k) = index.iter().position(|&i| i == usize::MAX) {
+        return Err(data_err(
+            origin,
+            header_line,
+            format!("missing column `{}`; the columns are {}", COLUMNS[k], COLUMNS.join(",")),
+        ));
+    }
+
+    let mut traj = Trajectory {
+        origin: origin.to_string(),
+        t: Vec::new(),
+        leg: Vec::new(),
+        force: Vec::new(),
+        pose: Vec::new(),
+    };
+    for (idx, line) in lines {
+        let line_no = idx + 1;
+        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+        if fields.len() != names.len() {
+            return Err(data_err(
+                origin,
+                line_no,
+                format!("{} fields, but the header has {}", fields.len(), names.len()),
+            ));
+        }
+        let mut v = [0.0; COLUMNS.len()];
+        for (k, slot) in v.iter_mut().enumerate() {
+            let raw = fields[index[k]];
+            let value: f64 = raw
+                .parse()
+                .map_err(|_| data_err(origin, line_no, format!("`{}` = `{raw}` is not a number", COLUMNS[k])))?;
+            if !value.is_finite() {
+                return Err(data_err(
+                    origin,
+                    line_no,
+                    format!("`{}` = {raw} is not finite", COLUMNS[k]),
+                ));
+            }
+            *slot = value;
+        }
+        let [t, leg, fx, fy, x, y, theta, ..] = v;
+        if leg < 0.0 || leg.fract() != 0.0 || leg >= legs as f64 {
+            return Err(data_err(
+                origin,
+                line_no,
+                format!(
+                    "leg {leg} is not a leg of this object, which has legs 0..{}",
+                    legs.saturating_sub(1)
+                ),
+            ));
+        }
+        if let Some(&prev) = traj.t.last()
+            && t <= prev
+        {
+            return Err(data_err(
+                origin,
+                line_no,
+                format!("time {t} s does not increase (previous sample at {prev} s)"),
+            ));
+        }
+        let theta = match traj.pose.last() {
+            Some(p) => p[2] + wrap_angle(theta - p[2]),
+            None => theta,
+        };
+        traj.t.push(t);
+        traj.leg.push(leg as usize);
+        traj.force.push([fx, fy]);
+        traj.pose.push([x, y, theta]);
+    }
+    if traj.t.len() < 3 {
+        return Err(LearnError::TooShort {
+            origin: origin.to_string(),
+            samples: traj.t.len(),
+        });
+    }
+    Ok(traj)
+}
+
+impl Trajectory {
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.t.len()
+    }
+
+    /// Whether it has no samples (never true for a parsed trajectory).
+    pub fn is_empty(&self) -> bool {
+        self.t.is_empty()
+    }
+
+    /// The velocity (ẋ, ẏ, θ̇) at sample `i` by the central difference of its
+    /// neighbours, defined for `1 ≤ i ≤ len − 2`.
+    pub fn velocity(&self, i: usize) -> [f64; 3] {
+        let dt = self.t[i + 1] - self.t[i - 1];
+        let (a, b) = (self.pose[i - 1], self.pose[i + 1]);
+        [(b[0] - a[0]) / dt, (b[1] - a[1]) / dt, (b[2] - a[2]) / dt]
+    }
+
+    /// The measured state of dimension `NX` at sample `i`: the pose for
+    /// `NX = 3`, pose and central-difference velocity for `NX = 6`
+    /// (then `1 ≤ i ≤ len − 2`).
+    pub fn state<const NX: usize>(&self, i: usize) -> nalgebra::SVector<f64, NX> {
+        let p = self.pose[i];
+        let v = if NX > 3 { self.velocity(i) } else { [0.0; 3] };
+        nalgebra::SVector::<f64, NX>::from_fn(|k, _| if k < 3 { p[k] } else { v[k - 3] })
+    }
+
+    /// The samples that have a state of dimension `NX`: all of them for the
+    /// pose-only state, all but the two ends when velocity is part of it.
+    pub fn state_range<const NX: usize>(&self) -> std::ops::Range<usize> {
+        if NX > 3 { 1..self.len() - 1 } else { 0..self.len() }
+    }
+}

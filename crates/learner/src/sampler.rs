@@ -1,0 +1,288 @@
+//! NUTS sampling of a [`LogDensity`] with nuts-rs: seeded, jittered starts, chains in parallel, per-draw sampler statistics.
+
+use crate::density::{DensityError, LogDensity};
+use crate::error::LearnError;
+use nuts_rs::rand::SeedableRng;
+use nuts_rs::rand::rngs::ChaCha8Rng;
+use nuts_rs::{Chain, CpuLogpFunc, CpuMath, CpuMathError, DiagNutsSettings, HasDims, LogpError, Settings};
+use std::collections::HashMap;
+
+/// How to sample.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SamplerConfig {
+    /// Number of chains.
+    pub chains: usize,
+    /// Warm-up (tuning) iterations per chain, discarded.
+    pub tune: usize,
+    /// Kept draws per chain.
+    pub draws: usize,
+    /// Seed of everything random; chain `c` uses a stream derived from it.
+    pub seed: u64,
+    /// Largest NUTS tree depth (at most 2^depth − 1 leapfrog steps).
+    pub max_depth: u64,
+    /// Threads to run chains on (at least 1); the draws do not depend on it.
+    pub threads: usize,
+}
+
+impl Default for SamplerConfig {
+    /// The defaults: 4 chains, 1000 warm-up and 5000 draws each.
+    fn default() -> Self {
+        SamplerConfig {
+            chains: 4,
+            tune: 1000,
+            draws: 5000,
+            seed: 2026,
+            max_depth: 10,
+            threads: 2,
+        }
+    }
+}
+
+/// The draws and sampler statistics of one chain.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ChainDraws {
+    /// Natural-space draws, `draws[i][j]` the j-th quantity of draw i.
+    pub draws: Vec<Vec<f64>>,
+    /// Hamiltonian energy per draw, for E-BFMI.
+    pub energy: Vec<f64>,
+    /// Tree depth per draw.
+    pub depth: Vec<u64>,
+    /// Whether the draw's trajectory diverged.
+    pub diverging: Vec<bool>,
+    /// Leapfrog steps per draw.
+    pub steps: Vec<u64>,
+    /// The adapted step size at the end.
+    pub step_size: f64,
+    /// Divergences during warm-up (not counted in `diverging`).
+    pub tune_divergences: usize,
+}
+
+/// All chains' draws of one run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Samples {
+    /// Names of the quantities in each draw.
+    pub names: Vec<String>,
+    /// Per chain that succeeded.
+    pub chains: Vec<ChainDraws>,
+    /// Why each failed chain failed (its draws are not in `chains`).
+    pub failed: Vec<String>,
+}
+
+impl Samples {
+    /// The draws of quantity `j` as chains × draws.
+    pub fn column(&self, j: usize) -> Vec<Vec<f64>> {
+        self.chains
+            .iter()
+            .map(|c| c.draws.iter().map(|d| d[j]).collect())
+            .collect()
+    }
+
+    /// Post-warm-up divergences over all chains.
+    pub fn divergences(&self) -> usize {
+        self.chains
+            .iter()
+            .map(|c| c.diverging.iter().filter(|&&d| d).count())
+            .sum()
+    }
+
+    /// Kept draws over all chains.
+    pub fn total_draws(&self) -> usize {
+        self.chains.iter().map(|c| c.draws.len()).sum()
+    }
+
+    /// The mean of every quantity over all draws.
+    pub fn means(&self) -> Vec<f64> {
+        let n = self.total_draws().max(1) as f64;
+        let mut m = vec![0.0; self.names.len()];
+        for c in &self.chains {
+            for d in &c.draws {
+                for (a, b) in m.iter_mut().zip(d) {
+                    *a += b / n;
+                }
+            }
+        }
+        m
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+#[error(transparent)]
+struct SamplerLogpError(#[from] DensityError);
+
+impl LogpError for SamplerLogpError {
+    fn is_recoverable(&self) -> bool {
+        // A non-finite density is a region to avoid (a divergence), not a crash.
+        matches!(self.0, DensityError::NonFinite)
+    }
+}
+
+struct Func<'a> {
+    density: &'a dyn LogDensity,
+}
+
+impl HasDims for Func<'_> {
+    fn dim_sizes(&self) -> HashMap<String, u64> {
+        HashMap::from([
+            ("unconstrained_parameter".to_string(), self.density.dim() as u64),
+            ("dim".to_string(), self.density.dim() as u64),
+        ])
+    }
+}
+
+impl CpuLogpFunc for Func<'_> {
+    type LogpError = SamplerLogpError;
+    type FlowParameters = ();
+    type ExpandedVector = Vec<f64>;
+
+    fn dim(&self) -> usize {
+        self.density.dim()
+    }
+
+    fn logp(&mut self, position: &[f64], gradient: &mut [f64]) -> Result<f64, Self::LogpError> {
+        Ok(self.density.log_density(position, gradient)?)
+    }
+
+    fn expand_vector<R>(&mut self, _rng: &mut R, array: &[f64]) -> Result<Vec<f64>, CpuMathError>
+    where
+        R: nuts_rs::rand::Rng + ?Sized,
+    {
+        Ok(array.to_vec())
+    }
+}
+
+/// The seed of chain `chain`'s stream: SplitMix64 of the run seed and the chain index, so chains are independent and a
+/// chain's draws do not depend on how many other chains run or on which thread.
+fn chain_seed(seed: u64, chain: usize) -> u64 {
+    let mut z = seed ^ (chain as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+fn run_chain(density: &dyn LogDensity, cfg: &SamplerConfig, chain: usize) -> Result<ChainDraws, LearnError> {
+    let mut settings = DiagNutsSettings {
+        num_tune: cfg.tune as u64,
+        num_draws: cfg.draws as u64,
+        maxdepth: cfg.max_depth,
+        num_chains: cfg.chains,
+        seed: cfg.seed,
+        ..DiagNutsSettings::default()
+    };
+    settings.store_divergences = false;
+    let mut rng = ChaCha8Rng::seed_from_u64(chain_seed(cfg.seed, chain));
+
+    // Jitter the start uniformly by ±0.5 in the unconstrained space, as
+    // PyMC's jitter+adapt_diag does by ±1 (ours is narrower because the
+    // interval transform stretches the tails of tight priors).
+    let mut start = density.initial_point();
+    for z in start.iter_mut() {
+        let u: f64 = nuts_rs::rand::RngExt::random_range(&mut rng, -0.5..0.5);
+        *z += u;
+    }
+    let mut grad = vec![0.0; start.len()];
+    match density.log_density(&start, &mut grad) {
+        Ok(v) if v.is_finite() => {}
+        Ok(v) => return Err(LearnError::NonFiniteInit { chain, value: v }),
+        Err(_) => return Err(LearnError::NonFiniteInit { chain, value: f64::NAN }),
+    }
+
+    let math = CpuMath::new(Func { density });
+    let mut sampler = settings
+        .new_chain(chain as u64, math, &mut rng)
+        .map_err(|e| LearnError::Settings(e.to_string()))?;
+    sampler
+        .set_position(&start)
+        .map_err(|_| LearnError::NonFiniteInit { chain, value: f64::NAN })?;
+
+    let mut out = ChainDraws {
+        draws: Vec::with_capacity(cfg.draws),
+        energy: Vec::with_capacity(cfg.draws),
+        depth: Vec::with_capacity(cfg.draws),
+        diverging: Vec::with_capacity(cfg.draws),
+        steps: Vec::with_capacity(cfg.draws),
+        step_size: f64::NAN,
+        tune_divergences: 0,
+    };
+    for _ in 0..cfg.tune + cfg.draws {
+        let (position, _, stats, progress) = sampler.expanded_draw().map_err(|e| LearnError::AllChainsFailed {
+            chains: 1,
+            reason: format!("chain {chain}: {e}"),
+        })?;
+        if progress.tuning {
+            out.tune_divergences += usize::from(progress.diverging);
+            continue;
+        }
+        out.draws.push(density.constrain(&position));
+        out.energy.push(stats.point.energy);
+        out.depth.push(stats.depth);
+        out.diverging.push(progress.diverging);
+        out.steps.push(progress.num_steps);
+        out.step_size = progress.step_size;
+    }
+    Ok(out)
+}
+
+/// Runs `cfg.chains` NUTS chains (diagonal mass matrix and step size adapted
+/// in warm-up) on `cfg.threads` threads.
+///
+/// Same seed, same draws, whatever the thread count. A chain that fails is
+/// dropped; if every chain fails the first failure is returned.
+pub fn sample(density: &dyn LogDensity, cfg: &SamplerConfig) -> Result<Samples, LearnError> {
+    if cfg.chains == 0 || cfg.draws < 4 {
+        return Err(LearnError::Settings(format!(
+            "need at least 1 chain and 4 draws, got {} chains of {} draws",
+            cfg.chains, cfg.draws
+        )));
+    }
+    let threads = cfg.threads.clamp(1, cfg.chains);
+    let mut results: Vec<Option<Result<ChainDraws, LearnError>>> = (0..cfg.chains).map(|_| None).collect();
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let slots = std::sync::Mutex::new(&mut results);
+    std::thread::scope(|scope| {
+        for _ in 0..threads {
+            scope.spawn(|| {
+                loop {
+                    let c = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    if c >= cfg.chains {
+                        break;
+                    }
+                    let r = run_chain(density, cfg, c);
+                    if let Ok(mut s) = slots.lock() {
+                        s[c] = Some(r);
+                    }
+                }
+            });
+        }
+    });
+    let mut chains = Vec::new();
+    let mut first_error = None;
+    let mut failed = Vec::new();
+    for (c, r) in results.into_iter().enumerate() {
+        match r {
+            Some(Ok(draws)) => chains.push(draws),
+            Some(Err(e)) => {
+                failed.push(format!("chain {c}: {e}"));
+                first_error.get_or_insert(e);
+            }
+            None => failed.push(format!("chain {c}: did not run")),
+        }
+    }
+    if chains.is_empty() {
+        return Err(match first_error {
+            Some(e @ LearnError::NonFiniteInit { .. }) => e,
+            Some(e) => LearnError::AllChainsFailed {
+                chains: cfg.chains,
+                reason: e.to_string(),
+            },
+            None => LearnError::AllChainsFailed {
+                chains: cfg.chains,
+                reason: "no chain ran".into(),
+            },
+        });
+    }
+    Ok(Samples {
+        names: density.names(),
+        chains,
+        failed,
+    })
+}

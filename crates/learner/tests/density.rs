@@ -1,0 +1,106 @@
+//! The log density's exact gradient against central differences, the transforms, and seeded, thread-independent sampling.
+
+use caster_learner::{Interval, SamplerConfig, Trajectory, parse_trajectory, posterior, sample};
+use caster_model::{ModelKind, ObjectSpec};
+
+fn walker() -> ObjectSpec {
+    caster_scenario::parse_object(include_str!("../../../scenarios/objects/walker.toml"), "walker.toml").unwrap()
+}
+
+fn data() -> Vec<Trajectory> {
+    [
+        include_str!("../../../datasets/walker/train/000.csv"),
+        include_str!("../../../datasets/walker/train/001.csv"),
+    ]
+    .iter()
+    .enumerate()
+    .map(|(i, t)| parse_trajectory(t, &format!("{i}.csv"), 4).unwrap())
+    .collect()
+}
+
+#[test]
+fn gradient_matches_central_differences_for_every_model() {
+    let spec = walker();
+    let data = data();
+    for kind in ModelKind::ALL {
+        let d = posterior(kind, &spec, &data, 2).unwrap();
+        let mut z = d.initial_point();
+        for (k, v) in z.iter_mut().enumerate() {
+            *v += 0.1 * ((k as f64) * 1.7).sin();
+        }
+        let mut g = vec![0.0; d.dim()];
+        let lp = d.log_density(&z, &mut g).unwrap();
+        assert!(lp.is_finite());
+        let mut scratch = vec![0.0; d.dim()];
+        for k in 0..d.dim() {
+            let h = 1e-6;
+            let (mut a, mut b) = (z.clone(), z.clone());
+            a[k] += h;
+            b[k] -= h;
+            let fd = (d.log_density(&a, &mut scratch).unwrap() - d.log_density(&b, &mut scratch).unwrap()) / (2.0 * h);
+            let tol = 1e-5 * (1.0 + fd.abs().max(g[k].abs()));
+            assert!(
+                (fd - g[k]).abs() < tol.max(1e-3),
+                "{kind:?} {}: exact {} vs fd {fd}",
+                d.names()[k],
+                g[k]
+            );
+        }
+    }
+}
+
+#[test]
+fn interval_transform_round_trips_and_its_jacobian_is_exact() {
+    let b = Interval {
+        lower: 0.5,
+        upper: 15.0,
+    };
+    for z in [-30.0, -3.0, 0.0, 2.5, 30.0] {
+        let theta = b.forward(z);
+        assert!((b.lower..=b.upper).contains(&theta));
+        if z.abs() < 10.0 {
+            assert!((b.inverse(theta) - z).abs() < 1e-9);
+        }
+        let (d, log_d, dlog) = b.jacobian(z);
+        let h = 1e-6;
+        assert!((d - (b.forward(z + h) - b.forward(z - h)) / (2.0 * h)).abs() < 1e-6 * (1.0 + d));
+        if z.abs() < 10.0 {
+            assert!((log_d - d.ln()).abs() < 1e-9);
+            let fd = (b.jacobian(z + h).1 - b.jacobian(z - h).1) / (2.0 * h);
+            assert!((dlog - fd).abs() < 1e-6);
+        }
+    }
+}
+
+#[test]
+fn same_seed_same_draws_on_any_number_of_threads() {
+    let spec = walker();
+    let data = data();
+    let d = posterior(ModelKind::FrictionOnly, &spec, &data, 1).unwrap();
+    let cfg = SamplerConfig {
+        chains: 3,
+        tune: 50,
+        draws: 20,
+        seed: 5,
+        threads: 1,
+        ..SamplerConfig::default()
+    };
+    let one = sample(d.as_ref(), &cfg).unwrap();
+    let three = sample(d.as_ref(), &SamplerConfig { threads: 3, ..cfg }).unwrap();
+    assert_eq!(one, three);
+    let other = sample(d.as_ref(), &SamplerConfig { seed: 6, ..cfg }).unwrap();
+    assert_ne!(one.chains[0].draws, other.chains[0].draws);
+    assert_eq!(one.names.len(), 8);
+    assert!(one.chains.iter().all(|c| c.draws.len() == 20 && c.energy.len() == 20));
+}
+
+#[test]
+fn bad_settings_are_errors_not_panics() {
+    let spec = walker();
+    let d = posterior(ModelKind::FrictionOnly, &spec, &data(), 1).unwrap();
+    let cfg = SamplerConfig {
+        chains: 0,
+        ..SamplerConfig::default()
+    };
+    assert!(sample(d.as_ref(), &cfg).is_err());
+}
