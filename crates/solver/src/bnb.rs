@@ -8,6 +8,16 @@ use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 use std::time::{Duration, Instant};
 
+/// Which fractional binary a node branches on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Branching {
+    /// The one nearest 1/2.
+    MostFractional,
+    /// The first in variable order: for the MPC problems, the earliest
+    /// horizon step, whose choice of obstacle side constrains all later ones.
+    Earliest,
+}
+
 /// How the search runs; build with [`BnbSettings::new`] and the `with_*`
 /// methods, which validate.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -17,6 +27,7 @@ pub struct BnbSettings {
     node_limit: usize,
     time_limit: Duration,
     integrality_tol: f64,
+    branching: Branching,
 }
 
 impl Default for BnbSettings {
@@ -26,7 +37,9 @@ impl Default for BnbSettings {
 }
 
 impl BnbSettings {
-    /// Relative gap 1e-4, absolute gap 1e-9, 20 000 nodes, 10 s, integrality 1e-5.
+    /// Relative gap 1e-4, absolute gap 1e-9, 20 000 nodes, 10 s, integrality
+    /// 1e-5, earliest-fractional branching (measured better than
+    /// most-fractional on the MPC problems; see docs/PERFORMANCE.md).
     pub fn new() -> Self {
         BnbSettings {
             gap_rel: 1e-4,
@@ -34,7 +47,14 @@ impl BnbSettings {
             node_limit: 20_000,
             time_limit: Duration::from_secs(10),
             integrality_tol: 1e-5,
+            branching: Branching::Earliest,
         }
+    }
+
+    /// The branching rule.
+    pub fn with_branching(mut self, branching: Branching) -> Self {
+        self.branching = branching;
+        self
     }
 
     /// The relative optimality gap at which a node is pruned, in [0, 1).
@@ -202,15 +222,17 @@ pub fn solve(
         }
         sol
     };
-    // The most fractional binary of x, or None if all are integral.
+    // The binary to branch on, or None if all are integral.
     let fractional = |x: &[f64]| {
-        problem
+        let candidates = problem
             .binaries
             .iter()
             .map(|&b| (b, (x[b] - x[b].round()).abs()))
-            .filter(|&(_, f)| f > tol)
-            .max_by(|a, b| a.1.total_cmp(&b.1))
-            .map(|(b, _)| b)
+            .filter(|&(_, f)| f > tol);
+        match settings.branching {
+            Branching::MostFractional => candidates.max_by(|a, b| a.1.total_cmp(&b.1)).map(|(b, _)| b),
+            Branching::Earliest => candidates.min_by_key(|&(b, _)| b).map(|(b, _)| b),
+        }
     };
     let rounded = |x: &[f64]| -> Vec<f64> {
         x.iter()
@@ -219,19 +241,15 @@ pub fn solve(
             .collect()
     };
 
-    if let Some(warm) = warm {
-        let fixed: Vec<(usize, f64)> = warm
-            .iter()
+    // The warm start is tried only once the root relaxation turns out
+    // fractional: when the root is integral (most MPC steps in open space)
+    // it would be one relaxation too many.
+    let mut warm_pending = warm.map(|w| {
+        w.iter()
             .filter(|(j, _)| is_binary.get(*j) == Some(&true))
             .map(|&(j, v)| (j, v.round().clamp(0.0, 1.0)))
-            .collect();
-        let sol = relax(&fixed, &mut stats);
-        if matches!(sol.status, NodeStatus::Solved | NodeStatus::Inaccurate) && fractional(&sol.x).is_none() {
-            best = Some((rounded(&sol.x), sol.objective));
-            stats.warm_start_used = true;
-        }
-    }
-
+            .collect::<Vec<(usize, f64)>>()
+    });
     let threshold = |incumbent: f64| incumbent - settings.gap_abs.max(settings.gap_rel * incumbent.abs());
     let mut depth_first: Vec<Node> = vec![Node {
         fixed: Vec::new(),
@@ -304,6 +322,20 @@ pub fn solve(
                 }
             }
         };
+        if let Some(fixed) = warm_pending.take() {
+            let sol = relax(&fixed, &mut stats);
+            if matches!(sol.status, NodeStatus::Solved | NodeStatus::Inaccurate) && fractional(&sol.x).is_none() {
+                let x = rounded(&sol.x);
+                let obj = problem.objective(&x);
+                if best.as_ref().is_none_or(|(_, inc)| obj < *inc) {
+                    best = Some((x, obj));
+                    stats.warm_start_used = true;
+                }
+                if bound >= threshold(obj) {
+                    continue;
+                }
+            }
+        }
         // Children: the side nearer the relaxation's value is explored first.
         let value = sol.x.get(branch_on).copied().unwrap_or(0.5);
         let first = if value >= 0.5 { 1.0 } else { 0.0 };

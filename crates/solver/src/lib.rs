@@ -16,7 +16,7 @@ pub mod mps;
 pub mod node;
 pub mod obstacles;
 
-pub use bnb::{BnbSettings, Solution, Stats, Status, solve};
+pub use bnb::{BnbSettings, Branching, Solution, Stats, Status, solve};
 pub use error::SolverError;
 pub use miqp::{Miqp, Row, Sense};
 pub use mpc::{

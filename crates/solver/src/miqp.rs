@@ -47,6 +47,12 @@ pub struct Miqp {
     pub rows: Vec<Row>,
     /// Set when presolve proved the problem infeasible without solving it.
     pub infeasible: Option<String>,
+    /// Per variable, whether its (lower, upper) bound is lazy: implied by the
+    /// rows (a reachable box implied by the rate limits) or expected
+    /// inactive. A lazy bound is part of the problem (and exported), but the
+    /// node solver leaves it out, checks the solution against it, and solves
+    /// again with it only if it is violated; so the result is exact either way.
+    pub lazy: Vec<(bool, bool)>,
 }
 
 impl Miqp {
@@ -61,11 +67,17 @@ impl Miqp {
         self.lb.push(lb);
         self.ub.push(ub);
         self.q.push(0.0);
+        self.lazy.push((false, false));
         let i = self.names.len() - 1;
         if binary {
             self.binaries.push(i);
         }
         i
+    }
+
+    /// Marks variable `j`'s lower and/or upper bound as lazy (see [`Miqp::lazy`]).
+    pub fn set_lazy(&mut self, j: usize, lower: bool, upper: bool) {
+        self.lazy[j] = (lower, upper);
     }
 
     /// Adds a row; terms on the same variable are summed.

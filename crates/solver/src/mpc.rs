@@ -279,8 +279,15 @@ fn pose_trajectory(
             row.push(m.add_var(format!("{name}_x_{h}"), x_lo, x_hi, false));
             row.push(m.add_var(format!("{name}_y_{h}"), y_lo, y_hi, false));
             row.push(m.add_var(format!("{name}_th_{h}"), x0[2] - reach(2), x0[2] + reach(2), false));
+            // A bound that comes from the reachable box (not the walls) is
+            // implied by the rate rows chained from the fixed start.
+            m.set_lazy(row[0], x_lo == x0[0] - reach(0), x_hi == x0[0] + reach(0));
+            m.set_lazy(row[1], y_lo == x0[1] - reach(1), y_hi == x0[1] + reach(1));
+            m.set_lazy(row[2], true, true);
             for (k, &(lo, hi)) in extra_bounds.iter().enumerate() {
-                row.push(m.add_var(format!("{name}_{}_{h}", k + 3), lo, hi, false));
+                let j = m.add_var(format!("{name}_{}_{h}", k + 3), lo, hi, false);
+                m.set_lazy(j, true, true);
+                row.push(j);
             }
             let prev = &x[h - 1];
             for k in 0..3 {
@@ -377,10 +384,12 @@ pub fn opt_manipulate<const NX: usize>(p: &ManipulationProblem<'_, NX>) -> Resul
             reason: "need finite headings, one or one per step".into(),
         });
     }
-    // Velocity states are bounded by the pose rates (or the start's, if larger).
+    // Velocity states get a box of twice the pose rate (or more, if the
+    // start is faster): finite for export, lazy because the rate rows keep
+    // it inactive in practice, and exact regardless.
     let extra: Vec<(f64, f64)> = (3..NX)
         .map(|k| {
-            let r = p.horizon.rate[(k - 3).min(2)].max(p.start[k].abs());
+            let r = 2.0 * p.horizon.rate[(k - 3).min(2)] + p.start[k].abs();
             (-r, r)
         })
         .collect();
@@ -396,8 +405,12 @@ pub fn opt_manipulate<const NX: usize>(p: &ManipulationProblem<'_, NX>) -> Resul
     )?;
     let m = &mut b.miqp;
     for h in 0..p.horizon.steps {
-        let ux = m.add_var(format!("u_x_{h}"), -f.axial, f.axial, false);
-        let uy = m.add_var(format!("u_y_{h}"), -f.axial, f.axial, false);
+        // The gripper-frame box below implies |u_x|, |u_y| ≤ ‖(axial, lateral)‖.
+        let reach = f.axial.hypot(f.lateral);
+        let ux = m.add_var(format!("u_x_{h}"), -reach, reach, false);
+        let uy = m.add_var(format!("u_y_{h}"), -reach, reach, false);
+        m.set_lazy(ux, true, true);
+        m.set_lazy(uy, true, true);
         let heading = f.headings[h.min(f.headings.len() - 1)];
         let (s, c) = heading.sin_cos();
         m.add_row(format!("axial_{h}_hi"), &[(ux, c), (uy, s)], Sense::Le, f.axial);
@@ -506,8 +519,11 @@ pub fn opt_motion(p: &MotionProblem<'_>) -> Result<Built, SolverError> {
     for h in 0..steps {
         let u_nom = p.nominal.get(h).copied().unwrap_or([0.0, 0.0]);
         let (f, jac) = robot_jacobian(p.robot, nominal_pose, u_nom, dt);
+        // Both bounds are implied by the wheel-speed rows below.
         let v = m.add_var(format!("v_{h}"), -vmax, vmax, false);
         let w = m.add_var(format!("w_{h}"), -wmax, wmax, false);
+        m.set_lazy(v, true, true);
+        m.set_lazy(w, true, true);
         let zl = m.add_var(format!("zl_{h}"), 0.0, 1.0, true);
         let zr = m.add_var(format!("zr_{h}"), 0.0, 1.0, true);
         m.add_row(format!("mode_{h}"), &[(zl, 1.0), (zr, 1.0)], Sense::Le, 1.0);

@@ -69,25 +69,91 @@ fn csc(m: usize, n: usize, mut triplets: Vec<(usize, usize, f64)>) -> CscMatrix<
 
 impl NodeSolver for ClarabelNode {
     fn solve(&mut self, problem: &Miqp, lb: &[f64], ub: &[f64]) -> NodeSolution {
-        let n = problem.n_vars();
+        let first = self.solve_rows(problem, lb, ub, false);
+        let violated = |x: &[f64]| {
+            x.iter().enumerate().any(|(j, &v)| {
+                let slack = 1e-7 * (1.0 + v.abs());
+                (problem.lazy[j].0 && v < lb[j] - slack) || (problem.lazy[j].1 && v > ub[j] + slack)
+            })
+        };
+        match first.status {
+            NodeStatus::Solved | NodeStatus::Inaccurate if violated(&first.x) => {
+                let mut second = self.solve_rows(problem, lb, ub, true);
+                second.iterations += first.iterations;
+                second
+            }
+            _ => first,
+        }
+    }
+}
+
+impl ClarabelNode {
+    /// One Clarabel solve; lazy bounds become rows only if `all_bounds`.
+    fn solve_rows(&self, problem: &Miqp, lb: &[f64], ub: &[f64], all_bounds: bool) -> NodeSolution {
+        let n_all = problem.n_vars();
+        // Fixed variables are substituted out: fewer columns, and no
+        // equality rows that would leave the interior-point method no interior.
+        let mut col = vec![usize::MAX; n_all];
+        let mut free = Vec::with_capacity(n_all);
+        for j in 0..n_all {
+            if lb[j] != ub[j] {
+                col[j] = free.len();
+                free.push(j);
+            }
+        }
+        let n = free.len();
+        let value = |j: usize| lb[j];
         // Rows Ax + s = b: equalities (zero cone) first, then inequalities and
-        // bounds (non-negative cone). A fixed variable is an equality: a pair
-        // of opposite inequalities would leave no interior.
+        // the bounds that are not lazy (non-negative cone).
         let mut eq: Vec<(Vec<(usize, f64)>, f64)> = Vec::new();
         let mut le: Vec<(Vec<(usize, f64)>, f64)> = Vec::new();
         for row in &problem.rows {
+            let mut terms = Vec::with_capacity(row.terms.len());
+            let mut rhs = row.rhs;
+            for &(j, a) in &row.terms {
+                if col[j] == usize::MAX {
+                    rhs -= a * value(j);
+                } else {
+                    terms.push((col[j], a));
+                }
+            }
             match row.sense {
-                Sense::Eq => eq.push((row.terms.clone(), row.rhs)),
-                Sense::Le => le.push((row.terms.clone(), row.rhs)),
-                Sense::Ge => le.push((row.terms.iter().map(|&(j, a)| (j, -a)).collect(), -row.rhs)),
+                Sense::Eq => eq.push((terms, rhs)),
+                Sense::Le => le.push((terms, rhs)),
+                Sense::Ge => le.push((terms.iter().map(|&(j, a)| (j, -a)).collect(), -rhs)),
             }
         }
-        for j in 0..n {
-            if lb[j] == ub[j] {
-                eq.push((vec![(j, 1.0)], lb[j]));
-            } else {
-                le.push((vec![(j, 1.0)], ub[j]));
-                le.push((vec![(j, -1.0)], -lb[j]));
+        for (c, &j) in free.iter().enumerate() {
+            let (lo_lazy, hi_lazy) = problem.lazy[j];
+            if all_bounds || !hi_lazy {
+                le.push((vec![(c, 1.0)], ub[j]));
+            }
+            if all_bounds || !lo_lazy {
+                le.push((vec![(c, -1.0)], -lb[j]));
+            }
+        }
+        // The objective restricted to the free variables:
+        // ½ x_fᵀ P_ff x_f + (q_f + P_fc x_c)ᵀ x_f + const(x_c).
+        let mut q: Vec<f64> = free.iter().map(|&j| problem.q[j]).collect();
+        let mut constant = problem.constant;
+        let mut p_free = Vec::with_capacity(problem.p.len());
+        for &(i, j, v) in &problem.p {
+            match (col[i] != usize::MAX, col[j] != usize::MAX) {
+                (true, true) => p_free.push((col[i], col[j], v)),
+                (true, false) => q[col[i]] += v * value(j),
+                (false, true) => q[col[j]] += v * value(i),
+                (false, false) => {
+                    constant += if i == j {
+                        0.5 * v * value(i) * value(i)
+                    } else {
+                        v * value(i) * value(j)
+                    }
+                }
+            }
+        }
+        for j in 0..n_all {
+            if col[j] == usize::MAX {
+                constant += problem.q[j] * value(j);
             }
         }
         let m = eq.len() + le.len();
@@ -99,8 +165,21 @@ impl NodeSolver for ClarabelNode {
             }
             b.push(*rhs);
         }
+        if n == 0 {
+            // Everything fixed: feasible iff every row holds.
+            let x: Vec<f64> = (0..n_all).map(value).collect();
+            let objective = problem.objective(&x);
+            let ok = problem.max_violation(&x) <= 1e-9;
+            return NodeSolution {
+                status: if ok { NodeStatus::Solved } else { NodeStatus::Infeasible },
+                x: if ok { x } else { Vec::new() },
+                objective: if ok { objective } else { f64::INFINITY },
+                bound: if ok { objective } else { f64::INFINITY },
+                iterations: 0,
+            };
+        }
         let a = csc(m, n, triplets);
-        let p = csc(n, n, problem.p.clone());
+        let p = csc(n, n, p_free);
         let cones = [ZeroConeT(eq.len()), NonnegativeConeT(le.len())];
         let mut settings = self.settings.clone().unwrap_or_default();
         settings.verbose = false;
@@ -111,27 +190,32 @@ impl NodeSolver for ClarabelNode {
             bound: f64::NEG_INFINITY,
             iterations: 0,
         };
-        let mut solver = match DefaultSolver::new(&p, &problem.q, &a, &b, &cones, settings) {
+        let mut solver = match DefaultSolver::new(&p, &q, &a, &b, &cones, settings) {
             Ok(s) => s,
             Err(e) => return failed(format!("Clarabel setup: {e}")),
         };
         solver.solve();
         let s = &solver.solution;
-        let objective = s.obj_val + problem.constant;
+        let objective = s.obj_val + constant;
         // The primal and dual objectives bracket the optimum at termination;
         // the smaller is the safe bound.
-        let bound = s.obj_val.min(s.obj_val_dual) + problem.constant;
+        let bound = s.obj_val.min(s.obj_val_dual) + constant;
+        let full = |xf: &[f64]| -> Vec<f64> {
+            (0..n_all)
+                .map(|j| if col[j] == usize::MAX { value(j) } else { xf[col[j]] })
+                .collect()
+        };
         match s.status {
             SolverStatus::Solved => NodeSolution {
                 status: NodeStatus::Solved,
-                x: s.x.clone(),
+                x: full(&s.x),
                 objective,
                 bound,
                 iterations: s.iterations,
             },
             SolverStatus::AlmostSolved => NodeSolution {
                 status: NodeStatus::Inaccurate,
-                x: s.x.clone(),
+                x: full(&s.x),
                 objective,
                 bound,
                 iterations: s.iterations,

@@ -98,7 +98,8 @@ fn branch_and_bound_matches_brute_force_and_warm_start_only_saves_nodes() {
                     m.max_violation(x)
                 );
                 let warm = solve(&m, &mut ClarabelNode::default(), &settings, Some(assignment)).expect("well formed");
-                assert!(warm.stats.warm_start_used);
+                // The warm start is only tried once the root relaxation is fractional.
+                assert!(warm.stats.warm_start_used || cold.stats.nodes == 1, "case {case}");
                 assert!(
                     (warm.objective - cold.objective).abs() / best.abs().max(1.0) < 1e-6,
                     "case {case}"
