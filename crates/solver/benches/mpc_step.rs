@@ -1,4 +1,5 @@
 //! Criterion bench `mpc_step`: `opt_manipulate` at H = 15 for the walker, on states along each task's
+#![allow(clippy::print_stdout)] // A bench reports what it measured.
 //! closed-loop run, warm-started from the previous step's plan as in closed loop.
 //!
 //! Before criterion's own measurement it prints, per task and overall, the
@@ -188,7 +189,6 @@ fn time_steps(steps: &[Step], settings: &BnbSettings) -> (Vec<Duration>, Vec<Dur
     (warm, cold, nodes_warm as f64 / n, nodes_cold as f64 / n)
 }
 
-#[allow(clippy::print_stdout)]
 fn benches(c: &mut Criterion) {
     let room = parse_room(include_str!("../../../scenarios/room.toml"), "room.toml").expect("shipped");
     let tasks = parse_tasks(include_str!("../../../scenarios/tasks.toml"), "tasks.toml").expect("shipped");
