@@ -1,11 +1,12 @@
 //! Criterion bench `mpc_step`: `opt_manipulate` at H = 15 for the walker, on states along each task's
-#![allow(clippy::print_stdout)] // A bench reports what it measured.
 //! closed-loop run, warm-started from the previous step's plan as in closed loop.
 //!
 //! Before criterion's own measurement it prints, per task and overall, the
 //! median and p99 of one build-and-solve over the closed-loop steps, warm
 //! and cold, with nodes per solve, and the growth with H and with the number
 //! of obstacles near the object.
+
+#![allow(clippy::print_stdout)] // A bench reports what it measured.
 
 use caster_model::{Dynamics, LinearStep, PointMassWheel, PointMassWheelParams, StepConfig, Vec2, linearize};
 use caster_scenario::{Room, Task, parse_object, parse_room, parse_tasks};
