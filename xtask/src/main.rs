@@ -1,6 +1,8 @@
 //! `cargo xtask`: the project's runner for everything that touches files, the command line or plots.
 
 mod datasets;
+mod evaluate;
+mod learn;
 mod plot;
 mod scenarios;
 
@@ -41,11 +43,111 @@ enum Task {
         #[arg(long, default_value = "datasets")]
         dir: PathBuf,
     },
+    /// Sample a model's posterior for an object by NUTS and write
+    /// results/learn/<object>/<model>/{summary.json, draws.csv, trace.svg, pairs.svg}.
+    Learn {
+        /// The object (a name under scenarios/objects and datasets).
+        #[arg(long, default_value = "walker")]
+        object: String,
+        /// The model: point-mass, two-wheel or friction-only.
+        #[arg(long, default_value = "point-mass")]
+        model: String,
+        /// Kept draws per chain.
+        #[arg(long, default_value_t = 5000)]
+        draws: usize,
+        /// Warm-up iterations per chain.
+        #[arg(long, default_value_t = 1000)]
+        tune: usize,
+        /// Chains (run in parallel).
+        #[arg(long, default_value_t = 4)]
+        chains: usize,
+        /// Seed of all sampler randomness.
+        #[arg(long, default_value_t = 2026)]
+        seed: u64,
+        /// Integrator substeps per sample step (docs/learner.md).
+        #[arg(long, default_value_t = caster_learner::DEFAULT_SUBSTEPS)]
+        substeps: u32,
+        /// Threads for the chains.
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+        /// Output root.
+        #[arg(long, default_value = "results/learn")]
+        out: PathBuf,
+        /// Training CSV folder (default datasets/<object>/train).
+        #[arg(long)]
+        dataset: Option<PathBuf>,
+        /// Object file (default scenarios/objects/<object>.toml).
+        #[arg(long)]
+        object_file: Option<PathBuf>,
+    },
+    /// Predict every object's test trajectories with each model's posterior
+    /// mean, with and without feedback; write results/models/{errors.json,
+    /// errors.svg, trajectories.svg}. Learns missing posteriors first.
+    EvaluateModels {
+        /// Draws per chain for posteriors that must be learned first.
+        #[arg(long, default_value_t = 5000)]
+        draws: usize,
+        /// Warm-up for posteriors that must be learned first.
+        #[arg(long, default_value_t = 1000)]
+        tune: usize,
+        /// Integrator substeps.
+        #[arg(long, default_value_t = caster_learner::DEFAULT_SUBSTEPS)]
+        substeps: u32,
+        /// The results folder.
+        #[arg(long, default_value = "results")]
+        results: PathBuf,
+    },
 }
 
 fn main() -> anyhow::Result<()> {
     let cli = Cli::parse();
     match cli.task {
+        Task::Learn {
+            object,
+            model,
+            draws,
+            tune,
+            chains,
+            seed,
+            substeps,
+            threads,
+            out,
+            dataset,
+            object_file,
+        } => learn::run(&learn::LearnArgs {
+            sampler: caster_learner::SamplerConfig {
+                chains,
+                tune,
+                draws,
+                seed,
+                threads,
+                ..caster_learner::SamplerConfig::default()
+            },
+            substeps,
+            out: workspace_path(out),
+            dataset: workspace_path(dataset.unwrap_or_else(|| PathBuf::from("datasets").join(&object).join("train"))),
+            object_file: workspace_path(
+                object_file.unwrap_or_else(|| PathBuf::from("scenarios/objects").join(format!("{object}.toml"))),
+            ),
+            object,
+            model,
+        }),
+        Task::EvaluateModels {
+            draws,
+            tune,
+            substeps,
+            results,
+        } => evaluate::run(&evaluate::EvalArgs {
+            datasets: workspace_path(PathBuf::from("datasets")),
+            scenarios: workspace_path(PathBuf::from("scenarios")),
+            results: workspace_path(results),
+            sampler: caster_learner::SamplerConfig {
+                tune,
+                draws,
+                ..caster_learner::SamplerConfig::default()
+            },
+            substeps,
+        }),
         Task::Scenarios { dir } => scenarios::run(&workspace_path(dir)),
         Task::Datasets {
             check,

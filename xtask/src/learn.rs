@@ -1,0 +1,317 @@
+//! `cargo xtask learn`: sample a model's posterior for an object and write summary.json, draws.csv, trace.svg and pairs.svg.
+
+use anyhow::{Context, Result, anyhow};
+use caster_learner::{
+    SamplerConfig, Samples, Summary, Trajectory, ebfmi, model_cli_name, parse_model, parse_trajectory, posterior,
+    sample, summarize,
+};
+use caster_model::{ModelKind, ObjectSpec};
+use plotters::prelude::*;
+use std::fmt::Write as _;
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// What to learn, from where, and how.
+pub struct LearnArgs {
+    /// Object name (`walker`, ...).
+    pub object: String,
+    /// Model: point-mass, two-wheel or friction-only.
+    pub model: String,
+    /// Sampler settings.
+    pub sampler: SamplerConfig,
+    /// Substeps per sample step.
+    pub substeps: u32,
+    /// Output root; files go to `<out>/<object>/<model>/`.
+    pub out: PathBuf,
+    /// Folder of training CSVs.
+    pub dataset: PathBuf,
+    /// The object file.
+    pub object_file: PathBuf,
+}
+
+/// Reads and validates an object file.
+pub fn load_object(path: &Path) -> Result<ObjectSpec> {
+    let text = fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    Ok(caster_scenario::parse_object(&text, &path.display().to_string())?)
+}
+
+/// Parses every `*.csv` in a folder, in name order.
+pub fn load_dir(dir: &Path, legs: usize) -> Result<Vec<Trajectory>> {
+    let mut files: Vec<PathBuf> = fs::read_dir(dir)
+        .with_context(|| format!("cannot list {}", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e == "csv"))
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        return Err(anyhow!("{} holds no .csv files", dir.display()));
+    }
+    files
+        .iter()
+        .map(|f| {
+            let text = fs::read_to_string(f).with_context(|| format!("cannot read {}", f.display()))?;
+            Ok(parse_trajectory(&text, &f.display().to_string(), legs)?)
+        })
+        .collect()
+}
+
+#[allow(clippy::print_stdout)]
+fn say(line: &str) {
+    println!("{line}");
+}
+
+/// Runs one learn task.
+pub fn run(args: &LearnArgs) -> Result<()> {
+    let kind: ModelKind = parse_model(&args.model).ok_or_else(|| {
+        anyhow!(
+            "unknown model `{}`: use point-mass, two-wheel or friction-only",
+            args.model
+        )
+    })?;
+    let spec = load_object(&args.object_file)?;
+    let data = load_dir(&args.dataset, spec.legs.len())?;
+    let density = posterior(kind, &spec, &data, args.substeps)?;
+    say(&format!(
+        "learning {} / {}: {} trajectories, {} chains × ({} warm-up + {} draws), {} substeps",
+        args.object,
+        model_cli_name(kind),
+        data.len(),
+        args.sampler.chains,
+        args.sampler.tune,
+        args.sampler.draws,
+        args.substeps
+    ));
+    let start = Instant::now();
+    let samples = sample(density.as_ref(), &args.sampler)?;
+    let wall = start.elapsed().as_secs_f64();
+    for f in &samples.failed {
+        say(&format!("warning: {f}"));
+    }
+    let summaries: Vec<Summary> = (0..samples.names.len())
+        .map(|j| summarize(&samples.column(j)))
+        .collect::<Result<_, _>>()?;
+
+    let dir = args.out.join(&args.object).join(model_cli_name(kind));
+    fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let table = table(&samples, &summaries);
+    say(&table);
+    let draws = samples.total_draws();
+    let min_ess = summaries
+        .iter()
+        .map(|s| s.ess_bulk.min(s.ess_tail))
+        .fold(f64::INFINITY, f64::min);
+    let gradients: u64 = samples.chains.iter().flat_map(|c| c.steps.iter()).sum();
+    say(&format!(
+        "wall {wall:.1} s, {:.0} draws/s, min ESS {:.0} ({:.1} ESS/s), {} divergences, {} leapfrog steps after warm-up, E-BFMI {}",
+        draws as f64 / wall,
+        min_ess,
+        min_ess / wall,
+        samples.divergences(),
+        gradients,
+        samples
+            .chains
+            .iter()
+            .map(|c| format!("{:.2}", ebfmi(&c.energy)))
+            .collect::<Vec<_>>()
+            .join(" ")
+    ));
+    for w in warnings(&samples, &summaries) {
+        say(&format!("warning: {w}"));
+    }
+    fs::write(
+        dir.join("summary.json"),
+        summary_json(args, kind, &samples, &summaries, wall)?,
+    )?;
+    fs::write(dir.join("draws.csv"), draws_csv(&samples))?;
+    trace_svg(&dir.join("trace.svg"), &samples)?;
+    pairs_svg(&dir.join("pairs.svg"), &samples, kind.param_names().len())?;
+    say(&format!("wrote {}", dir.display()));
+    Ok(())
+}
+
+fn table(samples: &Samples, s: &[Summary]) -> String {
+    let mut t = format!(
+        "{:<12} {:>11} {:>10} {:>11} {:>11} {:>10} {:>9} {:>9} {:>6}\n",
+        "", "mean", "sd", "hdi_3%", "hdi_97%", "mcse_mean", "ess_bulk", "ess_tail", "r_hat"
+    );
+    for (name, s) in samples.names.iter().zip(s) {
+        let _ = writeln!(
+            t,
+            "{name:<12} {:>11.5} {:>10.5} {:>11.5} {:>11.5} {:>10.6} {:>9.0} {:>9.0} {:>6.3}",
+            s.mean, s.sd, s.hdi_3, s.hdi_97, s.mcse_mean, s.ess_bulk, s.ess_tail, s.r_hat
+        );
+    }
+    t
+}
+
+fn warnings(samples: &Samples, s: &[Summary]) -> Vec<String> {
+    let mut w = Vec::new();
+    for (name, s) in samples.names.iter().zip(s) {
+        if s.r_hat > 1.01 {
+            w.push(format!(
+                "{name}: r_hat {:.3} > 1.01; the chains disagree: run longer (--tune, --draws) or check the priors",
+                s.r_hat
+            ));
+        }
+        if s.ess_bulk < 400.0 || s.ess_tail < 400.0 {
+            w.push(format!(
+                "{name}: ess_bulk {:.0}, ess_tail {:.0} < 400; take more draws (--draws) or chains",
+                s.ess_bulk, s.ess_tail
+            ));
+        }
+    }
+    let div = samples.divergences();
+    if div > 0 {
+        w.push(format!(
+            "{div} divergent transitions after warm-up; the posterior has regions the step size cannot follow: raise --tune, check the priors"
+        ));
+    }
+    for (c, chain) in samples.chains.iter().enumerate() {
+        let e = ebfmi(&chain.energy);
+        if e < 0.3 {
+            w.push(format!("chain {c}: E-BFMI {e:.2} < 0.3; the energy is explored poorly"));
+        }
+    }
+    w
+}
+
+fn summary_json(args: &LearnArgs, kind: ModelKind, samples: &Samples, s: &[Summary], wall: f64) -> Result<String> {
+    let mut params = serde_json::Map::new();
+    for (name, s) in samples.names.iter().zip(s) {
+        params.insert(
+            name.clone(),
+            serde_json::json!({
+                "mean": s.mean, "sd": s.sd, "hdi_3": s.hdi_3, "hdi_97": s.hdi_97, "mcse_mean": s.mcse_mean,
+                "ess_bulk": s.ess_bulk, "ess_tail": s.ess_tail, "r_hat": s.r_hat,
+            }),
+        );
+    }
+    let v = serde_json::json!({
+        "object": args.object,
+        "model": model_cli_name(kind),
+        "chains": samples.chains.len(),
+        "draws": args.sampler.draws,
+        "tune": args.sampler.tune,
+        "seed": args.sampler.seed,
+        "substeps": args.substeps,
+        "wall_s": wall,
+        "divergences": samples.divergences(),
+        "ebfmi": samples.chains.iter().map(|c| ebfmi(&c.energy)).collect::<Vec<_>>(),
+        "max_tree_depth": samples.chains.iter().flat_map(|c| c.depth.iter()).max(),
+        "mean_tree_depth": samples.chains.iter().flat_map(|c| c.depth.iter()).sum::<u64>() as f64 / samples.total_draws() as f64,
+        "params": params,
+    });
+    Ok(serde_json::to_string_pretty(&v)? + "\n")
+}
+
+fn draws_csv(samples: &Samples) -> String {
+    let mut s = format!("chain,draw,{}\n", samples.names.join(","));
+    for (c, chain) in samples.chains.iter().enumerate() {
+        for (i, d) in chain.draws.iter().enumerate() {
+            let _ = write!(s, "{c},{i}");
+            for v in d {
+                let _ = write!(s, ",{v}");
+            }
+            s.push('\n');
+        }
+    }
+    s
+}
+
+fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+    let pad = ((hi - lo) * 0.05).max(1e-12);
+    (lo - pad, hi + pad)
+}
+
+fn trace_svg(path: &Path, samples: &Samples) -> Result<()> {
+    let n = samples.names.len();
+    let root = SVGBackend::new(path, (1000, 160 * n as u32)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let rows = root.split_evenly((n, 2));
+    for j in 0..n {
+        let col = samples.column(j);
+        let (lo, hi) = range(col.iter().flatten().copied());
+        let len = col[0].len();
+        let mut trace = ChartBuilder::on(&rows[2 * j])
+            .caption(&samples.names[j], ("sans-serif", 14))
+            .margin(5)
+            .x_label_area_size(20)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0..len, lo..hi)?;
+        trace.configure_mesh().disable_mesh().draw()?;
+        for (c, chain) in col.iter().enumerate() {
+            let color = Palette99::pick(c).stroke_width(1);
+            trace.draw_series(LineSeries::new(chain.iter().enumerate().map(|(i, v)| (i, *v)), color))?;
+        }
+        // Marginal density per chain, as a 40-bin histogram outline.
+        let bins = 40;
+        let width = (hi - lo) / bins as f64;
+        let dens: Vec<Vec<f64>> = col
+            .iter()
+            .map(|chain| {
+                let mut h = vec![0.0; bins];
+                for v in chain {
+                    let b = (((v - lo) / width) as usize).min(bins - 1);
+                    h[b] += 1.0 / (chain.len() as f64 * width);
+                }
+                h
+            })
+            .collect();
+        let top = dens.iter().flatten().fold(0.0f64, |a, &b| a.max(b)) * 1.05;
+        let mut density = ChartBuilder::on(&rows[2 * j + 1])
+            .margin(5)
+            .x_label_area_size(20)
+            .y_label_area_size(40)
+            .build_cartesian_2d(lo..hi, 0.0..top.max(1e-12))?;
+        density.configure_mesh().disable_mesh().draw()?;
+        for (c, h) in dens.iter().enumerate() {
+            let color = Palette99::pick(c).stroke_width(1);
+            density.draw_series(LineSeries::new(
+                h.iter().enumerate().map(|(b, d)| (lo + (b as f64 + 0.5) * width, *d)),
+                color,
+            ))?;
+        }
+    }
+    root.present()?;
+    Ok(())
+}
+
+fn pairs_svg(path: &Path, samples: &Samples, main: usize) -> Result<()> {
+    let k = main.min(samples.names.len());
+    let root = SVGBackend::new(path, (150 * k as u32, 150 * k as u32)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let cells = root.split_evenly((k, k));
+    let cols: Vec<Vec<f64>> = (0..k).map(|j| samples.column(j).concat()).collect();
+    // At most 1000 points per panel, evenly thinned.
+    let stride = (cols[0].len() / 1000).max(1);
+    for r in 0..k {
+        for c in 0..k {
+            let cell = &cells[r * k + c];
+            let (xl, xh) = range(cols[c].iter().copied());
+            let (yl, yh) = range(cols[r].iter().copied());
+            let mut b = ChartBuilder::on(cell);
+            b.margin(3);
+            if r == k - 1 {
+                b.x_label_area_size(18).caption(&samples.names[c], ("sans-serif", 11));
+            }
+            let mut chart = b.build_cartesian_2d(xl..xh, yl..yh)?;
+            if r == c {
+                chart.draw_series(std::iter::once(Text::new(
+                    samples.names[r].clone(),
+                    (xl + 0.1 * (xh - xl), yl + 0.5 * (yh - yl)),
+                    ("sans-serif", 14),
+                )))?;
+                continue;
+            }
+            chart.draw_series(
+                (0..cols[0].len())
+                    .step_by(stride)
+                    .map(|i| Circle::new((cols[c][i], cols[r][i]), 1, BLUE.mix(0.3).filled())),
+            )?;
+        }
+    }
+    root.present()?;
+    Ok(())
+}
