@@ -2,6 +2,7 @@
 
 mod datasets;
 mod evaluate;
+mod export;
 mod learn;
 mod plot;
 mod scenarios;
@@ -19,6 +20,25 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Task {
+    /// Write the exact MIQP of one MPC step as free MPS (for Gurobi or SCIP)
+    /// and print our own result on it as one JSON line.
+    ExportMiqp {
+        /// The object, by file name in scenarios/objects.
+        #[arg(long)]
+        object: String,
+        /// The task id in scenarios/tasks.toml.
+        #[arg(long)]
+        task: u32,
+        /// The MPC step (0 = the nominal problem at the task's start).
+        #[arg(long, default_value_t = 0)]
+        step: usize,
+        /// Where to write the MPS file.
+        #[arg(long)]
+        out: PathBuf,
+        /// The scenario folder.
+        #[arg(long, default_value = "scenarios")]
+        scenarios: PathBuf,
+    },
     /// Load and validate every scenario file (robot, room, objects, tasks) and
     /// check every task against every object for collisions.
     Scenarios {
@@ -149,6 +169,13 @@ fn main() -> anyhow::Result<()> {
             substeps,
         }),
         Task::Scenarios { dir } => scenarios::run(&workspace_path(dir)),
+        Task::ExportMiqp {
+            object,
+            task,
+            step,
+            out,
+            scenarios,
+        } => export::run(&workspace_path(scenarios), &object, task, step, &out),
         Task::Datasets {
             check,
             plot,

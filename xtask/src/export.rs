@@ -1,0 +1,154 @@
+//! `cargo xtask export-miqp`: writes one MPC step's exact MIQP as free MPS, and prints our own result on it.
+
+use crate::scenarios;
+use anyhow::{Context, Result, anyhow, bail};
+use caster_model::{ParamSet, PointMassWheel, PointMassWheelParams, StepConfig, Vec2, linearize};
+use caster_solver::{
+    BnbSettings, Bounds, ClarabelNode, ForceLimits, Horizon, ManipulationProblem, Obstacle, Scene, Status, Weights,
+    mps, nominal_states, nominal_traj, opt_manipulate,
+};
+use nalgebra::SVector;
+use std::path::Path;
+use std::time::Instant;
+
+/// The planner's defaults for the exported problem (documented in docs/solver.md).
+const WEIGHTS: Weights = Weights {
+    path_position: 1.0,
+    path_heading: 0.05,
+    terminal_position: 10.0,
+    terminal_heading: 1.0,
+    effort: 1e-4,
+};
+
+/// Builds the MPC problem of `task` for `object` at step `step`, writes it to
+/// `out`, solves it and prints one JSON line with the result.
+pub fn run(scenario_dir: &Path, object: &str, task_id: u32, step: usize, out: &Path) -> Result<()> {
+    let loaded = scenarios::load(scenario_dir)?;
+    let spec = loaded
+        .objects
+        .iter()
+        .find(|o| o.name == object)
+        .ok_or_else(|| anyhow!("no object `{object}` in {}", scenario_dir.join("objects").display()))?;
+    let task = loaded
+        .tasks
+        .iter()
+        .find(|t| t.id == task_id)
+        .ok_or_else(|| anyhow!("no task {task_id} in {}", scenario_dir.join("tasks.toml").display()))?;
+    if step != 0 {
+        bail!(
+            "--step {step}: only step 0 (the nominal problem at the task's start) exists until the controller's closed loop lands"
+        );
+    }
+    // The planner's model: Φ1 at the object's prior means (a learned
+    // posterior mean replaces it once `cargo xtask learn` has run).
+    let priors = spec
+        .priors
+        .point_mass_wheel()
+        .with_context(|| format!("priors of `{object}`"))?;
+    let params = PointMassWheelParams::from_array(priors.map(|p| p.mean));
+    let poses = task.poses_for(object);
+    let w = loaded.room.walls;
+    let scene = Scene {
+        walls: Bounds {
+            x_lo: w.x_min,
+            x_hi: w.x_max,
+            y_lo: w.y_min,
+            y_hi: w.y_max,
+        },
+        obstacles: loaded
+            .room
+            .obstacles
+            .iter()
+            .map(|o| Obstacle::from_points(&o.name, &o.polygon))
+            .collect::<Result<_, _>>()?,
+    };
+    // Clearance: half the object's larger footprint side, the same rule as
+    // the mpc_step bench (docs/solver.md says why not the circumradius).
+    let extent = |k: usize| {
+        let v = spec.footprint.iter().map(|p| p[k]);
+        v.clone().fold(f64::MIN, f64::max) - v.fold(f64::MAX, f64::min)
+    };
+    let clearance = 0.5 * extent(0).max(extent(1));
+    let horizon = Horizon {
+        steps: 15,
+        dt: 0.1,
+        rate: [0.4, 0.4, 0.6],
+        terminal: None,
+    };
+    let nominal = nominal_traj(
+        poses.object_start,
+        poses.object_goal,
+        &horizon,
+        &WEIGHTS,
+        &scene,
+        clearance,
+    )?
+    .solve(&mut ClarabelNode::default(), &BnbSettings::new(), None)?;
+    if nominal.states.is_empty() {
+        bail!("task {task_id} for `{object}`: no nominal path ({:?})", nominal.status);
+    }
+    let leg_index = spec
+        .legs
+        .iter()
+        .position(|l| l.graspable)
+        .ok_or_else(|| anyhow!("`{object}` has no graspable leg"))?;
+    let leg = Vec2::new(spec.legs[leg_index].position[0], spec.legs[leg_index].position[1]);
+    let mut states = nominal_states::<6>(&nominal.poses(), horizon.dt);
+    let start = SVector::<f64, 6>::new(
+        poses.object_start[0],
+        poses.object_start[1],
+        poses.object_start[2],
+        0.0,
+        0.0,
+        0.0,
+    );
+    states[0] = start;
+    let inputs = vec![Vec2::zeros(); horizon.steps];
+    let linear = linearize::<PointMassWheel, 6, 7>(&states, &inputs, &leg, &params, &StepConfig::PAPER)?;
+    // The robot pushes inwards along the leg's radial direction.
+    let com = Vec2::new(spec.com[0], spec.com[1]);
+    let radial = (leg - com).y.atan2(leg.x - com.x);
+    let heading = poses.object_start[2] + radial + std::f64::consts::PI;
+    let force = ForceLimits {
+        headings: vec![heading],
+        axial: loaded.robot.axial_force_max,
+        lateral: spec.lateral_force_max.unwrap_or(loaded.robot.lateral_force_max),
+    };
+    let built = opt_manipulate(&ManipulationProblem {
+        start,
+        goal: poses.object_goal,
+        linear: &linear,
+        horizon,
+        weights: WEIGHTS,
+        force,
+        scene: &scene,
+        clearance,
+    })?;
+    let text = mps::write(&built.miqp, &format!("caster_{object}_task{task_id}_step{step}"));
+    if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
+    }
+    std::fs::write(out, text).with_context(|| format!("writing {}", out.display()))?;
+    let t = Instant::now();
+    let plan = built.solve(&mut ClarabelNode::default(), &BnbSettings::new(), None)?;
+    let solve_us = t.elapsed().as_micros();
+    let status = match plan.status {
+        Status::Optimal => "Optimal".to_string(),
+        Status::Feasible { gap } => format!("Feasible(gap={gap:e})"),
+        other => format!("{other:?}"),
+    };
+    let json = serde_json::json!({
+        "objective": plan.objective,
+        "status": status,
+        "solve_us": solve_us,
+        "nodes": plan.stats.nodes,
+        "n_vars": built.miqp.n_vars(),
+        "n_bin": built.miqp.binaries.len(),
+        "n_cons": built.miqp.rows.len(),
+    });
+    #[allow(clippy::print_stdout)]
+    {
+        println!("{json}");
+    }
+    Ok(())
+}
