@@ -1,12 +1,13 @@
 //! The posterior log density of a model's parameters and noise scales, with its exact gradient, in the unconstrained sampling space.
 
 use crate::data::Trajectory;
+use crate::dual::GradDual;
 use crate::error::LearnError;
 use caster_model::{
-    Dynamics, FrictionOnly, ModelKind, ObjectSpec, ParamSet, PointMassWheel, Prior, StepConfig, TwoWheel, Vec2,
+    Dynamics, FrictionOnly, ModelKind, ObjectSpec, ParamSet, PointMassWheel, Prior, Scalar, StepConfig, TwoWheel, Vec2,
     wrap_angle,
 };
-use nalgebra::{Const, SVector, U1};
+use nalgebra::{Const, SMatrix, SVector, U1};
 use num_dual::DualSVec64;
 use std::marker::PhantomData;
 
@@ -42,6 +43,66 @@ pub enum DensityError {
         /// Expected.
         expected: usize,
     },
+}
+
+/// A forward-mode dual number with `NP` derivative lanes that the posterior
+/// seeds with Φ and reads ∂f/∂Φ from: [`GradDual`] for sampling, num-dual's
+/// `DualSVec64` as the reference it is tested against.
+pub trait ParamDual<const NP: usize>: Scalar {
+    /// Φ_j at `value`, seeded in lane `lane`.
+    fn seed(value: f64, lane: usize) -> Self;
+    /// The real part.
+    fn value(&self) -> f64;
+    /// All `NP` derivative lanes.
+    fn lanes(&self) -> [f64; NP];
+}
+
+impl<const NP: usize> ParamDual<NP> for GradDual<NP> {
+    #[inline]
+    fn seed(value: f64, lane: usize) -> Self {
+        GradDual::variable(value, lane)
+    }
+    #[inline]
+    fn value(&self) -> f64 {
+        self.re
+    }
+    #[inline]
+    fn lanes(&self) -> [f64; NP] {
+        self.eps
+    }
+}
+
+impl<const NP: usize> ParamDual<NP> for DualSVec64<NP> {
+    fn seed(value: f64, lane: usize) -> Self {
+        DualSVec64::<NP>::from_re(value).derivative(lane)
+    }
+    fn value(&self) -> f64 {
+        self.re
+    }
+    fn lanes(&self) -> [f64; NP] {
+        let eps = self.eps.unwrap_generic(Const::<NP>, U1);
+        std::array::from_fn(|j| eps[j])
+    }
+}
+
+/// f and ∂f/∂Φ at (x, u) on the dual type `D`: what `caster_model::param_jacobian`
+/// computes on `DualSVec64`, and the same step of the model crate's equations.
+pub fn param_jacobian_with<D, M, const NX: usize, const NP: usize>(
+    x: &SVector<f64, NX>,
+    u: &Vec2<f64>,
+    leg: &Vec2<f64>,
+    p: &M::Params<f64>,
+    cfg: &StepConfig,
+) -> (SVector<f64, NX>, SMatrix<f64, NX, NP>)
+where
+    D: ParamDual<NP>,
+    M: Dynamics<NX, NP>,
+{
+    let flat = p.to_array();
+    let seeded = M::Params::<D>::from_array(std::array::from_fn(|j| D::seed(flat[j], j)));
+    let out = M::step(&x.map(D::from), &u.map(D::from), leg, &seeded, cfg);
+    let lanes = out.map(|d| d.lanes());
+    (out.map(|d| d.value()), SMatrix::from_fn(|r, j| lanes[r][j]))
 }
 
 /// The interval transform θ = l + (u − l) σ(z) of a bounded parameter.
@@ -259,29 +320,17 @@ impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> Posterior<M, NX, NP>
         let sigma = z[NP..].iter().map(|w| w.exp()).collect();
         (phi, sigma)
     }
-}
 
-/// The residual of state component `k`; headings are compared modulo 2π.
-fn residual(k: usize, measured: f64, predicted: f64) -> f64 {
-    let r = measured - predicted;
-    if k == 2 { wrap_angle(r) } else { r }
-}
-
-impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> LogDensity for Posterior<M, NX, NP> {
-    fn dim(&self) -> usize {
-        NP + self.noise.names.len()
+    /// [`LogDensity::log_density`] with ∂f/∂Φ from num-dual's `DualSVec64`:
+    /// the original implementation, kept as the reference the faster
+    /// [`GradDual`] path is tested and benchmarked against.
+    pub fn log_density_reference(&self, z: &[f64], grad: &mut [f64]) -> Result<f64, DensityError> {
+        self.log_density_with::<DualSVec64<NP>>(z, grad)
     }
 
-    fn names(&self) -> Vec<String> {
-        M::Params::<f64>::NAMES
-            .iter()
-            .chain(&self.noise.names)
-            .map(|s| s.to_string())
-            .collect()
-    }
-
-    fn log_density(&self, z: &[f64], grad: &mut [f64]) -> Result<f64, DensityError> {
-        let dim = self.dim();
+    /// The log density and its gradient, with ∂f/∂Φ from the dual type `D`.
+    fn log_density_with<D: ParamDual<NP>>(&self, z: &[f64], grad: &mut [f64]) -> Result<f64, DensityError> {
+        let dim = LogDensity::dim(self);
         if z.len() != dim || grad.len() != dim {
             return Err(DensityError::Dimension {
                 got: z.len().min(grad.len()),
@@ -294,26 +343,18 @@ impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> LogDensity for Poste
 
         // Likelihood: Σ_i Σ_k −r²/(2σ_k²) − log σ_k, with ∂/∂Φ from one
         // forward-mode pass over Φ per transition.
-        let seeded = M::Params::<DualSVec64<NP>>::from_array(std::array::from_fn(|j| {
-            DualSVec64::<NP>::from_re(phi[j]).derivative(j)
-        }));
+        let seeded = M::Params::<D>::from_array(std::array::from_fn(|j| D::seed(phi[j], j)));
         let mut ss = vec![0.0; ng];
         let mut g_phi = [0.0; NP];
         for tr in &self.transitions {
-            let out = M::step(
-                &tr.x.map(DualSVec64::<NP>::from_re),
-                &tr.force.map(DualSVec64::<NP>::from_re),
-                &tr.leg,
-                &seeded,
-                &tr.cfg,
-            );
+            let out = M::step(&tr.x.map(D::from), &tr.force.map(D::from), &tr.leg, &seeded, &tr.cfg);
             for k in 0..NX {
                 let g = self.noise.group[k];
-                let r = residual(k, tr.next[k], out[k].re);
+                let r = residual(k, tr.next[k], out[k].value());
                 ss[g] += r * r;
                 // ∂(−r²/2σ²)/∂Φ = (r/σ²) ∂f/∂Φ.
                 let w = r * inv_var[g];
-                let eps = out[k].eps.unwrap_generic(Const::<NP>, U1);
+                let eps = out[k].lanes();
                 for j in 0..NP {
                     g_phi[j] += w * eps[j];
                 }
@@ -347,6 +388,30 @@ impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> LogDensity for Poste
         } else {
             Err(DensityError::NonFinite)
         }
+    }
+}
+
+/// The residual of state component `k`; headings are compared modulo 2π.
+fn residual(k: usize, measured: f64, predicted: f64) -> f64 {
+    let r = measured - predicted;
+    if k == 2 { wrap_angle(r) } else { r }
+}
+
+impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> LogDensity for Posterior<M, NX, NP> {
+    fn dim(&self) -> usize {
+        NP + self.noise.names.len()
+    }
+
+    fn names(&self) -> Vec<String> {
+        M::Params::<f64>::NAMES
+            .iter()
+            .chain(&self.noise.names)
+            .map(|s| s.to_string())
+            .collect()
+    }
+
+    fn log_density(&self, z: &[f64], grad: &mut [f64]) -> Result<f64, DensityError> {
+        self.log_density_with::<GradDual<NP>>(z, grad)
     }
 
     fn constrain(&self, z: &[f64]) -> Vec<f64> {

@@ -12,15 +12,18 @@
 pub mod data;
 pub mod density;
 pub mod diagnostics;
+pub mod dual;
 pub mod error;
 pub mod evaluate;
 pub mod sampler;
 
 pub use data::{COLUMNS, Trajectory, parse_trajectory};
 pub use density::{
-    DEFAULT_SUBSTEPS, DensityError, Interval, LogDensity, NoiseModel, Posterior, Transition, posterior, transitions,
+    DEFAULT_SUBSTEPS, DensityError, Interval, LogDensity, NoiseModel, ParamDual, Posterior, Transition,
+    param_jacobian_with, posterior, transitions,
 };
 pub use diagnostics::{Summary, ebfmi, ess_bulk, ess_tail, hdi, mcse_mean, rhat, summarize};
+pub use dual::GradDual;
 pub use error::LearnError;
 pub use evaluate::{Prediction, Rollout, evaluate, predict};
 pub use sampler::{ChainDraws, SamplerConfig, Samples, sample};
