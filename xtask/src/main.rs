@@ -6,6 +6,7 @@ mod export;
 mod learn;
 mod plot;
 mod scenarios;
+mod simulate;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -20,6 +21,33 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Task {
+    /// Closed-loop trials of the controller in the simulator.
+    Simulate {
+        /// The object, by file name in scenarios/objects.
+        #[arg(long)]
+        object: String,
+        /// The task id in scenarios/tasks.toml.
+        #[arg(long)]
+        task: u32,
+        /// How many trials.
+        #[arg(long, default_value_t = 10)]
+        trials: usize,
+        /// `model` (the paper's protocol) or `hifi` (the contact plant).
+        #[arg(long, default_value = "model")]
+        plant: String,
+        /// Base seed; trial k uses seed + k.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Simulated time limit per trial [s].
+        #[arg(long, default_value_t = 180.0)]
+        time_limit: f64,
+        /// Print every control step.
+        #[arg(long)]
+        verbose: bool,
+        /// The scenario folder.
+        #[arg(long, default_value = "scenarios")]
+        scenarios: PathBuf,
+    },
     /// Write the exact MIQP of one MPC step as free MPS (for Gurobi or SCIP)
     /// and print our own result on it as one JSON line.
     ExportMiqp {
@@ -169,6 +197,27 @@ fn main() -> anyhow::Result<()> {
             substeps,
         }),
         Task::Scenarios { dir } => scenarios::run(&workspace_path(dir)),
+        Task::Simulate {
+            object,
+            task,
+            trials,
+            plant,
+            seed,
+            time_limit,
+            verbose,
+            scenarios,
+        } => simulate::run(
+            &workspace_path(scenarios),
+            &simulate::Options {
+                object,
+                task,
+                trials,
+                plant,
+                seed,
+                time_limit,
+                verbose,
+            },
+        ),
         Task::ExportMiqp {
             object,
             task,

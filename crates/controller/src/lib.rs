@@ -1,3 +1,19 @@
-//! Leg selection (the paper's Algorithm 1) and the mode state machine (Algorithm 2).
+//! Leg selection (the paper's Algorithm 1) and the mode state machine (Algorithm 2), with repositioning.
 //!
-//! Empty until the controller issue lands: this crate exports nothing yet.
+//! [`MpcPlanner::opt`] plans the manipulation for every graspable leg with the
+//! solver's `opt_manipulate`, costs each leg by manipulation, robot motion,
+//! repositioning (found by simulating the plan) and re-grasping, and picks the
+//! cheapest. [`Controller`] runs the modes over any [`Planner`], which keeps
+//! the transitions testable without a solver. See `docs/controller.md`.
+
+pub mod config;
+pub mod geometry;
+pub mod machine;
+pub mod mpc;
+pub mod planner;
+
+pub use config::{ControllerConfig, Schedule};
+pub use geometry::{ObjectGeometry, go_to, segment_distance, steer_gripper};
+pub use machine::{ControlInput, Controller, Decision, GripperCommand, Mode, Planner};
+pub use mpc::MpcControl;
+pub use planner::{Choice, LegCosts, MpcPlanner, select};

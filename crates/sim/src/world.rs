@@ -292,7 +292,9 @@ impl Sim {
         for _ in 0..self.substeps {
             self.substep();
         }
-        if let Plant::Model { noise, .. } = self.plant {
+        // Process noise stands for what the model leaves out of being moved;
+        // an object nobody holds stays where it is.
+        if let (Plant::Model { noise, .. }, Some(_)) = (self.plant, self.grasped) {
             self.add_process_noise(noise);
         }
         Ok(self.observe())

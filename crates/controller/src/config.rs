@@ -1,0 +1,147 @@
+//! Every tunable of the controller in one typed config, with the documented defaults of docs/controller.md.
+
+use serde::Deserialize;
+
+/// A value that moves from `near` (object at its goal) to `far` (object
+/// `far_distance` or more from it), linearly in the distance.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Schedule {
+    /// At the goal.
+    pub near: f64,
+    /// Far from the goal.
+    pub far: f64,
+}
+
+impl Schedule {
+    /// The value at fraction `s` ∈ [0, 1] of the way from near to far.
+    pub fn at(&self, s: f64) -> f64 {
+        self.near + (self.far - self.near) * s.clamp(0.0, 1.0)
+    }
+}
+
+/// The controller's configuration (the `[controller]` table of a scenario).
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllerConfig {
+    /// MPC horizon H.
+    pub horizon: usize,
+    /// Control period dT [s].
+    pub dt: f64,
+    /// Object pose-rate limits (ẋ, ẏ, θ̇) for planning [m/s, m/s, rad/s].
+    pub object_rate: [f64; 3],
+    /// Distance at which the schedules reach their `far` values [m].
+    pub far_distance: f64,
+    /// ω1 on the object's path length, position part.
+    pub path_position: f64,
+    /// ω1 heading part, as a ratio of the position part (low far away).
+    pub path_heading_ratio: Schedule,
+    /// ω2 on the terminal position error.
+    pub terminal_position: f64,
+    /// ω2 heading part, as a ratio of the position part (rises near the goal).
+    pub terminal_heading_ratio: Schedule,
+    /// Effort weight on ‖u‖².
+    pub effort: f64,
+    /// Cost of releasing and re-grasping another leg (high far from the goal).
+    pub regrasp_cost: Schedule,
+    /// Weight of the robot's straight-line distance to a grasp pose in c_motion [1/m].
+    pub motion_cost_per_metre: f64,
+    /// Cost of one repositioning action found by simulating a plan.
+    pub reposition_cost: f64,
+    /// Goal region: position [m] and heading [rad] (the paper: 0.1 m, 0.2 rad).
+    pub goal_tolerance: [f64; 2],
+    /// Grasp zone ε_r around the pre-grasp pose: position [m], heading [rad].
+    pub grasp_zone: [f64; 2],
+    /// How far behind the grasp pose the pre-grasp pose sits [m].
+    pub pre_grasp_distance: f64,
+    /// check_limits: the robot body may come no closer than this to the
+    /// segment between two legs [m].
+    pub stuck_margin: f64,
+    /// check_limits: largest angle between the robot heading and the
+    /// grasped leg's inward direction before repositioning [rad].
+    pub max_grasp_angle: f64,
+    /// Rerun Algorithm 1 after this many steps even without a change.
+    pub replan_every: usize,
+    /// "Change": the object left its planned tube by more than this [m].
+    pub replan_tube: f64,
+    /// Object clearance as a fraction of its larger footprint side.
+    pub clearance_fraction: f64,
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        ControllerConfig {
+            horizon: 15,
+            dt: 0.1,
+            object_rate: [0.3, 0.3, 0.6],
+            far_distance: 1.0,
+            path_position: 1.0,
+            path_heading_ratio: Schedule { near: 0.5, far: 0.02 },
+            terminal_position: 10.0,
+            terminal_heading_ratio: Schedule { near: 1.0, far: 0.05 },
+            effort: 1e-4,
+            regrasp_cost: Schedule { near: 2.0, far: 50.0 },
+            motion_cost_per_metre: 1.0,
+            reposition_cost: 5.0,
+            goal_tolerance: [0.1, 0.2],
+            grasp_zone: [0.04, 0.15],
+            pre_grasp_distance: 0.12,
+            stuck_margin: 0.03,
+            max_grasp_angle: 1.2,
+            replan_every: 20,
+            replan_tube: 0.1,
+            clearance_fraction: 0.5,
+        }
+    }
+}
+
+impl ControllerConfig {
+    /// Checks every value is finite and in range.
+    pub fn validate(&self) -> Result<(), String> {
+        let positive = [
+            ("dt", self.dt),
+            ("far_distance", self.far_distance),
+            ("path_position", self.path_position),
+            ("terminal_position", self.terminal_position),
+            ("pre_grasp_distance", self.pre_grasp_distance),
+            ("max_grasp_angle", self.max_grasp_angle),
+            ("replan_tube", self.replan_tube),
+            ("clearance_fraction", self.clearance_fraction),
+        ];
+        for (name, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("controller.{name} = {v} must be finite and positive"));
+            }
+        }
+        let non_negative = [
+            ("effort", self.effort),
+            ("motion_cost_per_metre", self.motion_cost_per_metre),
+            ("reposition_cost", self.reposition_cost),
+            ("stuck_margin", self.stuck_margin),
+            ("path_heading_ratio.near", self.path_heading_ratio.near),
+            ("path_heading_ratio.far", self.path_heading_ratio.far),
+            ("terminal_heading_ratio.near", self.terminal_heading_ratio.near),
+            ("terminal_heading_ratio.far", self.terminal_heading_ratio.far),
+            ("regrasp_cost.near", self.regrasp_cost.near),
+            ("regrasp_cost.far", self.regrasp_cost.far),
+        ];
+        for (name, v) in non_negative {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!("controller.{name} = {v} must be finite and ≥ 0"));
+            }
+        }
+        if self.horizon == 0 || self.replan_every == 0 {
+            return Err("controller.horizon and controller.replan_every must be at least 1".into());
+        }
+        for (name, v) in [
+            ("object_rate", &self.object_rate[..]),
+            ("goal_tolerance", &self.goal_tolerance[..]),
+            ("grasp_zone", &self.grasp_zone[..]),
+        ] {
+            if !v.iter().all(|x| x.is_finite() && *x > 0.0) {
+                return Err(format!("controller.{name} = {v:?} must be finite and positive"));
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,206 @@
+//! Planar geometry of grasping: legs in the world, approach headings, grasp poses, the
+//! stuck-between-legs test, and steering the gripper point.
+
+use caster_model::{Create2, Twist, Vec2, wrap_angle};
+
+/// The object as the controller sees it: legs, centre of mass, footprint.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ObjectGeometry {
+    /// Leg positions in the object frame [m].
+    pub legs: Vec<Vec2<f64>>,
+    /// Whether each leg can be grasped.
+    pub graspable: Vec<bool>,
+    /// Centre of mass in the object frame [m] (for approach directions).
+    pub com: Vec2<f64>,
+    /// Larger side of the footprint's bounding box [m].
+    pub size: f64,
+    /// The gripper's lateral force limit for this object [N].
+    pub lateral_force_max: f64,
+}
+
+/// Rotates `v` by `theta`.
+pub fn rot(theta: f64, v: Vec2<f64>) -> Vec2<f64> {
+    let (s, c) = theta.sin_cos();
+    Vec2::new(c * v.x - s * v.y, s * v.x + c * v.y)
+}
+
+/// World position of an object-frame point for an object at `pose`.
+pub fn to_world(pose: [f64; 3], p: Vec2<f64>) -> Vec2<f64> {
+    Vec2::new(pose[0], pose[1]) + rot(pose[2], p)
+}
+
+impl ObjectGeometry {
+    /// The inward approach heading to `leg` relative to the object frame: the
+    /// robot comes from outside, along the leg's radial direction from the
+    /// centre of mass, heading inwards.
+    pub fn approach(&self, leg: usize) -> f64 {
+        let r = self.legs[leg] - self.com;
+        wrap_angle(r.y.atan2(r.x) + std::f64::consts::PI)
+    }
+
+    /// The robot pose whose gripper point is on `leg` with world heading
+    /// `heading`, `back` metres further back along it.
+    pub fn grasp_pose(&self, object: [f64; 3], leg: usize, heading: f64, robot: &Create2, back: f64) -> [f64; 3] {
+        let l = to_world(object, self.legs[leg]);
+        let e = Vec2::new(heading.cos(), heading.sin());
+        let p = l - e * (robot.gripper_offset + back);
+        [p.x, p.y, heading]
+    }
+
+    /// Legs in angular order around the centre of mass, so consecutive ones
+    /// are neighbours on the footprint.
+    fn ring(&self) -> Vec<usize> {
+        let mut order: Vec<usize> = (0..self.legs.len()).collect();
+        let angle = |i: usize| {
+            let r = self.legs[i] - self.com;
+            r.y.atan2(r.x)
+        };
+        order.sort_by(|a, b| angle(*a).total_cmp(&angle(*b)));
+        order
+    }
+
+    /// `check_limits`: whether the robot, holding `leg`, is about to get stuck
+    /// between two legs (its body within `margin` of the segment between two
+    /// neighbouring legs), or is turned more than `max_angle` from the leg's
+    /// inward direction, where the gripper can no longer push usefully.
+    pub fn out_of_limits(
+        &self,
+        object: [f64; 3],
+        robot_pose: [f64; 3],
+        leg: usize,
+        robot: &Create2,
+        margin: f64,
+        max_angle: f64,
+    ) -> bool {
+        let c = Vec2::new(robot_pose[0], robot_pose[1]);
+        let ring = self.ring();
+        for k in 0..ring.len() {
+            let (i, j) = (ring[k], ring[(k + 1) % ring.len()]);
+            if i == j {
+                continue;
+            }
+            let (a, b) = (to_world(object, self.legs[i]), to_world(object, self.legs[j]));
+            if segment_distance(c, a, b) < robot.body_radius + margin {
+                return true;
+            }
+        }
+        let inward = object[2] + self.approach(leg);
+        wrap_angle(robot_pose[2] - inward).abs() > max_angle
+    }
+}
+
+/// Distance from `p` to the segment ab.
+pub fn segment_distance(p: Vec2<f64>, a: Vec2<f64>, b: Vec2<f64>) -> f64 {
+    let ab = b - a;
+    let t = if ab.norm_squared() > 0.0 {
+        ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (p - (a + ab * t)).norm()
+}
+
+/// The command that moves the gripper point from where it is to `target`
+/// in one period `dt`: the point `d` ahead of the axle moves as
+/// ġ = v e + ω d n, which is invertible for d > 0; then clipped to the limits.
+pub fn steer_gripper(robot: &Create2, pose: [f64; 3], target: Vec2<f64>, dt: f64) -> Twist {
+    let g = robot.gripper_point(pose);
+    let want = (target - g) / dt;
+    let (s, c) = pose[2].sin_cos();
+    let v = c * want.x + s * want.y;
+    let omega = (-s * want.x + c * want.y) / robot.gripper_offset;
+    robot.clip(Twist { v, omega })
+}
+
+/// A go-to-pose command: turn towards the target, drive, then turn to its
+/// heading; clipped to the limits. The fallback when `opt_motion` has no plan.
+pub fn go_to(robot: &Create2, pose: [f64; 3], target: [f64; 3]) -> Twist {
+    let d = Vec2::new(target[0] - pose[0], target[1] - pose[1]);
+    let dist = d.norm();
+    let (v, omega) = if dist > 0.03 {
+        let bearing = wrap_angle(d.y.atan2(d.x) - pose[2]);
+        // Reverse when the target is behind: the Create2 drives both ways.
+        let (bearing, sign) = if bearing.abs() > std::f64::consts::FRAC_PI_2 {
+            (wrap_angle(bearing + std::f64::consts::PI), -1.0)
+        } else {
+            (bearing, 1.0)
+        };
+        let v = if bearing.abs() < 0.3 {
+            sign * (0.8 * dist).min(0.3)
+        } else {
+            0.0
+        };
+        (v, 2.0 * bearing)
+    } else {
+        (0.0, 2.0 * wrap_angle(target[2] - pose[2]))
+    };
+    robot.clip(Twist { v, omega })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn robot() -> Create2 {
+        Create2 {
+            max_speed: 0.5,
+            max_radius: 2.0,
+            wheel_base: 0.235,
+            body_radius: 0.17,
+            gripper_offset: 0.25,
+            axial_force_max: 20.0,
+            lateral_force_max: 3.0,
+        }
+    }
+
+    fn chair() -> ObjectGeometry {
+        ObjectGeometry {
+            legs: vec![
+                Vec2::new(-0.22, 0.22),
+                Vec2::new(0.22, 0.22),
+                Vec2::new(-0.22, -0.22),
+                Vec2::new(0.22, -0.22),
+            ],
+            graspable: vec![true; 4],
+            com: Vec2::zeros(),
+            size: 0.5,
+            lateral_force_max: 3.0,
+        }
+    }
+
+    #[test]
+    fn segment_distance_by_hand() {
+        let (a, b) = (Vec2::new(0.0, 0.0), Vec2::new(2.0, 0.0));
+        assert!((segment_distance(Vec2::new(1.0, 0.5), a, b) - 0.5).abs() < 1e-12);
+        assert!((segment_distance(Vec2::new(-1.0, 0.0), a, b) - 1.0).abs() < 1e-12);
+        assert!((segment_distance(Vec2::new(3.0, 1.0), a, b) - 2f64.sqrt()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn check_limits_fires_as_the_body_nears_the_segment_between_two_legs() {
+        let (g, r) = (chair(), robot());
+        let object = [0.0, 0.0, 0.0];
+        // Holding the rear-left leg from outside along its diagonal: clear.
+        let heading = g.approach(2);
+        let pose = g.grasp_pose(object, 2, heading, &r, 0.0);
+        assert!(!g.out_of_limits(object, pose, 2, &r, 0.03, 1.2));
+        // Turned to face −x: the body now sits on the rear edge, between the two rear legs.
+        let swung = g.grasp_pose(object, 2, std::f64::consts::PI, &r, 0.0);
+        let c = Vec2::new(swung[0], swung[1]);
+        let d = segment_distance(c, Vec2::new(-0.22, -0.22), Vec2::new(0.22, -0.22));
+        assert!(d < 0.2, "the body is {d} from the rear edge");
+        assert!(g.out_of_limits(object, swung, 2, &r, 0.03, 3.0));
+    }
+
+    #[test]
+    fn steering_reaches_a_reachable_gripper_target_in_one_period() {
+        let r = robot();
+        let pose = [1.0, 1.0, 0.3];
+        let g = r.gripper_point(pose);
+        let target = g + Vec2::new(0.01, 0.01);
+        let cmd = steer_gripper(&r, pose, target, 0.1);
+        let next: [f64; 3] = r.step(pose, cmd.v, cmd.omega, 0.1);
+        let reached = r.gripper_point(next);
+        assert!((reached - target).norm() < 2e-3, "{reached:?} vs {target:?}");
+    }
+}

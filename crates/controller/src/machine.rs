@@ -1,0 +1,276 @@
+//! Algorithm 2: the high-level controller's modes (robot motion, grasping, manipulation,
+//! repositioning), over any [`Planner`], so the transitions can be tested without a solver.
+
+use crate::config::ControllerConfig;
+use crate::geometry::{ObjectGeometry, steer_gripper, to_world};
+use crate::planner::{Choice, LegCosts};
+use caster_model::{Create2, Twist, Vec2, wrap_angle};
+use caster_solver::Plan;
+
+/// What the controller sees each period.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ControlInput {
+    /// Object pose (x, y, θ).
+    pub object_pose: [f64; 3],
+    /// Object velocity (ẋ, ẏ, θ̇), e.g. by differencing measured poses.
+    pub object_velocity: [f64; 3],
+    /// Robot pose.
+    pub robot_pose: [f64; 3],
+    /// The leg held, if any.
+    pub grasped: Option<usize>,
+}
+
+/// The gripper command.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GripperCommand {
+    /// Open (release).
+    Open,
+    /// Closed (grasp or hold).
+    Close,
+}
+
+/// The modes of Algorithm 2, plus the two ways a run stops moving.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Mode {
+    /// Driving to the chosen leg's pre-grasp pose.
+    RobotMotion,
+    /// The grasp primitive: creep forward onto the leg and close.
+    Grasping,
+    /// Holding the leg and replanning the manipulation every step.
+    Manipulation,
+    /// Releasing, moving to a better grasp of the same leg, re-grasping.
+    Repositioning,
+    /// No feasible plan: stay put.
+    StayPut,
+    /// The object is in its goal region.
+    Done,
+}
+
+/// One period's output.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Decision {
+    /// Robot command, within the Create2's limits.
+    pub twist: Twist,
+    /// Gripper command.
+    pub gripper: GripperCommand,
+    /// The mode this period.
+    pub mode: Mode,
+    /// The chosen leg.
+    pub leg: Option<usize>,
+    /// Every leg's costs when Algorithm 1 ran this period (else empty).
+    pub costs: Vec<LegCosts>,
+    /// Whether Algorithm 1 ran this period.
+    pub replanned: bool,
+}
+
+/// What Algorithm 2 needs from the planning layer.
+pub trait Planner {
+    /// Algorithm 1 ("opt"): the least-cost leg and its plan, or `None`.
+    fn opt(&mut self, input: &ControlInput, goal: [f64; 3], current: Option<usize>) -> Option<Choice>;
+    /// The manipulation plan for the held leg from the current state.
+    fn manipulate(&mut self, input: &ControlInput, goal: [f64; 3], choice: &Choice) -> Option<Plan>;
+    /// A command moving the robot towards `target`.
+    fn motion(&mut self, input: &ControlInput, target: [f64; 3]) -> Twist;
+}
+
+const STOP: Twist = Twist { v: 0.0, omega: 0.0 };
+
+/// The high-level controller.
+pub struct Controller<P: Planner> {
+    /// The planning layer.
+    pub planner: P,
+    config: ControllerConfig,
+    robot: Create2,
+    object: ObjectGeometry,
+    goal: [f64; 3],
+    mode: Mode,
+    choice: Option<Choice>,
+    steps_since_opt: usize,
+    predicted: Option<Vec2<f64>>,
+    reposition_goal: Option<[f64; 3]>,
+    grasp_steps: usize,
+}
+
+impl<P: Planner> Controller<P> {
+    /// A controller moving `object` to `goal`.
+    pub fn new(planner: P, config: ControllerConfig, robot: Create2, object: ObjectGeometry, goal: [f64; 3]) -> Self {
+        Controller {
+            planner,
+            config,
+            robot,
+            object,
+            goal,
+            mode: Mode::RobotMotion,
+            choice: None,
+            steps_since_opt: 0,
+            predicted: None,
+            reposition_goal: None,
+            grasp_steps: 0,
+        }
+    }
+
+    /// The current mode.
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    fn at_goal(&self, p: [f64; 3]) -> bool {
+        (p[0] - self.goal[0]).hypot(p[1] - self.goal[1]) < self.config.goal_tolerance[0]
+            && wrap_angle(p[2] - self.goal[2]).abs() < self.config.goal_tolerance[1]
+    }
+
+    fn within(&self, a: [f64; 3], b: [f64; 3]) -> bool {
+        (a[0] - b[0]).hypot(a[1] - b[1]) < self.config.grasp_zone[0]
+            && wrap_angle(a[2] - b[2]).abs() < self.config.grasp_zone[1]
+    }
+
+    fn decision(&self, twist: Twist, gripper: GripperCommand, costs: Vec<LegCosts>, replanned: bool) -> Decision {
+        Decision {
+            twist,
+            gripper,
+            mode: self.mode,
+            leg: self.choice.as_ref().map(|c| c.leg),
+            costs,
+            replanned,
+        }
+    }
+
+    /// The pre-grasp pose for the chosen leg at the object's current pose.
+    fn pre_grasp(&self, input: &ControlInput, c: &Choice) -> [f64; 3] {
+        let heading = input.object_pose[2] + c.relative_heading;
+        self.object.grasp_pose(
+            input.object_pose,
+            c.leg,
+            heading,
+            &self.robot,
+            self.config.pre_grasp_distance,
+        )
+    }
+
+    /// One control period.
+    pub fn step(&mut self, input: &ControlInput) -> Decision {
+        if self.at_goal(input.object_pose) {
+            self.mode = Mode::Done;
+            return self.decision(STOP, GripperCommand::Open, Vec::new(), false);
+        }
+        // "Change": no plan, the object left the predicted tube, or a fixed
+        // number of steps has passed. Grasping and repositioning finish first.
+        let off_tube = self.predicted.is_some_and(|p| {
+            (p - Vec2::new(input.object_pose[0], input.object_pose[1])).norm() > self.config.replan_tube
+        });
+        let busy = matches!(self.mode, Mode::Grasping | Mode::Repositioning);
+        let change = self.choice.is_none() || off_tube || self.steps_since_opt >= self.config.replan_every;
+        let mut costs = Vec::new();
+        let mut replanned = false;
+        if change && !busy {
+            self.choice = self.planner.opt(input, self.goal, input.grasped);
+            self.steps_since_opt = 0;
+            self.predicted = None;
+            replanned = true;
+            costs = self.choice.as_ref().map(|c| c.costs.clone()).unwrap_or_default();
+        }
+        self.steps_since_opt += 1;
+        let Some(choice) = self.choice.clone() else {
+            self.mode = Mode::StayPut;
+            let hold = if input.grasped.is_some() {
+                GripperCommand::Close
+            } else {
+                GripperCommand::Open
+            };
+            return self.decision(STOP, hold, costs, replanned);
+        };
+
+        if self.mode == Mode::Repositioning {
+            if input.grasped.is_some() {
+                return self.decision(STOP, GripperCommand::Open, costs, replanned);
+            }
+            let target = self.reposition_goal.unwrap_or_else(|| self.pre_grasp(input, &choice));
+            if self.within(input.robot_pose, target) {
+                self.mode = Mode::Grasping;
+                self.grasp_steps = 0;
+            } else {
+                let twist = self.planner.motion(input, target);
+                return self.decision(twist, GripperCommand::Open, costs, replanned);
+            }
+        }
+
+        if input.grasped == Some(choice.leg) {
+            if self.object.out_of_limits(
+                input.object_pose,
+                input.robot_pose,
+                choice.leg,
+                &self.robot,
+                self.config.stuck_margin,
+                self.config.max_grasp_angle,
+            ) {
+                // find_new_goal: the best approach to the same leg from where the object is now.
+                self.mode = Mode::Repositioning;
+                self.reposition_goal = Some(self.pre_grasp(input, &choice));
+                return self.decision(STOP, GripperCommand::Open, costs, replanned);
+            }
+            self.mode = Mode::Manipulation;
+            let Some(plan) = self.planner.manipulate(input, self.goal, &choice) else {
+                self.mode = Mode::StayPut;
+                return self.decision(STOP, GripperCommand::Close, costs, replanned);
+            };
+            let Some(next) = plan.states.get(1) else {
+                self.mode = Mode::StayPut;
+                return self.decision(STOP, GripperCommand::Close, costs, replanned);
+            };
+            let target = to_world([next[0], next[1], next[2]], self.object.legs[choice.leg]);
+            self.predicted = Some(Vec2::new(next[0], next[1]));
+            if let Some(c) = self.choice.as_mut() {
+                c.plan = plan;
+            }
+            let twist = steer_gripper(&self.robot, input.robot_pose, target, self.config.dt);
+            return self.decision(twist, GripperCommand::Close, costs, replanned);
+        }
+        if input.grasped.is_some() {
+            // Holding another leg: release it first.
+            self.mode = Mode::RobotMotion;
+            return self.decision(STOP, GripperCommand::Open, costs, replanned);
+        }
+        let pre = self.pre_grasp(input, &choice);
+        if self.mode == Mode::Grasping || self.within(input.robot_pose, pre) {
+            return self.grasp_primitive(input, &choice, costs, replanned);
+        }
+        self.mode = Mode::RobotMotion;
+        let twist = self.planner.motion(input, pre);
+        self.decision(twist, GripperCommand::Open, costs, replanned)
+    }
+
+    /// The predefined grasp: creep straight onto the leg, close, confirm.
+    fn grasp_primitive(
+        &mut self,
+        input: &ControlInput,
+        choice: &Choice,
+        costs: Vec<LegCosts>,
+        replanned: bool,
+    ) -> Decision {
+        if self.mode != Mode::Grasping {
+            self.grasp_steps = 0;
+        }
+        self.mode = Mode::Grasping;
+        self.grasp_steps += 1;
+        let leg = to_world(input.object_pose, self.object.legs[choice.leg]);
+        let gripper = self.robot.gripper_point(input.robot_pose);
+        let gap = (leg - gripper).norm();
+        // A creep of pre_grasp_distance at 0.1 m/s takes ~1.2 s; give up after 4 s.
+        if self.grasp_steps as f64 * self.config.dt > 4.0 {
+            self.mode = Mode::RobotMotion;
+            return self.decision(STOP, GripperCommand::Open, costs, replanned);
+        }
+        if gap > 0.02 {
+            // Home the gripper point onto the leg at 0.1 m/s.
+            let step = (0.1 * self.config.dt).min(gap);
+            let twist = steer_gripper(
+                &self.robot,
+                input.robot_pose,
+                gripper + (leg - gripper) / gap * step,
+                self.config.dt,
+            );
+            return self.decision(twist, GripperCommand::Open, costs, replanned);
+        }
+        self.decision(STOP, GripperCommand::Close, costs, replanned)
+    }
+}

@@ -1,0 +1,162 @@
+//! The MPC planning layer for the modes: Algorithm 1 through [`MpcPlanner`], manipulation replanned
+//! every step along the previous plan, and robot motion by `opt_motion` around the room and the object.
+
+use crate::geometry::{go_to, to_world};
+use crate::machine::{ControlInput, Planner};
+use crate::planner::{Choice, MpcPlanner};
+use caster_model::{Dynamics, Twist, Vec2};
+use caster_solver::{ClarabelNode, Horizon, Obstacle, Plan, Scene, Weights, nominal_traj};
+use nalgebra::SVector;
+use std::time::Instant;
+
+/// Closed-loop state around an [`MpcPlanner`].
+pub struct MpcControl<M: Dynamics<6, NP>, const NP: usize> {
+    /// Algorithm 1 and the manipulation problems.
+    pub planner: MpcPlanner<M, NP>,
+    /// The object's footprint in its frame, an obstacle for the robot's motion.
+    pub footprint: Vec<[f64; 2]>,
+    previous: Option<(usize, Plan)>,
+    /// The robot's planned path and how many steps ago it was planned.
+    path: Option<(Vec<[f64; 3]>, usize, [f64; 3])>,
+}
+
+impl<M: Dynamics<6, NP>, const NP: usize> MpcControl<M, NP> {
+    /// Wraps a planner.
+    pub fn new(planner: MpcPlanner<M, NP>, footprint: Vec<[f64; 2]>) -> Self {
+        MpcControl {
+            planner,
+            footprint,
+            previous: None,
+            path: None,
+        }
+    }
+}
+
+fn state(input: &ControlInput) -> SVector<f64, 6> {
+    let (p, v) = (input.object_pose, input.object_velocity);
+    SVector::<f64, 6>::new(p[0], p[1], p[2], v[0], v[1], v[2])
+}
+
+/// A plan's states and inputs shifted one step earlier (the last repeated).
+fn shifted(plan: &Plan) -> (Vec<SVector<f64, 6>>, Vec<Vec2<f64>>) {
+    let mut states: Vec<SVector<f64, 6>> = plan
+        .states
+        .iter()
+        .skip(1)
+        .map(|s| SVector::from_column_slice(s))
+        .collect();
+    if let Some(last) = states.last().copied() {
+        states.push(last);
+    }
+    let mut inputs: Vec<Vec2<f64>> = plan.inputs.iter().skip(1).map(|u| Vec2::new(u[0], u[1])).collect();
+    inputs.push(inputs.last().copied().unwrap_or_else(Vec2::zeros));
+    (states, inputs)
+}
+
+impl<M: Dynamics<6, NP>, const NP: usize> Planner for MpcControl<M, NP> {
+    fn opt(&mut self, input: &ControlInput, goal: [f64; 3], current: Option<usize>) -> Option<Choice> {
+        self.planner.opt(&state(input), goal, input.robot_pose, current)
+    }
+
+    fn manipulate(&mut self, input: &ControlInput, goal: [f64; 3], choice: &Choice) -> Option<Plan> {
+        let x = state(input);
+        let (states, inputs, passes) = match &self.previous {
+            Some((leg, plan)) if *leg == choice.leg && plan.states.len() == self.planner.config.horizon + 1 => {
+                let (s, u) = shifted(plan);
+                (s, u, 1)
+            }
+            _ => (
+                self.planner.nominal(&x, goal)?,
+                vec![Vec2::zeros(); self.planner.config.horizon],
+                2,
+            ),
+        };
+        let plan = self
+            .planner
+            .manipulate(&x, goal, choice.leg, choice.relative_heading, states, inputs, passes)?;
+        if plan.states.is_empty() {
+            self.previous = None;
+            return None;
+        }
+        self.previous = Some((choice.leg, plan.clone()));
+        Some(plan)
+    }
+
+    /// Robot motion: the exact-curvature `opt_motion` MIQP (two binaries a
+    /// step) measured about 500 ms a step here, so the closed loop plans the
+    /// robot's path with the pose-only problem (`nominal_traj`, obstacles
+    /// inflated by the body radius plus a margin, the object's footprint among
+    /// them) and tracks a waypoint 0.4 s ahead with `go_to`, whose commands
+    /// `Create2::clip` keeps within the speed and curvature limits.
+    fn motion(&mut self, input: &ControlInput, target: [f64; 3]) -> Twist {
+        self.previous = None;
+        let robot = self.planner.robot.clone();
+        let far = (input.robot_pose[0] - target[0]).hypot(input.robot_pose[1] - target[1]);
+        if far < 0.3 {
+            return go_to(&robot, input.robot_pose, target);
+        }
+        // Replan the path every 10 steps, or when the target moved.
+        let stale = match &self.path {
+            Some((_, age, goal)) => *age >= 10 || (goal[0] - target[0]).hypot(goal[1] - target[1]) > 0.05,
+            None => true,
+        };
+        if stale {
+            let world: Vec<[f64; 2]> = self
+                .footprint
+                .iter()
+                .map(|p| {
+                    let w = to_world(input.object_pose, Vec2::new(p[0], p[1]));
+                    [w.x, w.y]
+                })
+                .collect();
+            let mut obstacles = self.planner.scene.obstacles.clone();
+            if let Ok(o) = Obstacle::from_points("object", &world) {
+                obstacles.push(o);
+            }
+            let scene = Scene {
+                walls: self.planner.scene.walls,
+                obstacles,
+            };
+            let horizon = Horizon {
+                steps: 12,
+                dt: 0.4,
+                rate: [0.35, 0.35, 1.5],
+                terminal: None,
+            };
+            let weights = Weights {
+                path_position: 1.0,
+                path_heading: 0.02,
+                terminal_position: 10.0,
+                terminal_heading: 0.5,
+                effort: 0.0,
+            };
+            let t = Instant::now();
+            let plan = nominal_traj(
+                input.robot_pose,
+                target,
+                &horizon,
+                &weights,
+                &scene,
+                robot.body_radius + 0.04,
+            )
+            .ok()
+            .and_then(|b| b.solve(&mut ClarabelNode::default(), &self.planner.settings, None).ok());
+            self.planner.solve_time += t.elapsed();
+            self.path = plan.filter(|p| !p.states.is_empty()).map(|p| (p.poses(), 0, target));
+        }
+        match &mut self.path {
+            Some((poses, age, _)) => {
+                *age += 1;
+                // Pure pursuit: the first planned pose at least 0.3 m away.
+                let here = input.robot_pose;
+                let w = poses
+                    .iter()
+                    .find(|p| (p[0] - here[0]).hypot(p[1] - here[1]) > 0.3)
+                    .copied()
+                    .unwrap_or(target);
+                go_to(&robot, here, w)
+            }
+            None => go_to(&robot, input.robot_pose, target),
+        }
+    }
+}

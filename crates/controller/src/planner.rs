@@ -1,0 +1,291 @@
+//! Algorithm 1 ("opt"): a manipulation plan for every graspable leg, costed by manipulation, motion,
+//! repositioning and re-grasping, and the least-cost leg chosen.
+
+use crate::config::ControllerConfig;
+use crate::geometry::{ObjectGeometry, steer_gripper, to_world};
+use caster_model::{Create2, Dynamics, LinearStep, StepConfig, Vec2, linearize};
+use caster_solver::{
+    BnbSettings, ClarabelNode, ForceLimits, Horizon, ManipulationProblem, Plan, Scene, Status, Weights, nominal_states,
+    nominal_traj, opt_manipulate,
+};
+use nalgebra::SVector;
+use std::time::{Duration, Instant};
+
+/// One leg's four costs (infinite when no plan exists).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LegCosts {
+    /// The leg.
+    pub leg: usize,
+    /// c_manipulation: the plan's objective.
+    pub manipulation: f64,
+    /// c_motion: the robot's way to the grasp pose.
+    pub motion: f64,
+    /// c_reposition: repositionings the plan would need, times their cost.
+    pub reposition: f64,
+    /// c_grasp: zero for the leg held, else the scheduled re-grasp cost.
+    pub grasp: f64,
+    /// The solver's status on the manipulation problem.
+    pub status: Status,
+}
+
+impl LegCosts {
+    /// c_T = c_motion + c_grasp + c_manipulation + c_reposition.
+    pub fn total(&self) -> f64 {
+        self.motion + self.grasp + self.manipulation + self.reposition
+    }
+}
+
+/// The chosen leg and everything the modes need to use it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Choice {
+    /// The leg l*.
+    pub leg: usize,
+    /// The manipulation plan π for it.
+    pub plan: Plan,
+    /// Robot heading relative to the object while holding the leg [rad].
+    pub relative_heading: f64,
+    /// Every evaluated leg's costs.
+    pub costs: Vec<LegCosts>,
+}
+
+/// Picks the least-cost leg, or `None` if every total is infinite (StayPut).
+pub fn select(costs: &[LegCosts]) -> Option<usize> {
+    costs
+        .iter()
+        .filter(|c| c.total().is_finite())
+        .min_by(|a, b| a.total().total_cmp(&b.total()))
+        .map(|c| c.leg)
+}
+
+/// The MPC planner over a learned model `M` with `NP` parameters.
+pub struct MpcPlanner<M: Dynamics<6, NP>, const NP: usize> {
+    /// Tunables.
+    pub config: ControllerConfig,
+    /// The robot.
+    pub robot: Create2,
+    /// The object's geometry.
+    pub object: ObjectGeometry,
+    /// The planning model's parameters (the posterior mean, in the paper).
+    pub params: M::Params<f64>,
+    /// Walls and obstacles.
+    pub scene: Scene,
+    /// Branch-and-bound settings.
+    pub settings: BnbSettings,
+    /// Time spent in solves since the last reset.
+    pub solve_time: Duration,
+}
+
+impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
+    /// Distance fraction for the weight schedules: 0 at the goal, 1 at `far_distance`.
+    fn far(&self, x: &SVector<f64, 6>, goal: [f64; 3]) -> f64 {
+        ((x[0] - goal[0]).hypot(x[1] - goal[1]) / self.config.far_distance).clamp(0.0, 1.0)
+    }
+
+    /// The scheduled cost weights.
+    pub fn weights(&self, x: &SVector<f64, 6>, goal: [f64; 3]) -> Weights {
+        let s = self.far(x, goal);
+        let c = &self.config;
+        Weights {
+            path_position: c.path_position,
+            path_heading: c.path_position * c.path_heading_ratio.at(s),
+            terminal_position: c.terminal_position,
+            terminal_heading: c.terminal_position * c.terminal_heading_ratio.at(s),
+            effort: c.effort,
+        }
+    }
+
+    fn horizon(&self) -> Horizon {
+        Horizon {
+            steps: self.config.horizon,
+            dt: self.config.dt,
+            rate: self.config.object_rate,
+            terminal: None,
+        }
+    }
+
+    /// The object's clearance about its origin.
+    pub fn clearance(&self) -> f64 {
+        self.config.clearance_fraction * self.object.size
+    }
+
+    fn step_config(&self) -> StepConfig {
+        StepConfig::new(self.config.dt, 10).unwrap_or(StepConfig::PAPER)
+    }
+
+    /// `opt_manipulate` for `leg`, linearized along `states`/`inputs` and
+    /// once more along its own plan.
+    pub fn manipulate(
+        &mut self,
+        x: &SVector<f64, 6>,
+        goal: [f64; 3],
+        leg: usize,
+        relative_heading: f64,
+        mut states: Vec<SVector<f64, 6>>,
+        mut inputs: Vec<Vec2<f64>>,
+        passes: usize,
+    ) -> Option<Plan> {
+        let weights = self.weights(x, goal);
+        let horizon = self.horizon();
+        let mut plan = None;
+        for _ in 0..passes.max(1) {
+            states[0] = *x;
+            let linear: Vec<LinearStep<6>> = linearize::<M, 6, NP>(
+                &states,
+                &inputs,
+                &self.object.legs[leg],
+                &self.params,
+                &self.step_config(),
+            )
+            .ok()?;
+            let headings = states
+                .iter()
+                .take(horizon.steps)
+                .map(|s| s[2] + relative_heading)
+                .collect();
+            let force = ForceLimits {
+                headings,
+                axial: self.robot.axial_force_max,
+                lateral: self.object.lateral_force_max,
+            };
+            let built = opt_manipulate(&ManipulationProblem {
+                start: *x,
+                goal,
+                linear: &linear,
+                horizon,
+                weights,
+                force,
+                scene: &self.scene,
+                clearance: self.clearance(),
+            })
+            .ok()?;
+            let t = Instant::now();
+            let p = built.solve(&mut ClarabelNode::default(), &self.settings, None).ok()?;
+            self.solve_time += t.elapsed();
+            if p.states.is_empty() {
+                return Some(p);
+            }
+            states = p.states.iter().map(|s| SVector::from_column_slice(s)).collect();
+            inputs = p.inputs.iter().map(|u| Vec2::new(u[0], u[1])).collect();
+            plan = Some(p);
+        }
+        plan
+    }
+
+    /// The nominal trajectory from `x` to `goal` as model states.
+    pub fn nominal(&mut self, x: &SVector<f64, 6>, goal: [f64; 3]) -> Option<Vec<SVector<f64, 6>>> {
+        let horizon = self.horizon();
+        let weights = self.weights(x, goal);
+        let built = nominal_traj(
+            [x[0], x[1], x[2]],
+            goal,
+            &horizon,
+            &weights,
+            &self.scene,
+            self.clearance(),
+        )
+        .ok()?;
+        let t = Instant::now();
+        let plan = built.solve(&mut ClarabelNode::default(), &self.settings, None).ok()?;
+        self.solve_time += t.elapsed();
+        if plan.states.is_empty() {
+            return None;
+        }
+        let mut states = nominal_states::<6>(&plan.poses(), horizon.dt);
+        states[0] = *x;
+        Some(states)
+    }
+
+    /// Simulates the plan with the robot steering its gripper along the
+    /// planned leg positions, and counts how often `check_limits` would send
+    /// it to reposition (each time resetting to the best grasp).
+    pub fn count_repositions(&self, plan: &Plan, leg: usize, relative_heading: f64) -> usize {
+        let Some(first) = plan.states.first() else { return 0 };
+        let pose0 = [first[0], first[1], first[2]];
+        let mut robot = self.object_grasp_pose(pose0, leg, relative_heading);
+        let mut count = 0;
+        for s in plan.states.iter().skip(1) {
+            let object = [s[0], s[1], s[2]];
+            let target = to_world(object, self.object.legs[leg]);
+            let cmd = steer_gripper(&self.robot, robot, target, self.config.dt);
+            robot = self.robot.step(robot, cmd.v, cmd.omega, self.config.dt);
+            if self.object.out_of_limits(
+                object,
+                robot,
+                leg,
+                &self.robot,
+                self.config.stuck_margin,
+                self.config.max_grasp_angle,
+            ) {
+                count += 1;
+                robot = self.object_grasp_pose(object, leg, relative_heading);
+            }
+        }
+        count
+    }
+
+    /// The robot pose holding `leg` with the given heading relative to the object.
+    pub fn object_grasp_pose(&self, object: [f64; 3], leg: usize, relative_heading: f64) -> [f64; 3] {
+        self.object
+            .grasp_pose(object, leg, object[2] + relative_heading, &self.robot, 0.0)
+    }
+
+    /// Algorithm 1: every graspable leg's plan and costs, and the cheapest.
+    pub fn opt(
+        &mut self,
+        x: &SVector<f64, 6>,
+        goal: [f64; 3],
+        robot_pose: [f64; 3],
+        current: Option<usize>,
+    ) -> Option<Choice> {
+        // The nominal path does not depend on the leg, so it is solved once.
+        let nominal = self.nominal(x, goal)?;
+        let s = self.far(x, goal);
+        let mut costs = Vec::new();
+        let mut plans = Vec::new();
+        for leg in 0..self.object.legs.len() {
+            if !self.object.graspable[leg] {
+                continue;
+            }
+            let relative = self.object.approach(leg);
+            let inputs = vec![Vec2::zeros(); self.config.horizon];
+            let plan = self.manipulate(x, goal, leg, relative, nominal.clone(), inputs, 2);
+            let (manipulation, status) = match &plan {
+                Some(p) if !p.states.is_empty() => (p.objective, p.status),
+                Some(p) => (f64::INFINITY, p.status),
+                None => (f64::INFINITY, Status::NumericalFailure),
+            };
+            let grasp_pose = self.object_grasp_pose([x[0], x[1], x[2]], leg, relative);
+            let motion = if current == Some(leg) {
+                0.0
+            } else {
+                let d = (robot_pose[0] - grasp_pose[0]).hypot(robot_pose[1] - grasp_pose[1]);
+                self.config.motion_cost_per_metre * d
+            };
+            let reposition = plan.as_ref().filter(|p| !p.states.is_empty()).map_or(0.0, |p| {
+                self.count_repositions(p, leg, relative) as f64 * self.config.reposition_cost
+            });
+            let grasp = if current == Some(leg) {
+                0.0
+            } else {
+                self.config.regrasp_cost.at(s)
+            };
+            costs.push(LegCosts {
+                leg,
+                manipulation,
+                motion,
+                reposition,
+                grasp,
+                status,
+            });
+            plans.push((leg, relative, plan));
+        }
+        let best = select(&costs)?;
+        let (_, relative_heading, plan) = plans.into_iter().find(|(l, _, _)| *l == best)?;
+        Some(Choice {
+            leg: best,
+            plan: plan?,
+            relative_heading,
+            costs,
+        })
+    }
+}

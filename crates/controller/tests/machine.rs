@@ -1,0 +1,199 @@
+//! Algorithm 2's transitions driven by scripted states and a scripted planner (no solver), and
+//! Algorithm 1's leg selection rule.
+
+use caster_controller::{
+    Choice, ControlInput, Controller, ControllerConfig, GripperCommand, LegCosts, Mode, ObjectGeometry, Planner, select,
+};
+use caster_model::{Create2, Twist, Vec2};
+use caster_solver::{Plan, Presolve, Stats, Status};
+
+fn robot() -> Create2 {
+    Create2 {
+        max_speed: 0.5,
+        max_radius: 2.0,
+        wheel_base: 0.235,
+        body_radius: 0.17,
+        gripper_offset: 0.25,
+        axial_force_max: 20.0,
+        lateral_force_max: 3.0,
+    }
+}
+
+fn chair() -> ObjectGeometry {
+    ObjectGeometry {
+        legs: vec![
+            Vec2::new(-0.22, 0.22),
+            Vec2::new(0.22, 0.22),
+            Vec2::new(-0.22, -0.22),
+            Vec2::new(0.22, -0.22),
+        ],
+        graspable: vec![true; 4],
+        com: Vec2::zeros(),
+        size: 0.5,
+        lateral_force_max: 3.0,
+    }
+}
+
+fn plan(states: Vec<Vec<f64>>) -> Plan {
+    Plan {
+        status: Status::Optimal,
+        objective: 1.0,
+        inputs: vec![[0.0, 0.0]; states.len().saturating_sub(1)],
+        states,
+        binaries: Vec::new(),
+        stats: Stats::default(),
+        presolve: Presolve::default(),
+    }
+}
+
+fn costs(leg: usize, total: f64) -> LegCosts {
+    LegCosts {
+        leg,
+        manipulation: total,
+        motion: 0.0,
+        reposition: 0.0,
+        grasp: 0.0,
+        status: Status::Optimal,
+    }
+}
+
+/// A planner that always picks `leg` (or nothing), plans the object one
+/// centimetre towards +x, and drives straight.
+struct Scripted {
+    leg: Option<usize>,
+    opt_calls: usize,
+}
+
+impl Planner for Scripted {
+    fn opt(&mut self, input: &ControlInput, _goal: [f64; 3], _current: Option<usize>) -> Option<Choice> {
+        self.opt_calls += 1;
+        let leg = self.leg?;
+        let p = input.object_pose;
+        Some(Choice {
+            leg,
+            plan: plan(vec![
+                vec![p[0], p[1], p[2], 0.0, 0.0, 0.0],
+                vec![p[0] + 0.01, p[1], p[2], 0.1, 0.0, 0.0],
+            ]),
+            relative_heading: chair().approach(leg),
+            costs: vec![costs(leg, 1.0)],
+        })
+    }
+    fn manipulate(&mut self, input: &ControlInput, _goal: [f64; 3], _choice: &Choice) -> Option<Plan> {
+        let p = input.object_pose;
+        Some(plan(vec![
+            vec![p[0], p[1], p[2], 0.0, 0.0, 0.0],
+            vec![p[0] + 0.01, p[1], p[2], 0.1, 0.0, 0.0],
+        ]))
+    }
+    fn motion(&mut self, _input: &ControlInput, _target: [f64; 3]) -> Twist {
+        Twist { v: 0.3, omega: 0.0 }
+    }
+}
+
+fn controller(leg: Option<usize>) -> Controller<Scripted> {
+    Controller::new(
+        Scripted { leg, opt_calls: 0 },
+        ControllerConfig::default(),
+        robot(),
+        chair(),
+        [3.0, 0.0, 0.0],
+    )
+}
+
+fn input(object: [f64; 3], robot: [f64; 3], grasped: Option<usize>) -> ControlInput {
+    ControlInput {
+        object_pose: object,
+        object_velocity: [0.0; 3],
+        robot_pose: robot,
+        grasped,
+    }
+}
+
+#[test]
+fn motion_then_grasping_then_manipulation_then_repositioning_and_back() {
+    let mut c = controller(Some(2));
+    let object = [0.0, 0.0, 0.0];
+    // Far away: robot motion, gripper open.
+    let d = c.step(&input(object, [-2.0, -2.0, 0.0], None));
+    assert_eq!(
+        (d.mode, d.gripper, d.leg),
+        (Mode::RobotMotion, GripperCommand::Open, Some(2))
+    );
+    assert!(d.replanned);
+    // At the pre-grasp pose: the grasp primitive creeps forward, then closes.
+    let heading = chair().approach(2);
+    let pre = chair().grasp_pose(
+        object,
+        2,
+        heading,
+        &robot(),
+        ControllerConfig::default().pre_grasp_distance,
+    );
+    let d = c.step(&input(object, pre, None));
+    assert_eq!((d.mode, d.gripper), (Mode::Grasping, GripperCommand::Open));
+    assert!(d.twist.v > 0.0, "creeps forward: {:?}", d.twist);
+    let on_leg = chair().grasp_pose(object, 2, heading, &robot(), 0.0);
+    let d = c.step(&input(object, on_leg, None));
+    assert_eq!((d.mode, d.gripper), (Mode::Grasping, GripperCommand::Close));
+    // Grasped: manipulation, gripper stays closed.
+    let d = c.step(&input(object, on_leg, Some(2)));
+    assert_eq!((d.mode, d.gripper), (Mode::Manipulation, GripperCommand::Close));
+    // The robot swung onto the rear edge, between two legs: repositioning releases the leg.
+    let swung = chair().grasp_pose(object, 2, std::f64::consts::PI, &robot(), 0.0);
+    let d = c.step(&input(object, swung, Some(2)));
+    assert_eq!((d.mode, d.gripper), (Mode::Repositioning, GripperCommand::Open));
+    // Released, far from the new goal: still repositioning, moving.
+    let d = c.step(&input(object, [-1.0, -1.0, 0.0], None));
+    assert_eq!((d.mode, d.gripper), (Mode::Repositioning, GripperCommand::Open));
+    // At the new pre-grasp pose: grasping again, then manipulation.
+    let d = c.step(&input(object, pre, None));
+    assert_eq!(d.mode, Mode::Grasping);
+    let d = c.step(&input(object, on_leg, None));
+    assert_eq!((d.mode, d.gripper), (Mode::Grasping, GripperCommand::Close));
+    let d = c.step(&input(object, on_leg, Some(2)));
+    assert_eq!(d.mode, Mode::Manipulation);
+}
+
+#[test]
+fn no_plan_means_stay_put_and_the_goal_means_done() {
+    let mut c = controller(None);
+    let d = c.step(&input([0.0, 0.0, 0.0], [-2.0, -2.0, 0.0], None));
+    assert_eq!((d.mode, d.twist), (Mode::StayPut, Twist { v: 0.0, omega: 0.0 }));
+    let d = c.step(&input([0.0, 0.0, 0.0], [-2.0, -2.0, 0.0], Some(1)));
+    assert_eq!(
+        (d.mode, d.gripper),
+        (Mode::StayPut, GripperCommand::Close),
+        "holds what it holds"
+    );
+    let d = c.step(&input([2.95, 0.02, 0.1], [-2.0, -2.0, 0.0], Some(1)));
+    assert_eq!((d.mode, d.gripper), (Mode::Done, GripperCommand::Open));
+}
+
+#[test]
+fn holding_the_wrong_leg_releases_it_and_replanning_waits_for_a_change() {
+    let mut c = controller(Some(1));
+    let d = c.step(&input([0.0, 0.0, 0.0], [-0.5, -0.5, 0.0], Some(3)));
+    assert_eq!((d.mode, d.gripper), (Mode::RobotMotion, GripperCommand::Open));
+    // No change: Algorithm 1 does not run again for replan_every steps.
+    for _ in 0..5 {
+        let d = c.step(&input([0.0, 0.0, 0.0], [-2.0, -2.0, 0.0], None));
+        assert!(!d.replanned);
+    }
+    assert_eq!(c.planner.opt_calls, 1);
+}
+
+#[test]
+fn selection_takes_the_least_total_and_changes_leg_only_for_a_saving_above_the_regrasp_cost() {
+    let with = |leg: usize, manipulation: f64, grasp: f64| LegCosts {
+        grasp,
+        ..costs(leg, manipulation)
+    };
+    // Leg 0 is held (no re-grasp cost); leg 1 saves 3 but re-grasping costs 5.
+    assert_eq!(select(&[with(0, 10.0, 0.0), with(1, 7.0, 5.0)]), Some(0));
+    // A saving of 6 beats the re-grasp cost of 5.
+    assert_eq!(select(&[with(0, 10.0, 0.0), with(1, 4.0, 5.0)]), Some(1));
+    // Infinite costs never win; all infinite is StayPut.
+    assert_eq!(select(&[with(0, f64::INFINITY, 0.0), with(1, 4.0, 5.0)]), Some(1));
+    assert_eq!(select(&[with(0, f64::INFINITY, 0.0)]), None);
+}

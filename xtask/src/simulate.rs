@@ -1,0 +1,259 @@
+//! `cargo xtask simulate`: closed-loop trials of the controller in the simulator, with per-trial lines
+//! and one JSON summary line.
+
+use crate::scenarios;
+use anyhow::{Context, Result, anyhow, bail};
+use caster_controller::{
+    ControlInput, Controller, ControllerConfig, GripperCommand, Mode, MpcControl, MpcPlanner, ObjectGeometry,
+};
+use caster_model::{ParamSet, PointMassWheel, PointMassWheelParams, wrap_angle};
+use caster_sim::{Body, EventKind, Gripper, LearnedParams, Plant, ProcessNoise, Sim, SimConfig};
+use caster_solver::{BnbSettings, Bounds, Obstacle, Scene};
+use std::path::Path;
+use std::time::Instant;
+
+/// Options of one `simulate` run.
+pub struct Options {
+    /// Object name.
+    pub object: String,
+    /// Task id.
+    pub task: u32,
+    /// Number of trials.
+    pub trials: usize,
+    /// `model` or `hifi`.
+    pub plant: String,
+    /// Base seed; trial k uses seed + k.
+    pub seed: u64,
+    /// Simulated time limit per trial [s] (the paper: 180).
+    pub time_limit: f64,
+    /// Print every step's mode and planning time.
+    pub verbose: bool,
+}
+
+struct Outcome {
+    success: bool,
+    collision: Option<String>,
+    pos_err: f64,
+    ori_err: f64,
+    time_s: f64,
+    regrasps: usize,
+    repositions: usize,
+    plan_ms: Vec<f64>,
+}
+
+/// Runs the trials and prints the results.
+pub fn run(scenario_dir: &Path, o: &Options) -> Result<()> {
+    let loaded = scenarios::load(scenario_dir)?;
+    let spec = loaded
+        .objects
+        .iter()
+        .find(|s| s.name == o.object)
+        .ok_or_else(|| anyhow!("no object `{}` in {}", o.object, scenario_dir.join("objects").display()))?;
+    let task = loaded
+        .tasks
+        .iter()
+        .find(|t| t.id == o.task)
+        .ok_or_else(|| anyhow!("no task {} in {}", o.task, scenario_dir.join("tasks.toml").display()))?;
+    // The planning model: Φ1 at the prior means until a learned posterior
+    // is wired in (docs/controller.md).
+    let priors = spec
+        .priors
+        .point_mass_wheel()
+        .with_context(|| format!("priors of `{}`", spec.name))?;
+    let params = PointMassWheelParams::from_array(priors.map(|p| p.mean));
+    let plant = match o.plant.as_str() {
+        "model" => Plant::Model {
+            params: LearnedParams::PointMassWheel(params),
+            noise: ProcessNoise {
+                position_sd: 0.001,
+                angle_sd: 0.002,
+                velocity_sd: 0.005,
+                angular_velocity_sd: 0.01,
+            },
+        },
+        "hifi" => Plant::Hifi,
+        other => bail!("--plant {other}: expected `model` or `hifi`"),
+    };
+    let w = loaded.room.walls;
+    let scene = Scene {
+        walls: Bounds {
+            x_lo: w.x_min,
+            x_hi: w.x_max,
+            y_lo: w.y_min,
+            y_hi: w.y_max,
+        },
+        obstacles: loaded
+            .room
+            .obstacles
+            .iter()
+            .map(|ob| Obstacle::from_points(&ob.name, &ob.polygon))
+            .collect::<Result<_, _>>()?,
+    };
+    let extent = |k: usize| {
+        let v = spec.footprint.iter().map(|p| p[k]);
+        v.clone().fold(f64::MIN, f64::max) - v.fold(f64::MAX, f64::min)
+    };
+    let geometry = ObjectGeometry {
+        legs: spec
+            .legs
+            .iter()
+            .map(|l| caster_model::Vec2::new(l.position[0], l.position[1]))
+            .collect(),
+        graspable: spec.legs.iter().map(|l| l.graspable).collect(),
+        com: caster_model::Vec2::new(spec.com[0], spec.com[1]),
+        size: extent(0).max(extent(1)),
+        lateral_force_max: spec.lateral_force_max.unwrap_or(loaded.robot.lateral_force_max),
+    };
+    let config = ControllerConfig::default();
+    config.validate().map_err(|e| anyhow!(e))?;
+    let poses = task.poses_for(&spec.name);
+    let mut outcomes = Vec::new();
+    for k in 0..o.trials {
+        let seed = o.seed.wrapping_add(k as u64);
+        let mut sim = Sim::new(
+            spec,
+            &loaded.robot,
+            &loaded.room,
+            plant,
+            SimConfig::default(),
+            poses.object_start,
+            poses.robot_start,
+            seed,
+        )?;
+        let planner = MpcPlanner::<PointMassWheel, 7> {
+            config: config.clone(),
+            robot: loaded.robot.clone(),
+            object: geometry.clone(),
+            params,
+            scene: scene.clone(),
+            settings: BnbSettings::new().with_time_limit(std::time::Duration::from_millis(500))?,
+            solve_time: std::time::Duration::ZERO,
+        };
+        let mpc = MpcControl::new(planner, spec.footprint.clone());
+        let mut controller = Controller::new(
+            mpc,
+            config.clone(),
+            loaded.robot.clone(),
+            geometry.clone(),
+            poses.object_goal,
+        );
+        let mut obs = sim.observe();
+        let mut prev_pose = obs.object_pose;
+        let mut plan_ms = Vec::new();
+        let (mut regrasps, mut repositions) = (0, 0);
+        let mut last_mode = Mode::RobotMotion;
+        let mut last_leg = None;
+        let mut collision = None;
+        while sim.time() < o.time_limit {
+            let v = [
+                (obs.object_pose[0] - prev_pose[0]) / config.dt,
+                (obs.object_pose[1] - prev_pose[1]) / config.dt,
+                wrap_angle(obs.object_pose[2] - prev_pose[2]) / config.dt,
+            ];
+            let input = ControlInput {
+                object_pose: obs.object_pose,
+                object_velocity: v,
+                robot_pose: obs.robot_pose,
+                grasped: obs.grasped,
+            };
+            let t = Instant::now();
+            let d = controller.step(&input);
+            plan_ms.push(t.elapsed().as_secs_f64() * 1e3);
+            if o.verbose {
+                report(&format!(
+                    "  t {:.1} mode {:?} leg {:?} grasped {:?} plan {:.1} ms cmd ({:.2}, {:.2}) object ({:.2}, {:.2}, {:.2})",
+                    sim.time(),
+                    d.mode,
+                    d.leg,
+                    obs.grasped,
+                    plan_ms.last().copied().unwrap_or(0.0),
+                    d.twist.v,
+                    d.twist.omega,
+                    obs.object_pose[0],
+                    obs.object_pose[1],
+                    obs.object_pose[2]
+                ));
+            }
+            if d.mode == Mode::Repositioning && last_mode != Mode::Repositioning {
+                repositions += 1;
+            }
+            // A re-grasp is holding a leg other than the one held before.
+            if obs.grasped.is_some() && last_leg.is_some() && obs.grasped != last_leg {
+                regrasps += 1;
+            }
+            last_mode = d.mode;
+            last_leg = obs.grasped.or(last_leg);
+            if d.mode == Mode::Done {
+                break;
+            }
+            let gripper = match d.gripper {
+                GripperCommand::Open => Gripper::Open,
+                GripperCommand::Close => Gripper::Close,
+            };
+            prev_pose = obs.object_pose;
+            obs = sim.step(d.twist, gripper)?;
+            if let Some(e) = sim.events().iter().find(|e| {
+                matches!(
+                    &e.kind,
+                    EventKind::Contact {
+                        a: Body::Object | Body::Robot,
+                        b: Body::Obstacle(_) | Body::Wall
+                    }
+                )
+            }) {
+                collision = Some(format!("{:?} at {:.1} s", e.kind, e.t));
+                break;
+            }
+        }
+        let truth = sim.truth().object_pose;
+        let g = poses.object_goal;
+        let pos_err = (truth[0] - g[0]).hypot(truth[1] - g[1]);
+        let ori_err = wrap_angle(truth[2] - g[2]).abs();
+        let success = collision.is_none() && pos_err < 0.1 && ori_err < 0.2 && sim.time() <= o.time_limit;
+        report(&format!(
+            "trial {k} seed {seed}: {} in {:.1} s, error {:.3} m / {:.3} rad, mode {:?}, repositions {repositions}, regrasps {regrasps}{}",
+            if success { "success" } else { "failure" },
+            sim.time(),
+            pos_err,
+            ori_err,
+            last_mode,
+            collision.as_ref().map_or(String::new(), |c| format!(", collision {c}"))
+        ));
+        outcomes.push(Outcome {
+            success,
+            collision,
+            pos_err,
+            ori_err,
+            time_s: sim.time(),
+            regrasps,
+            repositions,
+            plan_ms,
+        });
+    }
+    let n = outcomes.len().max(1) as f64;
+    let mean = |f: &dyn Fn(&Outcome) -> f64| outcomes.iter().map(f).sum::<f64>() / n;
+    let mut all_ms: Vec<f64> = outcomes.iter().flat_map(|x| x.plan_ms.iter().copied()).collect();
+    all_ms.sort_by(f64::total_cmp);
+    let pct = |q: f64| {
+        all_ms
+            .get(((all_ms.len().max(1) - 1) as f64 * q).round() as usize)
+            .copied()
+            .unwrap_or(f64::NAN)
+    };
+    let successes = outcomes.iter().filter(|x| x.success).count();
+    let json = serde_json::json!({
+        "object": o.object, "task": o.task, "method": "mpc", "plant": o.plant, "trials": outcomes.len(),
+        "successes": successes, "success_rate": successes as f64 / n,
+        "collisions": outcomes.iter().filter(|x| x.collision.is_some()).count(),
+        "pos_err_mean": mean(&|x| x.pos_err), "ori_err_mean": mean(&|x| x.ori_err), "time_s_mean": mean(&|x| x.time_s),
+        "regrasps_mean": mean(&|x| x.regrasps as f64), "repositions_mean": mean(&|x| x.repositions as f64),
+        "plan_ms_median": pct(0.5), "plan_ms_p99": pct(0.99),
+    });
+    report(&json.to_string());
+    Ok(())
+}
+
+#[allow(clippy::print_stdout)]
+fn report(line: &str) {
+    println!("{line}");
+}
