@@ -316,6 +316,8 @@ impl<T: Scalar, const W: usize> Body<T, W> {
     }
 }
 
+/// Model 1's wheel sits at the object frame's origin and the centre of mass
+/// at (x_c, y_c) from it (docs/model.md gives the reading of the paper and why).
 fn point_mass_body<T: Scalar>(p: &PointMassWheelParams<T>) -> Body<T, 1> {
     let com = Vec2::new(p.x_c, p.y_c);
     Body {
@@ -323,7 +325,7 @@ fn point_mass_body<T: Scalar>(p: &PointMassWheelParams<T>) -> Body<T, 1> {
         inertia: p.inertia,
         com,
         wheels: [Wheel {
-            position: com,
+            position: Vec2::new(c::<T>(0.0), c::<T>(0.0)),
             angle: p.theta_mu,
             mu_x: p.mu_x,
             mu_y: p.mu_y,

@@ -88,8 +88,8 @@ macro_rules! param_set {
 param_set! {
     /// Φ1 = ⟨m, I, x_c, y_c, μ_x, μ_y, θ_μ⟩: a point mass on one wheel.
     ///
-    /// The wheel sits at the centre of mass and is turned by `theta_mu` from the
-    /// object frame. In the wheel frame x is the axle (lateral) direction and y
+    /// The wheel sits at the object frame's origin, turned by `theta_mu`, and
+    /// the centre of mass at (x_c, y_c) from it. In the wheel frame x is the axle (lateral) direction and y
     /// the rolling direction, so `mu_x` is usually much larger than `mu_y`.
     PointMassWheelParams, 7 {
         /// Mass m [kg].

@@ -62,15 +62,17 @@ fn assert_decay(simulated: impl Fn(u32) -> f64, v0: f64, k: f64, t: f64) {
 #[test]
 fn rolling_translation_decays_exponentially_point_mass() {
     // Wheel turned by θ_μ in an object at heading θ: the rolling axis (wheel y)
-    // points at world angle θ + θ_μ + π/2.
+    // points at world angle θ + θ_μ + π/2. The centre of mass lies on that
+    // axis through the wheel, so rolling friction exerts no torque about it.
+    let (theta_mu, arm) = (0.3_f64, 0.05);
     let p = PointMassWheelParams {
         m: 2.5,
         inertia: 0.3,
-        x_c: 0.05,
-        y_c: -0.02,
+        x_c: -arm * theta_mu.sin(),
+        y_c: arm * theta_mu.cos(),
         mu_x: 60.0,
         mu_y: 4.0,
-        theta_mu: 0.3,
+        theta_mu,
     };
     let theta = 0.7_f64;
     let dir = theta + p.theta_mu + std::f64::consts::FRAC_PI_2;
@@ -136,8 +138,13 @@ fn force_through_the_centre_of_mass_causes_no_rotation() {
     for _ in 0..50 {
         let f = force(&mut r);
         let theta = r_angle(&mut r);
-        // Model 1: the wheel sits at the COM; a force at the COM has no arm.
-        let p1 = point_mass(&mut r);
+        // Model 1 with the centre of mass on the wheel: a force there has no
+        // arm, and neither has the wheel's friction.
+        let p1 = PointMassWheelParams {
+            x_c: 0.0,
+            y_c: 0.0,
+            ..point_mass(&mut r)
+        };
         let com1 = Vec2::new(p1.x_c, p1.y_c);
         let mut x = SVector::<f64, 6>::new(0.0, 0.0, theta, 0.0, 0.0, 0.0);
         for _ in 0..20 {
