@@ -4,8 +4,8 @@ use crate::scenarios;
 use anyhow::{Context, Result, anyhow, bail};
 use caster_model::{ParamSet, PointMassWheel, PointMassWheelParams, StepConfig, Vec2, linearize};
 use caster_solver::{
-    BnbSettings, Bounds, ClarabelNode, ForceLimits, Horizon, ManipulationProblem, Obstacle, Scene, Status, Weights,
-    mps, nominal_states, nominal_traj, opt_manipulate,
+    BnbSettings, ClarabelNode, ForceLimits, Horizon, ManipulationProblem, Status, Weights, mps, nominal_states,
+    nominal_traj, opt_manipulate,
 };
 use nalgebra::SVector;
 use std::path::Path;
@@ -47,28 +47,10 @@ pub fn run(scenario_dir: &Path, object: &str, task_id: u32, step: usize, out: &P
         .with_context(|| format!("priors of `{object}`"))?;
     let params = PointMassWheelParams::from_array(priors.map(|p| p.mean));
     let poses = task.poses_for(object);
-    let w = loaded.room.walls;
-    let scene = Scene {
-        walls: Bounds {
-            x_lo: w.x_min,
-            x_hi: w.x_max,
-            y_lo: w.y_min,
-            y_hi: w.y_max,
-        },
-        obstacles: loaded
-            .room
-            .obstacles
-            .iter()
-            .map(|o| Obstacle::from_points(&o.name, &o.polygon))
-            .collect::<Result<_, _>>()?,
-    };
+    let scene = scenarios::scene(&loaded.room)?;
     // Clearance: half the object's larger footprint side, the same rule as
     // the mpc_step bench (docs/solver.md says why not the circumradius).
-    let extent = |k: usize| {
-        let v = spec.footprint.iter().map(|p| p[k]);
-        v.clone().fold(f64::MIN, f64::max) - v.fold(f64::MAX, f64::min)
-    };
-    let clearance = 0.5 * extent(0).max(extent(1));
+    let clearance = 0.5 * scenarios::footprint_size(spec);
     let horizon = Horizon {
         steps: 15,
         dt: 0.1,

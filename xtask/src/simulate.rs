@@ -8,7 +8,7 @@ use caster_controller::{
 };
 use caster_model::{ParamSet, PointMassWheel, PointMassWheelParams, wrap_angle};
 use caster_sim::{Body, EventKind, Gripper, LearnedParams, Plant, ProcessNoise, Sim, SimConfig};
-use caster_solver::{BnbSettings, Bounds, Obstacle, Scene};
+use caster_solver::BnbSettings;
 use std::path::Path;
 use std::time::Instant;
 
@@ -74,25 +74,7 @@ pub fn run(scenario_dir: &Path, o: &Options) -> Result<()> {
         "hifi" => Plant::Hifi,
         other => bail!("--plant {other}: expected `model` or `hifi`"),
     };
-    let w = loaded.room.walls;
-    let scene = Scene {
-        walls: Bounds {
-            x_lo: w.x_min,
-            x_hi: w.x_max,
-            y_lo: w.y_min,
-            y_hi: w.y_max,
-        },
-        obstacles: loaded
-            .room
-            .obstacles
-            .iter()
-            .map(|ob| Obstacle::from_points(&ob.name, &ob.polygon))
-            .collect::<Result<_, _>>()?,
-    };
-    let extent = |k: usize| {
-        let v = spec.footprint.iter().map(|p| p[k]);
-        v.clone().fold(f64::MIN, f64::max) - v.fold(f64::MAX, f64::min)
-    };
+    let scene = scenarios::scene(&loaded.room)?;
     let geometry = ObjectGeometry {
         legs: spec
             .legs
@@ -101,7 +83,7 @@ pub fn run(scenario_dir: &Path, o: &Options) -> Result<()> {
             .collect(),
         graspable: spec.legs.iter().map(|l| l.graspable).collect(),
         com: caster_model::Vec2::new(spec.com[0], spec.com[1]),
-        size: extent(0).max(extent(1)),
+        size: scenarios::footprint_size(spec),
         lateral_force_max: spec.lateral_force_max.unwrap_or(loaded.robot.lateral_force_max),
     };
     let config = ControllerConfig::default();
