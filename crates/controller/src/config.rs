@@ -48,7 +48,9 @@ pub struct ControllerConfig {
     pub motion_cost_per_metre: f64,
     /// Cost of one repositioning action found by simulating a plan.
     pub reposition_cost: f64,
-    /// Goal region: position [m] and heading [rad] (the paper: 0.1 m, 0.2 rad).
+    /// Where the controller stops: position [m] and heading [rad]. A little
+    /// inside the paper's goal region (0.1 m, 0.2 rad), so that measurement
+    /// noise does not leave the true pose just outside it.
     pub goal_tolerance: [f64; 2],
     /// Grasp zone ε_r around the pre-grasp pose: position [m], heading [rad].
     pub grasp_zone: [f64; 2],
@@ -83,7 +85,7 @@ impl Default for ControllerConfig {
             regrasp_cost: Schedule { near: 2.0, far: 50.0 },
             motion_cost_per_metre: 1.0,
             reposition_cost: 5.0,
-            goal_tolerance: [0.1, 0.2],
+            goal_tolerance: [0.08, 0.16],
             grasp_zone: [0.04, 0.15],
             pre_grasp_distance: 0.12,
             stuck_margin: 0.03,
