@@ -44,6 +44,10 @@ enum Task {
         /// Print every control step.
         #[arg(long)]
         verbose: bool,
+        /// A `cargo xtask learn` output folder for the point-mass model: plan
+        /// with its posterior mean, draw each model-plant trial's truth from it.
+        #[arg(long)]
+        posterior: Option<PathBuf>,
         /// The scenario folder.
         #[arg(long, default_value = "scenarios")]
         scenarios: PathBuf,
@@ -205,6 +209,7 @@ fn main() -> anyhow::Result<()> {
             seed,
             time_limit,
             verbose,
+            posterior,
             scenarios,
         } => simulate::run(
             &workspace_path(scenarios),
@@ -216,6 +221,7 @@ fn main() -> anyhow::Result<()> {
                 seed,
                 time_limit,
                 verbose,
+                posterior: posterior.map(workspace_path),
             },
         ),
         Task::ExportMiqp {

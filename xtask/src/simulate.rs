@@ -28,6 +28,59 @@ pub struct Options {
     pub time_limit: f64,
     /// Print every step's mode and planning time.
     pub verbose: bool,
+    /// A `cargo xtask learn` output folder (with draws.csv) for the point-mass
+    /// model: the planner uses the posterior mean and each `model`-plant
+    /// trial a posterior draw. Without it both use the prior means.
+    pub posterior: Option<std::path::PathBuf>,
+}
+
+/// Posterior draws of Φ1 from a `draws.csv` written by `cargo xtask learn`.
+fn read_draws(dir: &Path) -> Result<Vec<PointMassWheelParams>> {
+    let path = dir.join("draws.csv");
+    let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines
+        .next()
+        .ok_or_else(|| anyhow!("{}: empty", path.display()))?
+        .split(',')
+        .collect();
+    let names = <PointMassWheelParams as ParamSet<f64, 7>>::NAMES;
+    let cols: Vec<usize> = names
+        .iter()
+        .map(|n| {
+            header
+                .iter()
+                .position(|h| h == n)
+                .ok_or_else(|| anyhow!("{}: no column `{n}`", path.display()))
+        })
+        .collect::<Result<_>>()?;
+    let mut draws = Vec::new();
+    for (k, line) in lines.enumerate() {
+        let fields: Vec<&str> = line.split(',').collect();
+        let value = |c: usize| -> Result<f64> {
+            let f = fields
+                .get(c)
+                .ok_or_else(|| anyhow!("{}:{}: too few fields", path.display(), k + 2))?;
+            f.parse::<f64>()
+                .with_context(|| format!("{}:{}: `{f}` is not a number", path.display(), k + 2))
+        };
+        let a: [f64; 7] = [
+            value(cols[0])?,
+            value(cols[1])?,
+            value(cols[2])?,
+            value(cols[3])?,
+            value(cols[4])?,
+            value(cols[5])?,
+            value(cols[6])?,
+        ];
+        let p = PointMassWheelParams::from_array(a);
+        p.validate().with_context(|| format!("{}:{}", path.display(), k + 2))?;
+        draws.push(p);
+    }
+    if draws.is_empty() {
+        bail!("{}: no draws", path.display());
+    }
+    Ok(draws)
 }
 
 struct Outcome {
@@ -54,25 +107,36 @@ pub fn run(scenario_dir: &Path, o: &Options) -> Result<()> {
         .iter()
         .find(|t| t.id == o.task)
         .ok_or_else(|| anyhow!("no task {} in {}", o.task, scenario_dir.join("tasks.toml").display()))?;
-    // The planning model: Φ1 at the prior means until a learned posterior
-    // is wired in (docs/controller.md).
+    // The planning model: Φ1 at the posterior mean (or the prior means
+    // without --posterior).
     let priors = spec
         .priors
         .point_mass_wheel()
         .with_context(|| format!("priors of `{}`", spec.name))?;
-    let params = PointMassWheelParams::from_array(priors.map(|p| p.mean));
-    let plant = match o.plant.as_str() {
-        "model" => Plant::Model {
-            params: LearnedParams::PointMassWheel(params),
-            noise: ProcessNoise {
-                position_sd: 0.001,
-                angle_sd: 0.002,
-                velocity_sd: 0.005,
-                angular_velocity_sd: 0.01,
+    let draws = match &o.posterior {
+        Some(dir) => read_draws(dir)?,
+        None => vec![PointMassWheelParams::from_array(priors.map(|p| p.mean))],
+    };
+    let mean: [f64; 7] =
+        std::array::from_fn(|i| draws.iter().map(|d| d.to_array()[i]).sum::<f64>() / draws.len() as f64);
+    let params = PointMassWheelParams::from_array(mean);
+    // A trial's true parameters: a posterior draw picked by a multiplicative
+    // hash of its seed (the prior means without a posterior).
+    let truth = |seed: u64| draws[(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 33) as usize % draws.len()];
+    let plant_for = |seed: u64| -> Result<Plant> {
+        Ok(match o.plant.as_str() {
+            "model" => Plant::Model {
+                params: LearnedParams::PointMassWheel(truth(seed)),
+                noise: ProcessNoise {
+                    position_sd: 0.001,
+                    angle_sd: 0.002,
+                    velocity_sd: 0.005,
+                    angular_velocity_sd: 0.01,
+                },
             },
-        },
-        "hifi" => Plant::Hifi,
-        other => bail!("--plant {other}: expected `model` or `hifi`"),
+            "hifi" => Plant::Hifi,
+            other => bail!("--plant {other}: expected `model` or `hifi`"),
+        })
     };
     let scene = scenarios::scene(&loaded.room)?;
     let geometry = ObjectGeometry {
@@ -96,7 +160,7 @@ pub fn run(scenario_dir: &Path, o: &Options) -> Result<()> {
             spec,
             &loaded.robot,
             &loaded.room,
-            plant,
+            plant_for(seed)?,
             SimConfig::default(),
             poses.object_start,
             poses.robot_start,
