@@ -8,12 +8,14 @@
 
 pub mod config;
 pub mod geometry;
+pub mod lqr;
 pub mod machine;
 pub mod mpc;
 pub mod planner;
 
 pub use config::{ControllerConfig, Schedule};
 pub use geometry::{ObjectGeometry, go_to, segment_distance, steer_gripper};
+pub use lqr::{Tracker, tv_lqr};
 pub use machine::{ControlInput, Controller, Decision, GripperCommand, Mode, Planner};
 pub use mpc::MpcControl;
 pub use planner::{Choice, LegCosts, MpcPlanner, select};

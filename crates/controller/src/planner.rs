@@ -48,6 +48,23 @@ pub struct Choice {
     pub costs: Vec<LegCosts>,
 }
 
+/// Whether a disk of `radius` at `pose` is clear of the walls and every
+/// obstacle, by parry's exact distance.
+pub fn clear_of(scene: &Scene, pose: [f64; 3], radius: f64) -> bool {
+    use parry2d_f64::math::{Pose, Vector};
+    let w = &scene.walls;
+    let inside = pose[0] - radius > w.x_lo
+        && pose[0] + radius < w.x_hi
+        && pose[1] - radius > w.y_lo
+        && pose[1] + radius < w.y_hi;
+    let at = Pose::new(Vector::new(pose[0], pose[1]), 0.0);
+    let ball = parry2d_f64::shape::Ball::new(radius);
+    inside
+        && scene.obstacles.iter().all(|o| {
+            parry2d_f64::query::distance(&at, &ball, &Pose::IDENTITY, &o.shape).is_ok_and(|d| d.distance > 0.0)
+        })
+}
+
 /// Picks the least-cost leg, or `None` if every total is infinite (StayPut).
 pub fn select(costs: &[LegCosts]) -> Option<usize> {
     costs
@@ -255,8 +272,21 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
                 None => (f64::INFINITY, Status::NumericalFailure),
             };
             let grasp_pose = self.object_grasp_pose([x[0], x[1], x[2]], leg, relative);
+            let pre_grasp = self.object.grasp_pose(
+                [x[0], x[1], x[2]],
+                leg,
+                x[2] + relative,
+                &self.robot,
+                self.config.pre_grasp_distance,
+            );
+            // A grasp the robot's body cannot stand at is no grasp.
+            let reachable = [grasp_pose, pre_grasp]
+                .iter()
+                .all(|p| clear_of(&self.scene, *p, self.robot.body_radius));
             let motion = if current == Some(leg) {
                 0.0
+            } else if !reachable {
+                f64::INFINITY
             } else {
                 let d = (robot_pose[0] - grasp_pose[0]).hypot(robot_pose[1] - grasp_pose[1]);
                 self.config.motion_cost_per_metre * d
