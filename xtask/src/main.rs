@@ -35,6 +35,9 @@ enum Task {
         /// `model` (the paper's protocol) or `hifi` (the contact plant).
         #[arg(long, default_value = "model")]
         plant: String,
+        /// `mpc` (the paper's method) or `lqr` (its baseline).
+        #[arg(long, default_value = "mpc")]
+        method: String,
         /// Base seed; trial k uses seed + k.
         #[arg(long, default_value_t = 1)]
         seed: u64,
@@ -206,6 +209,7 @@ fn main() -> anyhow::Result<()> {
             task,
             trials,
             plant,
+            method,
             seed,
             time_limit,
             verbose,
@@ -221,6 +225,7 @@ fn main() -> anyhow::Result<()> {
                 seed,
                 time_limit,
                 verbose,
+                method,
                 posterior: posterior.map(workspace_path),
             },
         ),

@@ -4,7 +4,8 @@
 use crate::scenarios;
 use anyhow::{Context, Result, anyhow, bail};
 use caster_controller::{
-    ControlInput, Controller, ControllerConfig, GripperCommand, Mode, MpcControl, MpcPlanner, ObjectGeometry,
+    ControlInput, Controller, ControllerConfig, GripperCommand, LqrControl, Mode, MpcControl, MpcPlanner,
+    ObjectGeometry, Planner,
 };
 use caster_model::{ParamSet, PointMassWheel, PointMassWheelParams, wrap_angle};
 use caster_sim::{Body, EventKind, Gripper, LearnedParams, Plant, ProcessNoise, Sim, SimConfig};
@@ -28,6 +29,8 @@ pub struct Options {
     pub time_limit: f64,
     /// Print every step's mode and planning time.
     pub verbose: bool,
+    /// `mpc` (the paper's method) or `lqr` (its baseline).
+    pub method: String,
     /// A `cargo xtask learn` output folder (with draws.csv) for the point-mass
     /// model: the planner uses the posterior mean and each `model`-plant
     /// trial a posterior draw. Without it both use the prior means.
@@ -183,74 +186,33 @@ pub fn run(scenario_dir: &Path, o: &Options) -> Result<()> {
             geometry.clone(),
             poses.object_goal,
         );
-        let mut obs = sim.observe();
-        let mut prev_pose = obs.object_pose;
-        let mut plan_ms = Vec::new();
-        let (mut regrasps, mut repositions) = (0, 0);
-        let mut last_mode = Mode::RobotMotion;
-        let mut last_leg = None;
-        let mut collision = None;
-        while sim.time() < o.time_limit {
-            let v = [
-                (obs.object_pose[0] - prev_pose[0]) / config.dt,
-                (obs.object_pose[1] - prev_pose[1]) / config.dt,
-                wrap_angle(obs.object_pose[2] - prev_pose[2]) / config.dt,
-            ];
-            let input = ControlInput {
-                object_pose: obs.object_pose,
-                object_velocity: v,
-                robot_pose: obs.robot_pose,
-                grasped: obs.grasped,
-            };
-            let t = Instant::now();
-            let d = controller.step(&input);
-            plan_ms.push(t.elapsed().as_secs_f64() * 1e3);
-            if o.verbose {
-                report(&format!(
-                    "  t {:.1} mode {:?} leg {:?} grasped {:?} plan {:.1} ms cmd ({:.2}, {:.2}) object ({:.2}, {:.2}, {:.2})",
-                    sim.time(),
-                    d.mode,
-                    d.leg,
-                    obs.grasped,
-                    plan_ms.last().copied().unwrap_or(0.0),
-                    d.twist.v,
-                    d.twist.omega,
-                    obs.object_pose[0],
-                    obs.object_pose[1],
-                    obs.object_pose[2]
-                ));
+        let run = match o.method.as_str() {
+            "mpc" => run_loop(&mut controller, &mut sim, o, &config)?,
+            "lqr" => {
+                let lqr_config = ControllerConfig {
+                    reposition: false,
+                    replan_every: usize::MAX / 2,
+                    replan_tube: 1e9,
+                    ..config.clone()
+                };
+                let mut c = Controller::new(
+                    LqrControl::new(controller.planner),
+                    lqr_config.clone(),
+                    loaded.robot.clone(),
+                    geometry.clone(),
+                    poses.object_goal,
+                );
+                run_loop(&mut c, &mut sim, o, &lqr_config)?
             }
-            if d.mode == Mode::Repositioning && last_mode != Mode::Repositioning {
-                repositions += 1;
-            }
-            // A re-grasp is holding a leg other than the one held before.
-            if obs.grasped.is_some() && last_leg.is_some() && obs.grasped != last_leg {
-                regrasps += 1;
-            }
-            last_mode = d.mode;
-            last_leg = obs.grasped.or(last_leg);
-            if d.mode == Mode::Done {
-                break;
-            }
-            let gripper = match d.gripper {
-                GripperCommand::Open => Gripper::Open,
-                GripperCommand::Close => Gripper::Close,
-            };
-            prev_pose = obs.object_pose;
-            obs = sim.step(d.twist, gripper)?;
-            if let Some(e) = sim.events().iter().find(|e| {
-                matches!(
-                    &e.kind,
-                    EventKind::Contact {
-                        a: Body::Object | Body::Robot,
-                        b: Body::Obstacle(_) | Body::Wall
-                    }
-                )
-            }) {
-                collision = Some(format!("{:?} at {:.1} s", e.kind, e.t));
-                break;
-            }
-        }
+            other => bail!("--method {other}: expected `mpc` or `lqr`"),
+        };
+        let Run {
+            plan_ms,
+            regrasps,
+            repositions,
+            last_mode,
+            collision,
+        } = run;
         let truth = sim.truth().object_pose;
         let g = poses.object_goal;
         let pos_err = (truth[0] - g[0]).hypot(truth[1] - g[1]);
@@ -288,7 +250,7 @@ pub fn run(scenario_dir: &Path, o: &Options) -> Result<()> {
     };
     let successes = outcomes.iter().filter(|x| x.success).count();
     let json = serde_json::json!({
-        "object": o.object, "task": o.task, "method": "mpc", "plant": o.plant, "trials": outcomes.len(),
+        "object": o.object, "task": o.task, "method": o.method, "plant": o.plant, "trials": outcomes.len(),
         "successes": successes, "success_rate": successes as f64 / n,
         "collisions": outcomes.iter().filter(|x| x.collision.is_some()).count(),
         "pos_err_mean": mean(&|x| x.pos_err), "ori_err_mean": mean(&|x| x.ori_err), "time_s_mean": mean(&|x| x.time_s),
@@ -302,4 +264,98 @@ pub fn run(scenario_dir: &Path, o: &Options) -> Result<()> {
 #[allow(clippy::print_stdout)]
 fn report(line: &str) {
     println!("{line}");
+}
+
+/// What one trial's loop returns.
+struct Run {
+    plan_ms: Vec<f64>,
+    regrasps: usize,
+    repositions: usize,
+    last_mode: Mode,
+    collision: Option<String>,
+}
+
+/// Closes the loop between a controller and the simulator until Done, a
+/// collision or the time limit.
+fn run_loop<P: Planner>(
+    controller: &mut Controller<P>,
+    sim: &mut Sim,
+    o: &Options,
+    config: &ControllerConfig,
+) -> Result<Run> {
+    let mut obs = sim.observe();
+    let mut prev_pose = obs.object_pose;
+    let mut plan_ms = Vec::new();
+    let (mut regrasps, mut repositions) = (0, 0);
+    let mut last_mode = Mode::RobotMotion;
+    let mut last_leg = None;
+    let mut collision = None;
+    while sim.time() < o.time_limit {
+        let v = [
+            (obs.object_pose[0] - prev_pose[0]) / config.dt,
+            (obs.object_pose[1] - prev_pose[1]) / config.dt,
+            wrap_angle(obs.object_pose[2] - prev_pose[2]) / config.dt,
+        ];
+        let input = ControlInput {
+            object_pose: obs.object_pose,
+            object_velocity: v,
+            robot_pose: obs.robot_pose,
+            grasped: obs.grasped,
+        };
+        let t = Instant::now();
+        let d = controller.step(&input);
+        plan_ms.push(t.elapsed().as_secs_f64() * 1e3);
+        if o.verbose {
+            report(&format!(
+                "  t {:.1} mode {:?} leg {:?} grasped {:?} plan {:.1} ms cmd ({:.2}, {:.2}) object ({:.2}, {:.2}, {:.2})",
+                sim.time(),
+                d.mode,
+                d.leg,
+                obs.grasped,
+                plan_ms.last().copied().unwrap_or(0.0),
+                d.twist.v,
+                d.twist.omega,
+                obs.object_pose[0],
+                obs.object_pose[1],
+                obs.object_pose[2]
+            ));
+        }
+        if d.mode == Mode::Repositioning && last_mode != Mode::Repositioning {
+            repositions += 1;
+        }
+        // A re-grasp is holding a leg other than the one held before.
+        if obs.grasped.is_some() && last_leg.is_some() && obs.grasped != last_leg {
+            regrasps += 1;
+        }
+        last_mode = d.mode;
+        last_leg = obs.grasped.or(last_leg);
+        if d.mode == Mode::Done {
+            break;
+        }
+        let gripper = match d.gripper {
+            GripperCommand::Open => Gripper::Open,
+            GripperCommand::Close => Gripper::Close,
+        };
+        prev_pose = obs.object_pose;
+        obs = sim.step(d.twist, gripper)?;
+        if let Some(e) = sim.events().iter().find(|e| {
+            matches!(
+                &e.kind,
+                EventKind::Contact {
+                    a: Body::Object | Body::Robot,
+                    b: Body::Obstacle(_) | Body::Wall
+                }
+            )
+        }) {
+            collision = Some(format!("{:?} at {:.1} s", e.kind, e.t));
+            break;
+        }
+    }
+    Ok(Run {
+        plan_ms,
+        regrasps,
+        repositions,
+        last_mode,
+        collision,
+    })
 }

@@ -68,6 +68,9 @@ pub struct ControllerConfig {
     pub replan_tube: f64,
     /// Object clearance as a fraction of its larger footprint side.
     pub clearance_fraction: f64,
+    /// Whether `check_limits` may send the robot to reposition (the paper's
+    /// LQR baseline does not).
+    pub reposition: bool,
 }
 
 impl Default for ControllerConfig {
@@ -93,6 +96,7 @@ impl Default for ControllerConfig {
             replan_every: 20,
             replan_tube: 0.1,
             clearance_fraction: 0.5,
+            reposition: true,
         }
     }
 }

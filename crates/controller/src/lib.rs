@@ -6,6 +6,7 @@
 //! cheapest. [`Controller`] runs the modes over any [`Planner`], which keeps
 //! the transitions testable without a solver. See `docs/controller.md`.
 
+pub mod baseline;
 pub mod config;
 pub mod geometry;
 pub mod lqr;
@@ -13,6 +14,7 @@ pub mod machine;
 pub mod mpc;
 pub mod planner;
 
+pub use baseline::LqrControl;
 pub use config::{ControllerConfig, Schedule};
 pub use geometry::{ObjectGeometry, go_to, segment_distance, steer_gripper};
 pub use lqr::{Tracker, tv_lqr};

@@ -195,14 +195,16 @@ impl<P: Planner> Controller<P> {
         }
 
         if input.grasped == Some(choice.leg) {
-            if self.object.out_of_limits(
-                input.object_pose,
-                input.robot_pose,
-                choice.leg,
-                &self.robot,
-                self.config.stuck_margin,
-                self.config.max_grasp_angle,
-            ) {
+            if self.config.reposition
+                && self.object.out_of_limits(
+                    input.object_pose,
+                    input.robot_pose,
+                    choice.leg,
+                    &self.robot,
+                    self.config.stuck_margin,
+                    self.config.max_grasp_angle,
+                )
+            {
                 // find_new_goal: the best approach to the same leg from where the object is now.
                 self.mode = Mode::Repositioning;
                 self.reposition_goal = Some(self.pre_grasp(input, &choice));

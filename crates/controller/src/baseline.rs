@@ -1,0 +1,125 @@
+//! The paper's comparison: plan once, then track that plan with time-varying LQR, never replanning,
+//! never changing leg and never repositioning.
+
+use crate::lqr::{Tracker, tv_lqr};
+use crate::machine::{ControlInput, Planner};
+use crate::mpc::MpcControl;
+use crate::planner::Choice;
+use caster_model::{Dynamics, LinearStep, Twist, Vec2, linearize};
+use caster_solver::{Plan, Presolve, Stats, Status};
+use nalgebra::{SVector, Vector2};
+
+/// LQR tracking of an initial optimal plan.
+pub struct LqrControl<M: Dynamics<6, NP>, const NP: usize> {
+    /// The MPC layer, used once for the plan and for robot motion.
+    pub mpc: MpcControl<M, NP>,
+    choice: Option<Choice>,
+    tracker: Option<Tracker>,
+    step: usize,
+    /// Most reference steps (the plan stops earlier at the goal).
+    pub max_steps: usize,
+}
+
+impl<M: Dynamics<6, NP>, const NP: usize> LqrControl<M, NP> {
+    /// Wraps an MPC layer.
+    pub fn new(mpc: MpcControl<M, NP>) -> Self {
+        LqrControl {
+            mpc,
+            choice: None,
+            tracker: None,
+            step: 0,
+            max_steps: 900,
+        }
+    }
+
+    /// The initial optimal plan to the goal: the receding-horizon optimizer
+    /// run once, open loop, on the planning model from the grasp, recorded.
+    fn reference(&mut self, x0: SVector<f64, 6>, goal: [f64; 3], choice: &Choice) -> Option<Tracker> {
+        let p = &self.mpc.planner;
+        let (dt, leg, params, tol) = (
+            p.config.dt,
+            p.object.legs[choice.leg],
+            p.params,
+            p.config.goal_tolerance,
+        );
+        let cfg = caster_model::StepConfig::new(dt, 10).ok()?;
+        let mut x = x0;
+        let (mut states, mut inputs) = (vec![x], Vec::new());
+        for _ in 0..self.max_steps {
+            if (x[0] - goal[0]).hypot(x[1] - goal[1]) < tol[0]
+                && caster_model::wrap_angle(x[2] - goal[2]).abs() < tol[1]
+            {
+                break;
+            }
+            let input = ControlInput {
+                object_pose: [x[0], x[1], x[2]],
+                object_velocity: [x[3], x[4], x[5]],
+                robot_pose: [0.0; 3],
+                grasped: Some(choice.leg),
+            };
+            let plan = self.mpc.manipulate(&input, goal, choice)?;
+            let u = Vec2::new(plan.inputs[0][0], plan.inputs[0][1]);
+            x = M::step(&x, &u, &leg, &params, &cfg);
+            states.push(x);
+            inputs.push(Vector2::new(u.x, u.y));
+        }
+        if inputs.is_empty() {
+            return None;
+        }
+        let linear: Vec<LinearStep<6>> = linearize::<M, 6, NP>(&states, &inputs, &leg, &params, &cfg).ok()?;
+        let gains = tv_lqr(
+            &linear,
+            &[100.0, 100.0, 10.0, 1.0, 1.0, 0.1],
+            0.01,
+            &[100.0, 100.0, 10.0, 1.0, 1.0, 0.1],
+        )?;
+        Some(Tracker { states, inputs, gains })
+    }
+}
+
+impl<M: Dynamics<6, NP>, const NP: usize> Planner for LqrControl<M, NP> {
+    fn opt(&mut self, input: &ControlInput, goal: [f64; 3], current: Option<usize>) -> Option<Choice> {
+        if self.choice.is_none() {
+            self.choice = self.mpc.opt(input, goal, current);
+        }
+        self.choice.clone()
+    }
+
+    fn manipulate(&mut self, input: &ControlInput, goal: [f64; 3], choice: &Choice) -> Option<Plan> {
+        let (p, v) = (input.object_pose, input.object_velocity);
+        let x = SVector::<f64, 6>::new(p[0], p[1], p[2], v[0], v[1], v[2]);
+        if self.tracker.is_none() {
+            self.tracker = self.reference(x, goal, choice);
+            self.step = 0;
+        }
+        let tracker = self.tracker.as_ref()?;
+        let planner = &self.mpc.planner;
+        let axial = planner.robot.axial_force_max;
+        let mut u = tracker.input(self.step, &x);
+        if u.norm() > axial {
+            u *= axial / u.norm();
+        }
+        self.step += 1;
+        let cfg = caster_model::StepConfig::new(planner.config.dt, 10).ok()?;
+        let next = M::step(
+            &x,
+            &Vec2::new(u[0], u[1]),
+            &planner.object.legs[choice.leg],
+            &planner.params,
+            &cfg,
+        );
+        Some(Plan {
+            status: Status::Optimal,
+            objective: 0.0,
+            states: vec![x.as_slice().to_vec(), next.as_slice().to_vec()],
+            inputs: vec![[u[0], u[1]]],
+            binaries: Vec::new(),
+            stats: Stats::default(),
+            presolve: Presolve::default(),
+        })
+    }
+
+    fn motion(&mut self, input: &ControlInput, target: [f64; 3]) -> Twist {
+        self.mpc.motion(input, target)
+    }
+}
