@@ -151,6 +151,7 @@ pub fn run(scenario_dir: &Path, o: &Options) -> Result<()> {
         graspable: spec.legs.iter().map(|l| l.graspable).collect(),
         com: caster_model::Vec2::new(spec.com[0], spec.com[1]),
         size: scenarios::footprint_size(spec),
+        radius: spec.footprint.iter().map(|p| p[0].hypot(p[1])).fold(0.0, f64::max),
         lateral_force_max: spec.lateral_force_max.unwrap_or(loaded.robot.lateral_force_max),
     };
     let config = ControllerConfig::default();

@@ -14,6 +14,8 @@ pub struct ObjectGeometry {
     pub com: Vec2<f64>,
     /// Larger side of the footprint's bounding box [m].
     pub size: f64,
+    /// Largest distance of a footprint vertex from the object frame's origin [m].
+    pub radius: f64,
     /// The gripper's lateral force limit for this object [N].
     pub lateral_force_max: f64,
 }
@@ -164,6 +166,7 @@ mod tests {
             graspable: vec![true; 4],
             com: Vec2::zeros(),
             size: 0.5,
+            radius: 0.25 * 2f64.sqrt(),
             lateral_force_max: 3.0,
         }
     }

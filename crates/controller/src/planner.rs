@@ -121,8 +121,20 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
     }
 
     /// The object's clearance about its origin.
-    pub fn clearance(&self) -> f64 {
-        self.config.clearance_fraction * self.object.size
+    ///
+    /// The footprint's circumradius keeps every corner off the obstacles,
+    /// but it is too conservative near furniture (it puts the walker's task-2
+    /// start inside the inflated armchair). So: the circumradius where the
+    /// object's pose is clear by it, else `clearance_fraction` of the larger
+    /// side.
+    pub fn clearance_at(&self, pose: [f64; 3]) -> f64 {
+        let small = self.config.clearance_fraction * self.object.size;
+        let large = self.object.radius.max(small);
+        if clear_of(&self.scene, pose, large) {
+            large
+        } else {
+            small
+        }
     }
 
     fn step_config(&self) -> StepConfig {
@@ -172,7 +184,7 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
                 weights,
                 force,
                 scene: &self.scene,
-                clearance: self.clearance(),
+                clearance: self.clearance_at([x[0], x[1], x[2]]),
             })
             .ok()?;
             let t = Instant::now();
@@ -198,7 +210,7 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
             &horizon,
             &weights,
             &self.scene,
-            self.clearance(),
+            self.clearance_at([x[0], x[1], x[2]]),
         )
         .ok()?;
         let t = Instant::now();

@@ -30,6 +30,7 @@ fn chair() -> ObjectGeometry {
         graspable: vec![true; 4],
         com: Vec2::zeros(),
         size: 0.5,
+        radius: 0.25 * 2f64.sqrt(),
         lateral_force_max: 3.0,
     }
 }
