@@ -38,6 +38,10 @@ enum Task {
         /// `mpc` (the paper's method) or `lqr` (its baseline).
         #[arg(long, default_value = "mpc")]
         method: String,
+        /// Draw the trial (room, footprint every second, robot path, goal,
+        /// held leg, mode changes) to this SVG.
+        #[arg(long)]
+        svg: Option<PathBuf>,
         /// Base seed; trial k uses seed + k.
         #[arg(long, default_value_t = 1)]
         seed: u64,
@@ -210,6 +214,7 @@ fn main() -> anyhow::Result<()> {
             trials,
             plant,
             method,
+            svg,
             seed,
             time_limit,
             verbose,
@@ -226,6 +231,7 @@ fn main() -> anyhow::Result<()> {
                 time_limit,
                 verbose,
                 method,
+                svg,
                 posterior: posterior.map(workspace_path),
             },
         ),

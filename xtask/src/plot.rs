@@ -143,3 +143,85 @@ fn draw(out: &Path, name: &str, trials: &[Rows]) -> Result<(), Box<dyn std::erro
     root.present()?;
     Ok(())
 }
+
+/// Draws one closed-loop trial: the room and its obstacles, the object's
+/// footprint every second (the held leg marked), the robot's path, the goal
+/// footprint, and a dot where the mode changed.
+pub fn trial(
+    out: &Path,
+    room: &caster_scenario::Room,
+    spec: &caster_model::ObjectSpec,
+    goal: [f64; 3],
+    history: &[(f64, [f64; 3], [f64; 3], caster_controller::Mode, Option<usize>)],
+) -> Result<(), Box<dyn std::error::Error>> {
+    let w = room.walls;
+    let scale = 160.0;
+    let size = (
+        ((w.x_max - w.x_min) * scale) as u32 + 80,
+        ((w.y_max - w.y_min) * scale) as u32 + 80,
+    );
+    let root = SVGBackend::new(out, size).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!(
+                "{}: object every second (blue), robot path (red), goal (green)",
+                spec.name
+            ),
+            ("sans-serif", 16),
+        )
+        .margin(10)
+        .x_label_area_size(25)
+        .y_label_area_size(35)
+        .build_cartesian_2d(w.x_min..w.x_max, w.y_min..w.y_max)?;
+    chart.configure_mesh().disable_mesh().draw()?;
+    for o in &room.obstacles {
+        let pts: Vec<(f64, f64)> = o.polygon.iter().map(|p| (p[0], p[1])).collect();
+        chart.draw_series(std::iter::once(Polygon::new(pts, RGBColor(200, 200, 200).filled())))?;
+    }
+    let footprint = |pose: [f64; 3]| -> Vec<(f64, f64)> {
+        let (s, c) = pose[2].sin_cos();
+        let mut v: Vec<(f64, f64)> = spec
+            .footprint
+            .iter()
+            .map(|p| (pose[0] + c * p[0] - s * p[1], pose[1] + s * p[0] + c * p[1]))
+            .collect();
+        v.push(v[0]);
+        v
+    };
+    chart.draw_series(std::iter::once(PathElement::new(
+        footprint(goal),
+        GREEN.stroke_width(3),
+    )))?;
+    let mut next = 0.0;
+    for (t, object, _, _, held) in history {
+        if *t + 1e-9 >= next {
+            chart.draw_series(std::iter::once(PathElement::new(
+                footprint(*object),
+                BLUE.mix(0.5).stroke_width(1),
+            )))?;
+            if let Some(leg) = held.and_then(|l| spec.legs.get(l)) {
+                let (s, c) = object[2].sin_cos();
+                let p = leg.position;
+                let at = (object[0] + c * p[0] - s * p[1], object[1] + s * p[0] + c * p[1]);
+                chart.draw_series(std::iter::once(Circle::new(at, 3, BLUE.filled())))?;
+            }
+            next += 1.0;
+        }
+    }
+    chart.draw_series(LineSeries::new(
+        history.iter().map(|h| (h.2[0], h.2[1])),
+        RED.stroke_width(1),
+    ))?;
+    for pair in history.windows(2) {
+        if pair[0].3 != pair[1].3 {
+            chart.draw_series(std::iter::once(Circle::new(
+                (pair[1].2[0], pair[1].2[1]),
+                4,
+                BLACK.filled(),
+            )))?;
+        }
+    }
+    root.present()?;
+    Ok(())
+}

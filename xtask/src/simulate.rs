@@ -31,6 +31,8 @@ pub struct Options {
     pub verbose: bool,
     /// `mpc` (the paper's method) or `lqr` (its baseline).
     pub method: String,
+    /// Draw each trial to this SVG (`FILE.k.svg` for trial k when several).
+    pub svg: Option<std::path::PathBuf>,
     /// A `cargo xtask learn` output folder (with draws.csv) for the point-mass
     /// model: the planner uses the posterior mean and each `model`-plant
     /// trial a posterior draw. Without it both use the prior means.
@@ -208,12 +210,22 @@ pub fn run(scenario_dir: &Path, o: &Options) -> Result<()> {
             other => bail!("--method {other}: expected `mpc` or `lqr`"),
         };
         let Run {
+            history,
             plan_ms,
             regrasps,
             repositions,
             last_mode,
             collision,
         } = run;
+        if let Some(base) = &o.svg {
+            let path = if o.trials == 1 {
+                base.clone()
+            } else {
+                base.with_extension(format!("{k}.svg"))
+            };
+            crate::plot::trial(&path, &loaded.room, spec, poses.object_goal, &history)
+                .map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
+        }
         let truth = sim.truth().object_pose;
         let g = poses.object_goal;
         let pos_err = (truth[0] - g[0]).hypot(truth[1] - g[1]);
@@ -269,6 +281,8 @@ fn report(line: &str) {
 
 /// What one trial's loop returns.
 struct Run {
+    /// Per control step: time, true object pose, true robot pose, mode, held leg.
+    history: Vec<(f64, [f64; 3], [f64; 3], Mode, Option<usize>)>,
     plan_ms: Vec<f64>,
     regrasps: usize,
     repositions: usize,
@@ -291,6 +305,7 @@ fn run_loop<P: Planner>(
     let mut last_mode = Mode::RobotMotion;
     let mut last_leg = None;
     let mut collision = None;
+    let mut history = Vec::new();
     while sim.time() < o.time_limit {
         let v = [
             (obs.object_pose[0] - prev_pose[0]) / config.dt,
@@ -330,6 +345,8 @@ fn run_loop<P: Planner>(
         }
         last_mode = d.mode;
         last_leg = obs.grasped.or(last_leg);
+        let truth = sim.truth();
+        history.push((sim.time(), truth.object_pose, truth.robot_pose, d.mode, obs.grasped));
         if d.mode == Mode::Done {
             break;
         }
@@ -353,6 +370,7 @@ fn run_loop<P: Planner>(
         }
     }
     Ok(Run {
+        history,
         plan_ms,
         regrasps,
         repositions,
