@@ -144,6 +144,10 @@ fn draw(out: &Path, name: &str, trials: &[Rows]) -> Result<(), Box<dyn std::erro
     Ok(())
 }
 
+/// One control step of a trial: time, true object pose, true robot pose,
+/// mode, held leg.
+pub type Sample = (f64, [f64; 3], [f64; 3], caster_controller::Mode, Option<usize>);
+
 /// Draws one closed-loop trial: the room and its obstacles, the object's
 /// footprint every second (the held leg marked), the robot's path, the goal
 /// footprint, and a dot where the mode changed.
@@ -152,7 +156,7 @@ pub fn trial(
     room: &caster_scenario::Room,
     spec: &caster_model::ObjectSpec,
     goal: [f64; 3],
-    history: &[(f64, [f64; 3], [f64; 3], caster_controller::Mode, Option<usize>)],
+    history: &[Sample],
 ) -> Result<(), Box<dyn std::error::Error>> {
     let w = room.walls;
     let scale = 160.0;

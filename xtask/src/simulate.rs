@@ -282,7 +282,7 @@ fn report(line: &str) {
 /// What one trial's loop returns.
 struct Run {
     /// Per control step: time, true object pose, true robot pose, mode, held leg.
-    history: Vec<(f64, [f64; 3], [f64; 3], Mode, Option<usize>)>,
+    history: Vec<crate::plot::Sample>,
     plan_ms: Vec<f64>,
     regrasps: usize,
     repositions: usize,
