@@ -34,11 +34,6 @@ pub fn run(scenario_dir: &Path, object: &str, task_id: u32, step: usize, out: &P
         .iter()
         .find(|t| t.id == task_id)
         .ok_or_else(|| anyhow!("no task {task_id} in {}", scenario_dir.join("tasks.toml").display()))?;
-    if step != 0 {
-        bail!(
-            "--step {step}: only step 0 (the nominal problem at the task's start) exists until the controller's closed loop lands"
-        );
-    }
     // The planner's model: Φ1 at the object's prior means (a learned
     // posterior mean replaces it once `cargo xtask learn` has run).
     let priors = spec
@@ -96,16 +91,21 @@ pub fn run(scenario_dir: &Path, object: &str, task_id: u32, step: usize, out: &P
         axial: loaded.robot.axial_force_max,
         lateral: spec.lateral_force_max.unwrap_or(loaded.robot.lateral_force_max),
     };
-    let built = opt_manipulate(&ManipulationProblem {
-        start,
-        goal: poses.object_goal,
-        linear: &linear,
-        horizon,
-        weights: WEIGHTS,
-        force,
-        scene: &scene,
-        clearance,
-    })?;
+    let built = if step == 0 {
+        let built = opt_manipulate(&ManipulationProblem {
+            start,
+            goal: poses.object_goal,
+            linear: &linear,
+            horizon,
+            weights: WEIGHTS,
+            force,
+            scene: &scene,
+            clearance,
+        })?;
+        built
+    } else {
+        closed_loop_problem(&loaded, spec, task, params, step)?
+    };
     let text = mps::write(&built.miqp, &format!("caster_{object}_task{task_id}_step{step}"));
     if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
@@ -133,4 +133,82 @@ pub fn run(scenario_dir: &Path, object: &str, task_id: u32, step: usize, out: &P
         println!("{json}");
     }
     Ok(())
+}
+
+/// The manipulation MIQP the MPC controller solves at its `step`-th
+/// manipulation step of a closed-loop run (contact plant, seed 1).
+fn closed_loop_problem(
+    loaded: &scenarios::Loaded,
+    spec: &caster_model::ObjectSpec,
+    task: &caster_scenario::Task,
+    params: PointMassWheelParams,
+    step: usize,
+) -> Result<caster_solver::Built> {
+    use caster_controller::{ControlInput, ControllerConfig, GripperCommand, Mode};
+    use caster_sim::{Gripper, Plant, Sim, SimConfig};
+    let poses = task.poses_for(&spec.name);
+    let config = ControllerConfig::default();
+    let geometry = crate::simulate::geometry(spec, &loaded.robot);
+    let scene = scenarios::scene(&loaded.room)?;
+    let mut controller = crate::simulate::mpc_controller(
+        &loaded.robot,
+        spec,
+        &geometry,
+        params,
+        &config,
+        &scene,
+        poses.object_goal,
+    )?;
+    let mut sim = Sim::new(
+        spec,
+        &loaded.robot,
+        &loaded.room,
+        Plant::Hifi,
+        SimConfig::default(),
+        poses.object_start,
+        poses.robot_start,
+        1,
+    )?;
+    let mut obs = sim.observe();
+    let mut prev = obs.object_pose;
+    let mut seen = 0;
+    while sim.time() < 180.0 {
+        let v = [
+            (obs.object_pose[0] - prev[0]) / config.dt,
+            (obs.object_pose[1] - prev[1]) / config.dt,
+            caster_model::wrap_angle(obs.object_pose[2] - prev[2]) / config.dt,
+        ];
+        let input = ControlInput {
+            object_pose: obs.object_pose,
+            object_velocity: v,
+            robot_pose: obs.robot_pose,
+            grasped: obs.grasped,
+        };
+        let d = controller.step(&input);
+        if d.mode == Mode::Manipulation {
+            seen += 1;
+            if seen == step {
+                return controller
+                    .planner
+                    .planner
+                    .last_built
+                    .clone()
+                    .ok_or_else(|| anyhow!("manipulation step {step} built no problem"));
+            }
+        }
+        if d.mode == Mode::Done {
+            break;
+        }
+        let gripper = if d.gripper == GripperCommand::Close {
+            Gripper::Close
+        } else {
+            Gripper::Open
+        };
+        prev = obs.object_pose;
+        obs = sim.step(d.twist, gripper)?;
+    }
+    bail!(
+        "--step {step}: the closed loop of task {} ended after {seen} manipulation steps",
+        task.id
+    )
 }

@@ -68,7 +68,8 @@ enum Task {
         /// The task id in scenarios/tasks.toml.
         #[arg(long)]
         task: u32,
-        /// The MPC step (0 = the nominal problem at the task's start).
+        /// 0: the nominal problem at the task's start; K > 0: the problem of
+        /// the K-th manipulation step of a closed-loop MPC run (contact plant, seed 1).
         #[arg(long, default_value_t = 0)]
         step: usize,
         /// Where to write the MPS file.

@@ -144,18 +144,7 @@ pub fn run(scenario_dir: &Path, o: &Options) -> Result<()> {
         })
     };
     let scene = scenarios::scene(&loaded.room)?;
-    let geometry = ObjectGeometry {
-        legs: spec
-            .legs
-            .iter()
-            .map(|l| caster_model::Vec2::new(l.position[0], l.position[1]))
-            .collect(),
-        graspable: spec.legs.iter().map(|l| l.graspable).collect(),
-        com: caster_model::Vec2::new(spec.com[0], spec.com[1]),
-        size: scenarios::footprint_size(spec),
-        radius: spec.footprint.iter().map(|p| p[0].hypot(p[1])).fold(0.0, f64::max),
-        lateral_force_max: spec.lateral_force_max.unwrap_or(loaded.robot.lateral_force_max),
-    };
+    let geometry = geometry(spec, &loaded.robot);
     let config = ControllerConfig::default();
     config.validate().map_err(|e| anyhow!(e))?;
     let poses = task.poses_for(&spec.name);
@@ -172,23 +161,15 @@ pub fn run(scenario_dir: &Path, o: &Options) -> Result<()> {
             poses.robot_start,
             seed,
         )?;
-        let planner = MpcPlanner::<PointMassWheel, 7> {
-            config: config.clone(),
-            robot: loaded.robot.clone(),
-            object: geometry.clone(),
+        let mut controller = mpc_controller(
+            &loaded.robot,
+            spec,
+            &geometry,
             params,
-            scene: scene.clone(),
-            settings: BnbSettings::new().with_time_limit(std::time::Duration::from_millis(500))?,
-            solve_time: std::time::Duration::ZERO,
-        };
-        let mpc = MpcControl::new(planner, spec.footprint.clone());
-        let mut controller = Controller::new(
-            mpc,
-            config.clone(),
-            loaded.robot.clone(),
-            geometry.clone(),
+            &config,
+            &scene,
             poses.object_goal,
-        );
+        )?;
         let run = match o.method.as_str() {
             "mpc" => run_loop(&mut controller, &mut sim, o, &config)?,
             "lqr" => {
@@ -277,6 +258,52 @@ pub fn run(scenario_dir: &Path, o: &Options) -> Result<()> {
 #[allow(clippy::print_stdout)]
 fn report(line: &str) {
     println!("{line}");
+}
+
+/// The object as the controller sees it.
+pub(crate) fn geometry(spec: &caster_model::ObjectSpec, robot: &caster_model::Create2) -> ObjectGeometry {
+    ObjectGeometry {
+        legs: spec
+            .legs
+            .iter()
+            .map(|l| caster_model::Vec2::new(l.position[0], l.position[1]))
+            .collect(),
+        graspable: spec.legs.iter().map(|l| l.graspable).collect(),
+        com: caster_model::Vec2::new(spec.com[0], spec.com[1]),
+        size: scenarios::footprint_size(spec),
+        radius: spec.footprint.iter().map(|p| p[0].hypot(p[1])).fold(0.0, f64::max),
+        lateral_force_max: spec.lateral_force_max.unwrap_or(robot.lateral_force_max),
+    }
+}
+
+/// The MPC controller for one trial.
+pub(crate) fn mpc_controller(
+    robot: &caster_model::Create2,
+    spec: &caster_model::ObjectSpec,
+    geometry: &ObjectGeometry,
+    params: PointMassWheelParams,
+    config: &ControllerConfig,
+    scene: &caster_solver::Scene,
+    goal: [f64; 3],
+) -> Result<Controller<MpcControl<PointMassWheel, 7>>> {
+    let planner = MpcPlanner::<PointMassWheel, 7> {
+        config: config.clone(),
+        robot: robot.clone(),
+        object: geometry.clone(),
+        params,
+        scene: scene.clone(),
+        settings: BnbSettings::new().with_time_limit(std::time::Duration::from_millis(500))?,
+        solve_time: std::time::Duration::ZERO,
+        last_built: None,
+    };
+    let mpc = MpcControl::new(planner, spec.footprint.clone());
+    Ok(Controller::new(
+        mpc,
+        config.clone(),
+        robot.clone(),
+        geometry.clone(),
+        goal,
+    ))
 }
 
 /// What one trial's loop returns.

@@ -90,6 +90,8 @@ pub struct MpcPlanner<M: Dynamics<6, NP>, const NP: usize> {
     pub settings: BnbSettings,
     /// Time spent in solves since the last reset.
     pub solve_time: Duration,
+    /// The last `opt_manipulate` problem built (for export).
+    pub last_built: Option<caster_solver::Built>,
 }
 
 impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
@@ -190,6 +192,7 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
             let t = Instant::now();
             let p = built.solve(&mut ClarabelNode::default(), &self.settings, None).ok()?;
             self.solve_time += t.elapsed();
+            self.last_built = Some(built);
             if p.states.is_empty() {
                 return Some(p);
             }
