@@ -41,68 +41,8 @@ pub fn run(scenario_dir: &Path, object: &str, task_id: u32, step: usize, out: &P
         .point_mass_wheel()
         .with_context(|| format!("priors of `{object}`"))?;
     let params = PointMassWheelParams::from_array(priors.map(|p| p.mean));
-    let poses = task.poses_for(object);
-    let scene = scenarios::scene(&loaded.room)?;
-    // Clearance: half the object's larger footprint side, the same rule as
-    // the mpc_step bench (docs/solver.md says why not the circumradius).
-    let clearance = 0.5 * scenarios::footprint_size(spec);
-    let horizon = Horizon {
-        steps: 15,
-        dt: 0.1,
-        rate: [0.4, 0.4, 0.6],
-        terminal: None,
-    };
-    let nominal = nominal_traj(
-        poses.object_start,
-        poses.object_goal,
-        &horizon,
-        &WEIGHTS,
-        &scene,
-        clearance,
-    )?
-    .solve(&mut ClarabelNode::default(), &BnbSettings::new(), None)?;
-    if nominal.states.is_empty() {
-        bail!("task {task_id} for `{object}`: no nominal path ({:?})", nominal.status);
-    }
-    let leg_index = spec
-        .legs
-        .iter()
-        .position(|l| l.graspable)
-        .ok_or_else(|| anyhow!("`{object}` has no graspable leg"))?;
-    let leg = Vec2::new(spec.legs[leg_index].position[0], spec.legs[leg_index].position[1]);
-    let mut states = nominal_states::<6>(&nominal.poses(), horizon.dt);
-    let start = SVector::<f64, 6>::new(
-        poses.object_start[0],
-        poses.object_start[1],
-        poses.object_start[2],
-        0.0,
-        0.0,
-        0.0,
-    );
-    states[0] = start;
-    let inputs = vec![Vec2::zeros(); horizon.steps];
-    let linear = linearize::<PointMassWheel, 6, 7>(&states, &inputs, &leg, &params, &StepConfig::PAPER)?;
-    // The robot pushes inwards along the leg's radial direction.
-    let com = Vec2::new(spec.com[0], spec.com[1]);
-    let radial = (leg - com).y.atan2(leg.x - com.x);
-    let heading = poses.object_start[2] + radial + std::f64::consts::PI;
-    let force = ForceLimits {
-        headings: vec![heading],
-        axial: loaded.robot.axial_force_max,
-        lateral: spec.lateral_force_max.unwrap_or(loaded.robot.lateral_force_max),
-    };
     let built = if step == 0 {
-        let built = opt_manipulate(&ManipulationProblem {
-            start,
-            goal: poses.object_goal,
-            linear: &linear,
-            horizon,
-            weights: WEIGHTS,
-            force,
-            scene: &scene,
-            clearance,
-        })?;
-        built
+        nominal_problem(&loaded, spec, task, params)?
     } else {
         closed_loop_problem(&loaded, spec, task, params, step)?
     };
@@ -211,4 +151,76 @@ fn closed_loop_problem(
         "--step {step}: the closed loop of task {} ended after {seen} manipulation steps",
         task.id
     )
+}
+
+/// The nominal problem at the task's start: Φ1 `params`, the first graspable
+/// leg, the robot pushing inwards along its radial direction.
+fn nominal_problem(
+    loaded: &scenarios::Loaded,
+    spec: &caster_model::ObjectSpec,
+    task: &caster_scenario::Task,
+    params: PointMassWheelParams,
+) -> Result<caster_solver::Built> {
+    let object = spec.name.as_str();
+    let task_id = task.id;
+    let poses = task.poses_for(object);
+    let scene = scenarios::scene(&loaded.room)?;
+    // Clearance: half the object's larger footprint side, the same rule as
+    // the mpc_step bench (docs/solver.md says why not the circumradius).
+    let clearance = 0.5 * scenarios::footprint_size(spec);
+    let horizon = Horizon {
+        steps: 15,
+        dt: 0.1,
+        rate: [0.4, 0.4, 0.6],
+        terminal: None,
+    };
+    let nominal = nominal_traj(
+        poses.object_start,
+        poses.object_goal,
+        &horizon,
+        &WEIGHTS,
+        &scene,
+        clearance,
+    )?
+    .solve(&mut ClarabelNode::default(), &BnbSettings::new(), None)?;
+    if nominal.states.is_empty() {
+        bail!("task {task_id} for `{object}`: no nominal path ({:?})", nominal.status);
+    }
+    let leg_index = spec
+        .legs
+        .iter()
+        .position(|l| l.graspable)
+        .ok_or_else(|| anyhow!("`{object}` has no graspable leg"))?;
+    let leg = Vec2::new(spec.legs[leg_index].position[0], spec.legs[leg_index].position[1]);
+    let mut states = nominal_states::<6>(&nominal.poses(), horizon.dt);
+    let start = SVector::<f64, 6>::new(
+        poses.object_start[0],
+        poses.object_start[1],
+        poses.object_start[2],
+        0.0,
+        0.0,
+        0.0,
+    );
+    states[0] = start;
+    let inputs = vec![Vec2::zeros(); horizon.steps];
+    let linear = linearize::<PointMassWheel, 6, 7>(&states, &inputs, &leg, &params, &StepConfig::PAPER)?;
+    // The robot pushes inwards along the leg's radial direction.
+    let com = Vec2::new(spec.com[0], spec.com[1]);
+    let radial = (leg - com).y.atan2(leg.x - com.x);
+    let heading = poses.object_start[2] + radial + std::f64::consts::PI;
+    let force = ForceLimits {
+        headings: vec![heading],
+        axial: loaded.robot.axial_force_max,
+        lateral: spec.lateral_force_max.unwrap_or(loaded.robot.lateral_force_max),
+    };
+    Ok(opt_manipulate(&ManipulationProblem {
+        start,
+        goal: poses.object_goal,
+        linear: &linear,
+        horizon,
+        weights: WEIGHTS,
+        force,
+        scene: &scene,
+        clearance,
+    })?)
 }
