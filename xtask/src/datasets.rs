@@ -102,8 +102,13 @@ fn truth(spec: &ObjectSpec, config: &SimConfig, protocol: &Protocol, trials: &[T
     let m = config.mocap;
     let _ = writeln!(
         t,
-        "[sensors]\nmocap_position_sd = {:?}\nmocap_angle_sd = {:?}\nmocap_latency = {:?}\nforce_noise_sd = {:?}\nwheel_speed_noise_sd = {:?}\n",
-        m.position_sd, m.angle_sd, m.latency, config.force_sensor.noise_sd, config.robot.wheel_noise_sd
+        "[sensors]\nmocap_position_sd = {:?}\nmocap_angle_sd = {:?}\nmocap_latency = {:?}\nforce_axes = {}\nforce_noise_sd = {:?}\nwheel_speed_noise_sd = {:?}\n",
+        m.position_sd,
+        m.angle_sd,
+        m.latency,
+        if config.force_sensor.lateral { 2 } else { 1 },
+        config.force_sensor.noise_sd,
+        config.robot.wheel_noise_sd
     );
     let _ = writeln!(
         t,
@@ -151,9 +156,10 @@ fn truth(spec: &ObjectSpec, config: &SimConfig, protocol: &Protocol, trials: &[T
 }
 
 /// Generates every object's dataset in memory.
-fn generate(scenario_dir: &Path) -> Result<(BTreeMap<PathBuf, String>, Vec<String>)> {
+fn generate(scenario_dir: &Path, two_axis: bool) -> Result<(BTreeMap<PathBuf, String>, Vec<String>)> {
     let loaded = scenarios::load(scenario_dir)?;
-    let config = SimConfig::default();
+    let mut config = SimConfig::default();
+    config.force_sensor.lateral = two_axis;
     let protocol = Protocol::PAPER;
     let mut files = BTreeMap::new();
     let mut summaries = Vec::new();
@@ -211,8 +217,8 @@ fn existing(dir: &Path) -> Result<Vec<PathBuf>> {
 }
 
 /// `cargo xtask datasets [--check] [--plot]`.
-pub fn run(scenario_dir: &Path, out_dir: &Path, check: bool, plot: bool) -> Result<()> {
-    let (files, summaries) = generate(scenario_dir)?;
+pub fn run(scenario_dir: &Path, out_dir: &Path, check: bool, plot: bool, two_axis: bool) -> Result<()> {
+    let (files, summaries) = generate(scenario_dir, two_axis)?;
     report("object       seed        push  pull  duration min/mean/max [s]  redrawn attempts  physics dt [ms]");
     for line in &summaries {
         report(line);

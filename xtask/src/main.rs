@@ -99,6 +99,11 @@ enum Task {
         /// The scenario folder.
         #[arg(long, default_value = "scenarios")]
         scenarios: PathBuf,
+        /// Record with a two-axis force sensor (the lateral component too), for
+        /// studying what the paper's one-axis sensor hides; write these
+        /// elsewhere with --dir, since the committed data are one-axis.
+        #[arg(long)]
+        two_axis_force: bool,
         /// The datasets folder.
         #[arg(long, default_value = "datasets")]
         dir: PathBuf,
@@ -246,9 +251,16 @@ fn main() -> anyhow::Result<()> {
         Task::Datasets {
             check,
             plot,
+            two_axis_force,
             scenarios,
             dir,
-        } => datasets::run(&workspace_path(scenarios), &workspace_path(dir), check, plot),
+        } => datasets::run(
+            &workspace_path(scenarios),
+            &workspace_path(dir),
+            check,
+            plot,
+            two_axis_force,
+        ),
     }
 }
 
