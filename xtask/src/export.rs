@@ -84,7 +84,7 @@ fn closed_loop_problem(
     params: PointMassWheelParams,
     step: usize,
 ) -> Result<caster_solver::Built> {
-    use caster_controller::{ControlInput, ControllerConfig, GripperCommand, Mode};
+    use caster_controller::{ControllerConfig, GripperCommand, Mode};
     use caster_sim::{Gripper, Plant, Sim, SimConfig};
     let poses = task.poses_for(&spec.name);
     let config = ControllerConfig::default();
@@ -113,17 +113,7 @@ fn closed_loop_problem(
     let mut prev = obs.object_pose;
     let mut seen = 0;
     while sim.time() < 180.0 {
-        let v = [
-            (obs.object_pose[0] - prev[0]) / config.dt,
-            (obs.object_pose[1] - prev[1]) / config.dt,
-            caster_model::wrap_angle(obs.object_pose[2] - prev[2]) / config.dt,
-        ];
-        let input = ControlInput {
-            object_pose: obs.object_pose,
-            object_velocity: v,
-            robot_pose: obs.robot_pose,
-            grasped: obs.grasped,
-        };
+        let input = crate::simulate::control_input(&obs, prev, config.dt);
         let d = controller.step(&input);
         if d.mode == Mode::Manipulation {
             seen += 1;

@@ -292,7 +292,8 @@ pub(crate) fn mpc_controller(
         object: geometry.clone(),
         params,
         scene: scene.clone(),
-        settings: BnbSettings::new().with_time_limit(std::time::Duration::from_millis(500))?,
+        // A node limit, not a time limit, so the same seed gives the same run on any machine load.
+        settings: BnbSettings::new().with_node_limit(300)?,
         solve_time: std::time::Duration::ZERO,
         last_built: None,
     };
@@ -304,6 +305,22 @@ pub(crate) fn mpc_controller(
         geometry.clone(),
         goal,
     ))
+}
+
+/// The controller's input from a measurement and the previous measured
+/// object pose: velocities by a backward difference over one period.
+pub(crate) fn control_input(obs: &caster_sim::Observation, prev: [f64; 3], dt: f64) -> ControlInput {
+    let v = [
+        (obs.object_pose[0] - prev[0]) / dt,
+        (obs.object_pose[1] - prev[1]) / dt,
+        wrap_angle(obs.object_pose[2] - prev[2]) / dt,
+    ];
+    ControlInput {
+        object_pose: obs.object_pose,
+        object_velocity: v,
+        robot_pose: obs.robot_pose,
+        grasped: obs.grasped,
+    }
 }
 
 /// What one trial's loop returns.
@@ -334,17 +351,7 @@ fn run_loop<P: Planner>(
     let mut collision = None;
     let mut history = Vec::new();
     while sim.time() < o.time_limit {
-        let v = [
-            (obs.object_pose[0] - prev_pose[0]) / config.dt,
-            (obs.object_pose[1] - prev_pose[1]) / config.dt,
-            wrap_angle(obs.object_pose[2] - prev_pose[2]) / config.dt,
-        ];
-        let input = ControlInput {
-            object_pose: obs.object_pose,
-            object_velocity: v,
-            robot_pose: obs.robot_pose,
-            grasped: obs.grasped,
-        };
+        let input = control_input(&obs, prev_pose, config.dt);
         let t = Instant::now();
         let d = controller.step(&input);
         plan_ms.push(t.elapsed().as_secs_f64() * 1e3);
