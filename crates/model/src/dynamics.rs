@@ -189,13 +189,13 @@ struct Terms<T> {
 /// So D = Σ Bᵀ K B, symmetric and positive semidefinite, which is what makes
 /// friction dissipative whatever the parameters.
 fn terms<T: Scalar, const W: usize>(
-    theta: T,
+    heading: &Heading<T>,
     com: Vec2<T>,
     wheels: &[Wheel<T>; W],
     leg: &Vec2<f64>,
     force: &Vec2<T>,
 ) -> Terms<T> {
-    let (s, co) = theta.sin_cos();
+    let (theta, s, co) = (heading.theta, heading.s, heading.c);
     let zero = c::<T>(0.0);
     let mut d = [[zero; 3]; 3];
     for w in wheels {
@@ -244,10 +244,24 @@ fn solve3<T: Scalar>(a: &Mat3<T>, b: &[T; 3]) -> [T; 3] {
     ]
 }
 
+/// A heading with its sine and cosine, computed once per evaluation: every
+/// term of the equations needs them, and on dual numbers they are not cheap.
+struct Heading<T> {
+    theta: T,
+    s: T,
+    c: T,
+}
+
+impl<T: Scalar> Heading<T> {
+    fn new(theta: T) -> Self {
+        let (s, c) = theta.sin_cos();
+        Heading { theta, s, c }
+    }
+}
+
 /// COM position and generalized velocity ν = (ċ, ω) from the origin state.
-fn to_com<T: Scalar>(x: &Vector<T, 6>, com: Vec2<T>) -> (Vec2<T>, [T; 3]) {
-    let (s, co) = x[2].sin_cos();
-    let a = rotate(s, co, com);
+fn to_com<T: Scalar>(x: &Vector<T, 6>, heading: &Heading<T>, com: Vec2<T>) -> (Vec2<T>, [T; 3]) {
+    let a = rotate(heading.s, heading.c, com);
     let w = x[5];
     let ja = perp(a);
     (Vec2::new(x[0] + a.x, x[1] + a.y), [x[3] + w * ja.x, x[4] + w * ja.y, w])
@@ -272,16 +286,16 @@ impl<T: Scalar, const W: usize> Body<T, W> {
     /// ẋ for the origin state: Newton–Euler about the COM, M ν̇ = −Dν + Q_r,
     /// then moved to the origin with p̈ = c̈ − α J a + ω² a.
     fn derivative(&self, x: &Vector<T, 6>, force: &Vec2<T>, leg: &Vec2<f64>) -> Vector<T, 6> {
-        let (_, nu) = to_com(x, self.com);
-        let t = terms(x[2], self.com, &self.wheels, leg, force);
+        let heading = Heading::new(x[2]);
+        let (_, nu) = to_com(x, &heading, self.com);
+        let t = terms(&heading, self.com, &self.wheels, leg, force);
         let mut acc = [c::<T>(0.0); 3];
         for i in 0..3 {
             let friction = t.damping[i][0] * nu[0] + t.damping[i][1] * nu[1] + t.damping[i][2] * nu[2];
             acc[i] = t.robot[i] - friction;
         }
         let (ax, ay, alpha) = (acc[0] / self.m, acc[1] / self.m, acc[2] / self.inertia);
-        let (s, co) = x[2].sin_cos();
-        let a = rotate(s, co, self.com);
+        let a = rotate(heading.s, heading.c, self.com);
         let ja = perp(a);
         let w2 = x[5] * x[5];
         Vector::<T, 6>::new(
@@ -298,8 +312,9 @@ impl<T: Scalar, const W: usize> Body<T, W> {
     /// with D and Q_r frozen at the substep's start, then the pose advanced
     /// with ν⁺. Stable for any friction stiffness and never adds energy.
     fn substep(&self, x: &Vector<T, 6>, force: &Vec2<T>, leg: &Vec2<f64>, h: f64) -> Vector<T, 6> {
-        let (c_pos, nu) = to_com(x, self.com);
-        let t = terms(x[2], self.com, &self.wheels, leg, force);
+        let heading = Heading::new(x[2]);
+        let (c_pos, nu) = to_com(x, &heading, self.com);
+        let t = terms(&heading, self.com, &self.wheels, leg, force);
         let mass = [self.m, self.m, self.inertia];
         let mut a = t.damping;
         let mut rhs = [c::<T>(0.0); 3];
@@ -397,7 +412,7 @@ impl Dynamics<6, 11> for TwoWheel {
 impl FrictionOnly {
     /// The quasi-static twist: COM velocity and turn rate from D ν = Q_r, with
     /// D = blockdiag(K, μ_θ) for the wheel at the centre of resistance.
-    fn twist<T: Scalar>(theta: T, force: &Vec2<T>, leg: &Vec2<f64>, p: &FrictionOnlyParams<T>) -> [T; 3] {
+    fn twist<T: Scalar>(heading: &Heading<T>, force: &Vec2<T>, leg: &Vec2<f64>, p: &FrictionOnlyParams<T>) -> [T; 3] {
         let com = Vec2::new(p.x_c, p.y_c);
         let wheel = Wheel {
             position: com,
@@ -405,7 +420,7 @@ impl FrictionOnly {
             mu_x: p.mu_x,
             mu_y: p.mu_y,
         };
-        let mut t = terms(theta, com, &[wheel], leg, force);
+        let mut t = terms(heading, com, &[wheel], leg, force);
         t.damping[2][2] += p.mu_theta;
         solve3(&t.damping, &t.robot)
     }
@@ -417,9 +432,9 @@ impl Dynamics<3, 6> for FrictionOnly {
 
     /// ẋ = the origin's velocity: ṗ = ċ − ω J a, θ̇ = ω.
     fn derivative<T: Scalar>(x: &Vector<T, 3>, force: &Vec2<T>, leg: &Vec2<f64>, p: &Self::Params<T>) -> Vector<T, 3> {
-        let nu = Self::twist(x[2], force, leg, p);
-        let (s, co) = x[2].sin_cos();
-        let ja = perp(rotate(s, co, Vec2::new(p.x_c, p.y_c)));
+        let heading = Heading::new(x[2]);
+        let nu = Self::twist(&heading, force, leg, p);
+        let ja = perp(rotate(heading.s, heading.c, Vec2::new(p.x_c, p.y_c)));
         Vector::<T, 3>::new(nu[0] - nu[2] * ja.x, nu[1] - nu[2] * ja.y, nu[2])
     }
 
@@ -434,9 +449,9 @@ impl Dynamics<3, 6> for FrictionOnly {
         h: f64,
     ) -> Vector<T, 3> {
         let com = Vec2::new(p.x_c, p.y_c);
-        let nu = Self::twist(x[2], force, leg, p);
-        let (s, co) = x[2].sin_cos();
-        let a = rotate(s, co, com);
+        let heading = Heading::new(x[2]);
+        let nu = Self::twist(&heading, force, leg, p);
+        let a = rotate(heading.s, heading.c, com);
         let theta = x[2] + nu[2] * h;
         let (s1, c1) = theta.sin_cos();
         let a1 = rotate(s1, c1, com);
@@ -447,6 +462,6 @@ impl Dynamics<3, 6> for FrictionOnly {
 /// Kinetic energy ½ m |ċ|² + ½ I ω² of an inertial model's state, for
 /// diagnostics and the dissipation tests.
 pub fn kinetic_energy(x: &Vector<f64, 6>, m: f64, inertia: f64, com: Vec2<f64>) -> f64 {
-    let (_, nu) = to_com(x, com);
+    let (_, nu) = to_com(x, &Heading::new(x[2]), com);
     0.5 * m * (nu[0] * nu[0] + nu[1] * nu[1]) + 0.5 * inertia * nu[2] * nu[2]
 }

@@ -206,15 +206,12 @@ impl ClarabelNode {
                 .collect()
         };
         match s.status {
-            SolverStatus::Solved => NodeSolution {
-                status: NodeStatus::Solved,
-                x: full(&s.x),
-                objective,
-                bound,
-                iterations: s.iterations,
-            },
-            SolverStatus::AlmostSolved => NodeSolution {
-                status: NodeStatus::Inaccurate,
+            SolverStatus::Solved | SolverStatus::AlmostSolved => NodeSolution {
+                status: if s.status == SolverStatus::Solved {
+                    NodeStatus::Solved
+                } else {
+                    NodeStatus::Inaccurate
+                },
                 x: full(&s.x),
                 objective,
                 bound,
