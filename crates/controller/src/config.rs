@@ -71,6 +71,13 @@ pub struct ControllerConfig {
     /// Whether `check_limits` may send the robot to reposition (the paper's
     /// LQR baseline does not).
     pub reposition: bool,
+    /// Release only once the object is this still: speed [m/s] and yaw
+    /// rate [rad/s]. A released object keeps whatever momentum it had, and
+    /// the point-mass model has no yaw friction of its own.
+    pub settle_speed: [f64; 2],
+    /// The longest the robot holds a stopped grasp waiting for the object to
+    /// settle before it releases anyway [s].
+    pub settle_time: f64,
 }
 
 impl Default for ControllerConfig {
@@ -97,6 +104,8 @@ impl Default for ControllerConfig {
             replan_tube: 0.1,
             clearance_fraction: 0.5,
             reposition: true,
+            settle_speed: [0.02, 0.05],
+            settle_time: 2.0,
         }
     }
 }
@@ -113,6 +122,7 @@ impl ControllerConfig {
             ("max_grasp_angle", self.max_grasp_angle),
             ("replan_tube", self.replan_tube),
             ("clearance_fraction", self.clearance_fraction),
+            ("settle_time", self.settle_time),
         ];
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {
@@ -143,6 +153,7 @@ impl ControllerConfig {
             ("object_rate", &self.object_rate[..]),
             ("goal_tolerance", &self.goal_tolerance[..]),
             ("grasp_zone", &self.grasp_zone[..]),
+            ("settle_speed", &self.settle_speed[..]),
         ] {
             if !v.iter().all(|x| x.is_finite() && *x > 0.0) {
                 return Err(format!("controller.{name} = {v:?} must be finite and positive"));

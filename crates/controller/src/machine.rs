@@ -89,6 +89,7 @@ pub struct Controller<P: Planner> {
     predicted: Option<Vec2<f64>>,
     reposition_goal: Option<[f64; 3]>,
     grasp_steps: usize,
+    settle_steps: usize,
 }
 
 impl<P: Planner> Controller<P> {
@@ -106,6 +107,7 @@ impl<P: Planner> Controller<P> {
             predicted: None,
             reposition_goal: None,
             grasp_steps: 0,
+            settle_steps: 0,
         }
     }
 
@@ -135,6 +137,20 @@ impl<P: Planner> Controller<P> {
         }
     }
 
+    /// The gripper command of a robot that wants to let go: hold, stopped,
+    /// until the object is still (or `settle_time` has passed), then open.
+    fn release(&mut self, input: &ControlInput) -> GripperCommand {
+        let [vx, vy, w] = input.object_velocity;
+        let still = vx.hypot(vy) < self.config.settle_speed[0] && w.abs() < self.config.settle_speed[1];
+        if input.grasped.is_none() || still || self.settle_steps as f64 * self.config.dt >= self.config.settle_time {
+            self.settle_steps = 0;
+            GripperCommand::Open
+        } else {
+            self.settle_steps += 1;
+            GripperCommand::Close
+        }
+    }
+
     /// The pre-grasp pose for the chosen leg at the object's current pose.
     fn pre_grasp(&self, input: &ControlInput, c: &Choice) -> [f64; 3] {
         let heading = input.object_pose[2] + c.relative_heading;
@@ -150,8 +166,12 @@ impl<P: Planner> Controller<P> {
     /// One control period.
     pub fn step(&mut self, input: &ControlInput) -> Decision {
         if self.at_goal(input.object_pose) {
-            self.mode = Mode::Done;
-            return self.decision(STOP, GripperCommand::Open, Vec::new(), false);
+            // Done once let go; until then the mode it arrived in, holding still.
+            let gripper = self.release(input);
+            if gripper == GripperCommand::Open {
+                self.mode = Mode::Done;
+            }
+            return self.decision(STOP, gripper, Vec::new(), false);
         }
         // "Change": no plan, the object left the predicted tube, or a fixed
         // number of steps has passed. Grasping and repositioning finish first.
@@ -182,7 +202,8 @@ impl<P: Planner> Controller<P> {
 
         if self.mode == Mode::Repositioning {
             if input.grasped.is_some() {
-                return self.decision(STOP, GripperCommand::Open, costs, replanned);
+                let gripper = self.release(input);
+                return self.decision(STOP, gripper, costs, replanned);
             }
             let target = self.reposition_goal.unwrap_or_else(|| self.pre_grasp(input, &choice));
             if self.within(input.robot_pose, target) {
@@ -208,7 +229,8 @@ impl<P: Planner> Controller<P> {
                 // find_new_goal: the best approach to the same leg from where the object is now.
                 self.mode = Mode::Repositioning;
                 self.reposition_goal = Some(self.pre_grasp(input, &choice));
-                return self.decision(STOP, GripperCommand::Open, costs, replanned);
+                let gripper = self.release(input);
+                return self.decision(STOP, gripper, costs, replanned);
             }
             self.mode = Mode::Manipulation;
             let Some(plan) = self.planner.manipulate(input, self.goal, &choice) else {
@@ -230,7 +252,8 @@ impl<P: Planner> Controller<P> {
         if input.grasped.is_some() {
             // Holding another leg: release it first.
             self.mode = Mode::RobotMotion;
-            return self.decision(STOP, GripperCommand::Open, costs, replanned);
+            let gripper = self.release(input);
+            return self.decision(STOP, gripper, costs, replanned);
         }
         let pre = self.pre_grasp(input, &choice);
         if self.mode == Mode::Grasping || self.within(input.robot_pose, pre) {
