@@ -84,10 +84,10 @@ fn closed_loop_problem(
     params: PointMassWheelParams,
     step: usize,
 ) -> Result<caster_solver::Built> {
-    use caster_controller::{ControllerConfig, GripperCommand, Mode};
+    use caster_controller::{GripperCommand, Mode};
     use caster_sim::{Gripper, Plant, Sim, SimConfig};
     let poses = task.poses_for(&spec.name);
-    let config = ControllerConfig::default();
+    let config = loaded.controller.for_object(&spec.name)?;
     let geometry = crate::simulate::geometry(spec, &loaded.robot);
     let scene = scenarios::scene(&loaded.room)?;
     let mut controller = crate::simulate::mpc_controller(

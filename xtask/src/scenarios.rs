@@ -4,6 +4,7 @@ use std::fs;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
+use caster_controller::ControllerConfig;
 use caster_model::{Create2, ObjectSpec};
 use caster_scenario::{
     Room, Task, parse_object, parse_robot, parse_room, parse_tasks, validate_overrides, validate_task,
@@ -15,6 +16,39 @@ pub(crate) struct Loaded {
     pub(crate) room: Room,
     pub(crate) tasks: Vec<Task>,
     pub(crate) objects: Vec<ObjectSpec>,
+    /// `controller.toml`'s tables (the defaults when the file is absent).
+    pub(crate) controller: ControllerFile,
+}
+
+/// `controller.toml`: the `[controller]` table, and per-object tables
+/// `[objects.<name>]` that override some of its keys for one object.
+#[derive(Clone, Debug, Default, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct ControllerFile {
+    #[serde(default)]
+    controller: toml::Table,
+    #[serde(default)]
+    objects: std::collections::BTreeMap<String, toml::Table>,
+    #[serde(skip)]
+    origin: String,
+}
+
+impl ControllerFile {
+    /// The validated configuration for `object`: the `[controller]` keys,
+    /// then the object's own.
+    pub(crate) fn for_object(&self, object: &str) -> Result<ControllerConfig> {
+        let mut merged = self.controller.clone();
+        if let Some(over) = self.objects.get(object) {
+            merged.extend(over.clone());
+        }
+        let config: ControllerConfig = merged
+            .try_into()
+            .with_context(|| format!("{}: [objects.{object}] is not a valid override", self.origin))?;
+        config
+            .validate()
+            .map_err(|e| anyhow::anyhow!("{}: for `{object}`: {e}", self.origin))?;
+        Ok(config)
+    }
 }
 
 /// Loads and validates `robot.toml`, `room.toml`, `tasks.toml` and
@@ -100,11 +134,42 @@ pub(crate) fn load(dir: &Path) -> Result<Loaded> {
         }
         objects.push(spec);
     }
+    let (path, name) = file("controller.toml");
+    let controller = if path.exists() {
+        let text = read(&path)?;
+        // Typed once first, so an error in [controller] names its line.
+        #[derive(serde::Deserialize)]
+        #[allow(dead_code)]
+        struct Typed {
+            #[serde(default)]
+            controller: ControllerConfig,
+            #[serde(default)]
+            objects: std::collections::BTreeMap<String, toml::Table>,
+        }
+        toml::from_str::<Typed>(&text).with_context(|| format!("invalid controller file {name}"))?;
+        let mut c: ControllerFile = toml::from_str(&text).with_context(|| format!("invalid controller file {name}"))?;
+        c.origin = name;
+        for object in c.objects.keys() {
+            if !objects.iter().any(|o| &o.name == object) {
+                bail!("{}: [objects.{object}]: there is no object `{object}`", c.origin);
+            }
+        }
+        for o in &objects {
+            c.for_object(&o.name)?;
+        }
+        c
+    } else {
+        ControllerFile {
+            origin: name,
+            ..ControllerFile::default()
+        }
+    };
     Ok(Loaded {
         robot,
         room,
         tasks,
         objects,
+        controller,
     })
 }
 

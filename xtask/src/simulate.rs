@@ -145,8 +145,7 @@ pub fn run(scenario_dir: &Path, o: &Options) -> Result<()> {
     };
     let scene = scenarios::scene(&loaded.room)?;
     let geometry = geometry(spec, &loaded.robot);
-    let config = ControllerConfig::default();
-    config.validate().map_err(|e| anyhow!(e))?;
+    let config = loaded.controller.for_object(&spec.name)?;
     let poses = task.poses_for(&spec.name);
     let mut outcomes = Vec::new();
     for k in 0..o.trials {
