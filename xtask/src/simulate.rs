@@ -293,7 +293,7 @@ pub(crate) fn mpc_controller(
         scene: scene.clone(),
         // A node limit, not a time limit, so the same seed gives the same run on any machine load.
         settings: BnbSettings::new().with_node_limit(300)?,
-        solve_time: std::time::Duration::ZERO,
+        log: caster_controller::SolveLog::default(),
         last_built: None,
     };
     let mpc = MpcControl::new(planner, spec.footprint.clone());

@@ -60,20 +60,28 @@ impl<M: Dynamics<6, NP>, const NP: usize> Planner for MpcControl<M, NP> {
 
     fn manipulate(&mut self, input: &ControlInput, goal: [f64; 3], choice: &Choice) -> Option<Plan> {
         let x = state(input);
-        let (states, inputs, passes) = match &self.previous {
+        let (states, inputs, passes, warm) = match &self.previous {
             Some((leg, plan)) if *leg == choice.leg && plan.states.len() == self.planner.config.horizon + 1 => {
                 let (s, u) = shifted(plan);
-                (s, u, 1)
+                (s, u, 1, Some(plan.shifted()))
             }
             _ => (
                 self.planner.nominal(&x, goal)?,
                 vec![Vec2::zeros(); self.planner.config.horizon],
                 2,
+                None,
             ),
         };
-        let plan = self
-            .planner
-            .manipulate(&x, goal, choice.leg, choice.relative_heading, states, inputs, passes)?;
+        let plan = self.planner.manipulate(
+            &x,
+            goal,
+            choice.leg,
+            choice.relative_heading,
+            states,
+            inputs,
+            passes,
+            warm.as_ref(),
+        )?;
         if plan.states.is_empty() {
             self.previous = None;
             return None;
@@ -141,7 +149,9 @@ impl<M: Dynamics<6, NP>, const NP: usize> Planner for MpcControl<M, NP> {
             )
             .ok()
             .and_then(|b| b.solve(&mut ClarabelNode::default(), &self.planner.settings, None).ok());
-            self.planner.solve_time += t.elapsed();
+            if let Some(p) = &plan {
+                self.planner.log.record(p, false, t.elapsed());
+            }
             self.path = plan.filter(|p| !p.states.is_empty()).map(|p| (p.poses(), 0, target));
         }
         match &mut self.path {

@@ -5,8 +5,8 @@ use crate::config::ControllerConfig;
 use crate::geometry::{ObjectGeometry, steer_gripper, to_world};
 use caster_model::{Create2, Dynamics, LinearStep, StepConfig, Vec2, linearize};
 use caster_solver::{
-    BnbSettings, ClarabelNode, ForceLimits, Horizon, ManipulationProblem, Plan, Scene, Status, Weights, nominal_states,
-    nominal_traj, opt_manipulate,
+    BnbSettings, ClarabelNode, ForceLimits, Horizon, ManipulationProblem, Plan, Scene, Status, WarmStart, Weights,
+    nominal_states, nominal_traj, opt_manipulate,
 };
 use nalgebra::SVector;
 use std::time::{Duration, Instant};
@@ -74,6 +74,44 @@ pub fn select(costs: &[LegCosts]) -> Option<usize> {
         .map(|c| c.leg)
 }
 
+/// Counts over every branch-and-bound solve a planner ran.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SolveLog {
+    /// Solves.
+    pub solves: usize,
+    /// Branch-and-bound nodes over all solves.
+    pub nodes: usize,
+    /// Solves whose first incumbent came from the warm start.
+    pub warm_start_hits: usize,
+    /// Solves given a warm start.
+    pub warm_starts: usize,
+    /// Solves by final status: optimal, feasible within a gap, infeasible,
+    /// node limit, time limit, numerical failure.
+    pub statuses: [usize; 6],
+    /// Wall time in solves.
+    pub solve_time: Duration,
+}
+
+impl SolveLog {
+    /// Records one solve.
+    pub fn record(&mut self, plan: &Plan, warm: bool, elapsed: Duration) {
+        self.solves += 1;
+        self.nodes += plan.stats.nodes;
+        self.warm_starts += usize::from(warm);
+        self.warm_start_hits += usize::from(plan.stats.warm_start_used);
+        let k = match plan.status {
+            Status::Optimal => 0,
+            Status::Feasible { .. } => 1,
+            Status::Infeasible => 2,
+            Status::NodeLimit => 3,
+            Status::TimeLimit => 4,
+            Status::NumericalFailure => 5,
+        };
+        self.statuses[k] += 1;
+        self.solve_time += elapsed;
+    }
+}
+
 /// The MPC planner over a learned model `M` with `NP` parameters.
 pub struct MpcPlanner<M: Dynamics<6, NP>, const NP: usize> {
     /// Tunables.
@@ -88,8 +126,8 @@ pub struct MpcPlanner<M: Dynamics<6, NP>, const NP: usize> {
     pub scene: Scene,
     /// Branch-and-bound settings.
     pub settings: BnbSettings,
-    /// Time spent in solves since the last reset.
-    pub solve_time: Duration,
+    /// What the solves since the last reset did.
+    pub log: SolveLog,
     /// The last `opt_manipulate` problem built (for export).
     pub last_built: Option<caster_solver::Built>,
 }
@@ -154,6 +192,7 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
         mut states: Vec<SVector<f64, 6>>,
         mut inputs: Vec<Vec2<f64>>,
         passes: usize,
+        warm: Option<&WarmStart>,
     ) -> Option<Plan> {
         let weights = self.weights(x, goal);
         let horizon = self.horizon();
@@ -190,8 +229,8 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
             })
             .ok()?;
             let t = Instant::now();
-            let p = built.solve(&mut ClarabelNode::default(), &self.settings, None).ok()?;
-            self.solve_time += t.elapsed();
+            let p = built.solve(&mut ClarabelNode::default(), &self.settings, warm).ok()?;
+            self.log.record(&p, warm.is_some(), t.elapsed());
             self.last_built = Some(built);
             if p.states.is_empty() {
                 return Some(p);
@@ -218,7 +257,7 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
         .ok()?;
         let t = Instant::now();
         let plan = built.solve(&mut ClarabelNode::default(), &self.settings, None).ok()?;
-        self.solve_time += t.elapsed();
+        self.log.record(&plan, false, t.elapsed());
         if plan.states.is_empty() {
             return None;
         }
@@ -280,7 +319,7 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
             }
             let relative = self.object.approach(leg);
             let inputs = vec![Vec2::zeros(); self.config.horizon];
-            let plan = self.manipulate(x, goal, leg, relative, nominal.clone(), inputs, 2);
+            let plan = self.manipulate(x, goal, leg, relative, nominal.clone(), inputs, 2, None);
             let (manipulation, status) = match &plan {
                 Some(p) if !p.states.is_empty() => (p.objective, p.status),
                 Some(p) => (f64::INFINITY, p.status),
