@@ -122,4 +122,8 @@ impl<M: Dynamics<6, NP>, const NP: usize> Planner for LqrControl<M, NP> {
     fn motion(&mut self, input: &ControlInput, target: [f64; 3]) -> Twist {
         self.mpc.motion(input, target)
     }
+
+    fn can_stand(&self, pose: [f64; 3]) -> bool {
+        self.mpc.can_stand(pose)
+    }
 }

@@ -75,6 +75,12 @@ pub struct ControllerConfig {
     /// rate [rad/s]. A released object keeps whatever momentum it had, and
     /// the point-mass model has no yaw friction of its own.
     pub settle_speed: [f64; 2],
+    /// A grasp pose counts as reachable when the robot's body, grown by this,
+    /// is clear of the room there [m].
+    pub stand_margin: f64,
+    /// The longest a repositioning may take before Algorithm 1 chooses
+    /// afresh [s].
+    pub reposition_time: f64,
     /// The longest the robot holds a stopped grasp waiting for the object to
     /// settle before it releases anyway [s].
     pub settle_time: f64,
@@ -106,6 +112,8 @@ impl Default for ControllerConfig {
             reposition: true,
             settle_speed: [0.02, 0.05],
             settle_time: 2.0,
+            reposition_time: 20.0,
+            stand_margin: 0.05,
         }
     }
 }
@@ -123,6 +131,7 @@ impl ControllerConfig {
             ("replan_tube", self.replan_tube),
             ("clearance_fraction", self.clearance_fraction),
             ("settle_time", self.settle_time),
+            ("reposition_time", self.reposition_time),
         ];
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {
@@ -134,6 +143,7 @@ impl ControllerConfig {
             ("motion_cost_per_metre", self.motion_cost_per_metre),
             ("reposition_cost", self.reposition_cost),
             ("stuck_margin", self.stuck_margin),
+            ("stand_margin", self.stand_margin),
             ("path_heading_ratio.near", self.path_heading_ratio.near),
             ("path_heading_ratio.far", self.path_heading_ratio.far),
             ("terminal_heading_ratio.near", self.terminal_heading_ratio.near),

@@ -71,6 +71,8 @@ pub trait Planner {
     fn manipulate(&mut self, input: &ControlInput, goal: [f64; 3], choice: &Choice) -> Option<Plan>;
     /// A command moving the robot towards `target`.
     fn motion(&mut self, input: &ControlInput, target: [f64; 3]) -> Twist;
+    /// Whether the robot's body can stand at `pose`, clear of the room.
+    fn can_stand(&self, pose: [f64; 3]) -> bool;
 }
 
 const STOP: Twist = Twist { v: 0.0, omega: 0.0 };
@@ -90,6 +92,7 @@ pub struct Controller<P: Planner> {
     reposition_goal: Option<[f64; 3]>,
     grasp_steps: usize,
     settle_steps: usize,
+    reposition_steps: usize,
 }
 
 impl<P: Planner> Controller<P> {
@@ -108,6 +111,7 @@ impl<P: Planner> Controller<P> {
             reposition_goal: None,
             grasp_steps: 0,
             settle_steps: 0,
+            reposition_steps: 0,
         }
     }
 
@@ -206,6 +210,15 @@ impl<P: Planner> Controller<P> {
                 return self.decision(STOP, gripper, costs, replanned);
             }
             let target = self.reposition_goal.unwrap_or_else(|| self.pre_grasp(input, &choice));
+            self.reposition_steps += 1;
+            if self.reposition_steps as f64 * self.config.dt > self.config.reposition_time {
+                // The new grasp is out of reach (furniture, the object itself):
+                // let Algorithm 1 choose afresh from here.
+                self.mode = Mode::RobotMotion;
+                self.reposition_goal = None;
+                self.choice = None;
+                return self.decision(STOP, GripperCommand::Open, costs, replanned);
+            }
             if self.within(input.robot_pose, target) {
                 self.mode = Mode::Grasping;
                 self.grasp_steps = 0;
@@ -225,9 +238,12 @@ impl<P: Planner> Controller<P> {
                     self.config.stuck_margin,
                     self.config.max_grasp_angle,
                 )
+                // find_new_goal: the best approach to the same leg from where the
+                // object is now, if the robot can stand there; else keep going.
+                && self.planner.can_stand(self.pre_grasp(input, &choice))
             {
-                // find_new_goal: the best approach to the same leg from where the object is now.
                 self.mode = Mode::Repositioning;
+                self.reposition_steps = 0;
                 self.reposition_goal = Some(self.pre_grasp(input, &choice));
                 let gripper = self.release(input);
                 return self.decision(STOP, gripper, costs, replanned);

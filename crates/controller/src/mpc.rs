@@ -58,6 +58,10 @@ impl<M: Dynamics<6, NP>, const NP: usize> Planner for MpcControl<M, NP> {
         self.planner.opt(&state(input), goal, input.robot_pose, current)
     }
 
+    fn can_stand(&self, pose: [f64; 3]) -> bool {
+        self.planner.can_stand(pose)
+    }
+
     fn manipulate(&mut self, input: &ControlInput, goal: [f64; 3], choice: &Choice) -> Option<Plan> {
         let x = state(input);
         let (states, inputs, passes, warm) = match &self.previous {

@@ -164,17 +164,13 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
     ///
     /// The footprint's circumradius keeps every corner off the obstacles,
     /// but it is too conservative near furniture (it puts the walker's task-2
-    /// start inside the inflated armchair). So: the circumradius where the
-    /// object's pose is clear by it, else `clearance_fraction` of the larger
-    /// side.
+    /// start inside the inflated armchair). So: the circumradius, or as much
+    /// of it as the pose has in the planner's own (square-cornered) sense
+    /// less 1 cm, but never below `clearance_fraction` of the larger side.
     pub fn clearance_at(&self, pose: [f64; 3]) -> f64 {
         let small = self.config.clearance_fraction * self.object.size;
         let large = self.object.radius.max(small);
-        if clear_of(&self.scene, pose, large) {
-            large
-        } else {
-            small
-        }
+        (self.scene.clearance([pose[0], pose[1]]) - 0.01).clamp(small, large)
     }
 
     fn step_config(&self) -> StepConfig {
@@ -294,6 +290,11 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
         count
     }
 
+    /// Whether the robot's body, grown by `stand_margin`, is clear of the room at `pose`.
+    pub fn can_stand(&self, pose: [f64; 3]) -> bool {
+        clear_of(&self.scene, pose, self.robot.body_radius + self.config.stand_margin)
+    }
+
     /// The robot pose holding `leg` with the given heading relative to the object.
     pub fn object_grasp_pose(&self, object: [f64; 3], leg: usize, relative_heading: f64) -> [f64; 3] {
         self.object
@@ -334,9 +335,7 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
                 self.config.pre_grasp_distance,
             );
             // A grasp the robot's body cannot stand at is no grasp.
-            let reachable = [grasp_pose, pre_grasp]
-                .iter()
-                .all(|p| clear_of(&self.scene, *p, self.robot.body_radius));
+            let reachable = [grasp_pose, pre_grasp].iter().all(|p| self.can_stand(*p));
             let motion = if current == Some(leg) {
                 0.0
             } else if !reachable {

@@ -90,6 +90,9 @@ impl Planner for Scripted {
     fn motion(&mut self, _input: &ControlInput, _target: [f64; 3]) -> Twist {
         Twist { v: 0.3, omega: 0.0 }
     }
+    fn can_stand(&self, _pose: [f64; 3]) -> bool {
+        true
+    }
 }
 
 fn controller(leg: Option<usize>) -> Controller<Scripted> {

@@ -59,6 +59,19 @@ pub struct Scene {
     pub obstacles: Vec<Obstacle>,
 }
 
+impl Scene {
+    /// The largest clearance a body at `p` has in the planner's sense: the
+    /// least of its distance inside the walls and its [`Obstacle::separation`]
+    /// from every obstacle. A plan starting at `p` with a larger clearance is
+    /// infeasible at its first step.
+    pub fn clearance(&self, p: [f64; 2]) -> f64 {
+        self.obstacles
+            .iter()
+            .map(|o| o.separation(p))
+            .fold(self.walls.inner_distance(p), f64::min)
+    }
+}
+
 /// Horizon, step and the pose-rate limits ξ̇_max = (ẋ, ẏ, θ̇) of the planned body.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Horizon {

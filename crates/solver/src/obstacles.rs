@@ -26,6 +26,19 @@ impl Obstacle {
         })?;
         Ok(Obstacle { name, shape })
     }
+
+    /// The largest clearance `c` for which `p` lies outside [`inflate`]`(self, c)`:
+    /// max over sides of n_i · p − b_i. Not the Euclidean distance: the
+    /// inflated polygon keeps square corners, so near a corner this is smaller.
+    /// Negative inside the obstacle.
+    pub fn separation(&self, p: [f64; 2]) -> f64 {
+        self.shape
+            .normals()
+            .iter()
+            .zip(self.shape.points())
+            .map(|(n, q)| n.x * (p[0] - q.x) + n.y * (p[1] - q.y))
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
 }
 
 /// The inside of an inflated obstacle: n_i · p ≤ b_i for every side i.
@@ -78,6 +91,14 @@ pub struct Bounds {
 }
 
 impl Bounds {
+    /// How far `p` is inside the box (negative outside it).
+    pub fn inner_distance(&self, p: [f64; 2]) -> f64 {
+        (p[0] - self.x_lo)
+            .min(self.x_hi - p[0])
+            .min(p[1] - self.y_lo)
+            .min(self.y_hi - p[1])
+    }
+
     /// min and max of n · p over the box.
     fn range(&self, n: [f64; 2]) -> (f64, f64) {
         let xs = [n[0] * self.x_lo, n[0] * self.x_hi];

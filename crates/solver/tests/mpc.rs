@@ -5,7 +5,7 @@ use caster_model::{Create2, Dynamics, PointMassWheel, PointMassWheelParams, Step
 use caster_solver::mps;
 use caster_solver::{
     BnbSettings, Bounds, ClarabelNode, ForceLimits, Horizon, ManipulationProblem, MotionProblem, Obstacle, Scene,
-    Status, Weights, nominal_states, nominal_traj, opt_manipulate, opt_motion,
+    Status, Weights, inflate, nominal_states, nominal_traj, opt_manipulate, opt_motion,
 };
 use nalgebra::SVector;
 use parry2d_f64::math::{Pose, Vector};
@@ -378,4 +378,27 @@ fn bad_problems_are_errors_not_panics() {
     });
     assert!(err.is_err());
     let _ = PointMassWheel::KIND;
+}
+
+#[test]
+fn scene_clearance_is_the_largest_inflation_a_point_stays_outside() {
+    let table = rect("table", 1.0, 2.0, 1.0, 1.5);
+    let s = scene(vec![table.clone()]);
+    // Off the corner (2, 1.5) by (0.3, 0.2): 0.36 m away, but the square-cornered
+    // inflation reaches it at 0.3.
+    for p in [[2.3, 1.7], [0.5, 1.2], [1.4, 0.6], [1.5, 2.2]] {
+        let c = table.separation(p);
+        let outside = |h: &caster_solver::HalfSpaces| {
+            h.normals.iter().zip(&h.offsets).any(|(n, b)| n[0] * p[0] + n[1] * p[1] > *b)
+        };
+        assert!(outside(&inflate(&table, c - 1e-9).expect("valid")), "{p:?} outside at {c}");
+        assert!(!outside(&inflate(&table, c + 1e-9).expect("valid")), "{p:?} inside past {c}");
+        assert!(c <= distance_to(&table, p) + 1e-12);
+        // The scene's clearance is the least of that and the walls'.
+        let walls = p[0].min(5.0 - p[0]).min(p[1]).min(4.0 - p[1]);
+        assert_eq!(s.clearance(p), c.min(walls));
+    }
+    assert!((s.clearance([2.3, 1.7]) - 0.3).abs() < 1e-12);
+    // Inside an obstacle, negative.
+    assert!(s.clearance([1.5, 1.2]) < 0.0);
 }
