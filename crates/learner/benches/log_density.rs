@@ -2,7 +2,10 @@
 //! trajectories (~5000 transitions), per model family, near the sampler's starting point: `log_density/<model>` is
 //! what sampling runs (`GradDual` lanes), `log_density_reference/<model>` the original num-dual `DualSVec64` path.
 
-use caster_learner::{DEFAULT_SUBSTEPS, LogDensity, Posterior, Trajectory, parse_trajectory, transitions};
+use caster_learner::{
+    DEFAULT_LEVELS, DEFAULT_SUBSTEPS, ForceHold, LogDensity, Posterior, Trajectory, Velocity, parse_trajectory,
+    transitions,
+};
 use caster_model::{Dynamics, FrictionOnly, ObjectSpec, PointMassWheel, Prior, TwoWheel, Vec2};
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
@@ -39,7 +42,11 @@ fn bench_model<M: Dynamics<NX, NP>, const NX: usize, const NP: usize>(
     priors: [Prior; NP],
 ) {
     let tr = transitions::<NX>(data, legs, DEFAULT_SUBSTEPS).expect("the walker's transitions build");
-    let d = Posterior::<M, NX, NP>::new(tr, priors).expect("the walker's posterior builds");
+    let d = Posterior::<M, NX, NP>::new(tr, priors)
+        .and_then(|p| p.with_levels(DEFAULT_LEVELS))
+        .expect("the walker's posterior builds")
+        .with_force(ForceHold::default())
+        .with_velocity(Velocity::default());
     // A point off the prior means, as during sampling.
     let mut z = d.initial_point();
     for (k, v) in z.iter_mut().enumerate() {

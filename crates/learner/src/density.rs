@@ -13,7 +13,127 @@ use std::marker::PhantomData;
 
 /// The substeps per 0.1 s sample step the learner integrates with, unless
 /// told otherwise (`docs/learner.md` gives the bias/speed measurements).
-pub const DEFAULT_SUBSTEPS: u32 = 8;
+pub const DEFAULT_SUBSTEPS: u32 = 1;
+
+/// Richardson levels of the learner's integrator unless told otherwise
+/// ([`Integrator`]; 1 is the plain step).
+pub const DEFAULT_LEVELS: u32 = 3;
+
+/// How the learner integrates one sample step with the model crate's
+/// `Dynamics::step`: Richardson extrapolation over `levels` runs of the step
+/// at `substeps`, 2·`substeps`, …, `levels`·`substeps` substeps (the harmonic
+/// sequence), each from the same state. The step is first-order in the substep length h, so the
+/// extrapolation cancels the h, h², … error terms in turn; `levels = 1` is
+/// the plain step. No equation is written here: every run is the model
+/// crate's own step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Integrator {
+    /// Substeps of the coarsest run.
+    pub substeps: u32,
+    /// How many runs, the r-th (from 1) with r·`substeps` substeps (at least 1).
+    pub levels: u32,
+    /// How the force varies over a step between its two samples.
+    pub force: ForceHold,
+}
+
+/// How the force varies over a step between the samples at its ends.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ForceHold {
+    /// Held at the mean of the two samples (the trapezoid rule's impulse).
+    Mean,
+    /// The straight line between the two samples (first-order hold).
+    Linear,
+    /// The Catmull–Rom cubic through the two samples, with tangents from
+    /// the samples either side (the line at a trajectory's ends).
+    #[default]
+    Cubic,
+}
+
+impl Integrator {
+    /// The default integrator at `substeps` coarsest substeps.
+    pub fn new(substeps: u32, levels: u32) -> Result<Self, LearnError> {
+        if substeps == 0 || levels == 0 || levels > 6 {
+            return Err(LearnError::Settings(format!(
+                "integrator: need substeps ≥ 1 and 1 ≤ levels ≤ 6, got {substeps} substeps, {levels} levels"
+            )));
+        }
+        Ok(Integrator {
+            substeps,
+            levels,
+            force: ForceHold::default(),
+        })
+    }
+
+    /// The weights of the runs (coarsest first): run r has (r + 1)·S
+    /// substeps, h_r = δt/((r + 1) S), and w_r is the Lagrange weight that
+    /// extrapolates a polynomial in h through the runs to h = 0,
+    /// w_r = Π_{q≠r} n_r/(n_r − n_q) with n = r + 1. They sum to 1 and cancel
+    /// the h, …, h^(L−1) error terms of the first-order step.
+    pub fn weights(&self) -> Vec<f64> {
+        let n = self.levels as usize;
+        (0..n)
+            .map(|r| {
+                let nr = (r + 1) as f64;
+                (0..n).filter(|&q| q != r).map(|q| nr / (nr - (q + 1) as f64)).product()
+            })
+            .collect()
+    }
+
+    /// Model substep passes per step (the cost): S · L(L + 1)/2.
+    pub fn cost(&self) -> u32 {
+        self.substeps * self.levels * (self.levels + 1) / 2
+    }
+
+    /// x_{i+1} from x_i on any scalar type, given the run weights
+    /// ([`Integrator::weights`]) and the coarsest run's step `cfg` (its
+    /// substeps are the coarsest run's, not `self.substeps`, so transitions
+    /// built with any substeps can be extrapolated).
+    #[allow(clippy::too_many_arguments)]
+    pub fn extrapolate<M, T, const NX: usize, const NP: usize>(
+        weights: &[f64],
+        x: &SVector<T, NX>,
+        u: &Vec2<T>,
+        profile: Option<&[Vec2<f64>; 4]>,
+        leg: &Vec2<f64>,
+        p: &M::Params<T>,
+        cfg: &StepConfig,
+    ) -> Result<SVector<T, NX>, caster_model::ModelError>
+    where
+        M: Dynamics<NX, NP>,
+        T: Scalar,
+    {
+        // One run at `substeps` substeps: the model's own step under the
+        // held force `u`, or its substeps in sequence, each under the force
+        // profile c0 + c1 t + c2 t² + c3 t³ at the substep's midpoint t.
+        let run = |substeps: u32| -> Result<SVector<T, NX>, caster_model::ModelError> {
+            let run = StepConfig::new(cfg.dt(), substeps)?;
+            Ok(match profile {
+                None => M::step(x, u, leg, p, &run),
+                Some(c) => {
+                    let mut state = *x;
+                    for k in 0..substeps {
+                        let t = (f64::from(k) + 0.5) / f64::from(substeps);
+                        let f = c[0] + (c[1] + (c[2] + c[3] * t) * t) * t;
+                        state = M::substep(&state, &f.map(T::from), leg, p, run.h());
+                    }
+                    state
+                }
+            })
+        };
+        if weights.len() <= 1 {
+            return run(cfg.substeps());
+        }
+        let mut out = SVector::<T, NX>::from_element(T::from(0.0));
+        for (level, w) in weights.iter().enumerate() {
+            let f = run(cfg.substeps() * (level as u32 + 1))?;
+            let w = T::from(*w);
+            for k in 0..NX {
+                out[k] += f[k] * w;
+            }
+        }
+        Ok(out)
+    }
+}
 
 /// A differentiable log density over an unconstrained vector, as a sampler sees it.
 pub trait LogDensity: Sync {
@@ -160,10 +280,18 @@ pub struct Transition<const NX: usize> {
     pub next: SVector<f64, NX>,
     /// The force over the step, world frame [N] ([`interval_force`]).
     pub force: Vec2<f64>,
+    /// The force over the step as a line, c0 + c1 t for t ∈ [0, 1] from this
+    /// sample to the next ([`ForceHold::Linear`]; c2 = c3 = 0) [N].
+    pub linear: [Vec2<f64>; 4],
+    /// The force over the step as the Catmull–Rom cubic c0 + c1 t + c2 t² + c3 t³ ([`ForceHold::Cubic`]) [N].
+    pub cubic: [Vec2<f64>; 4],
     /// The grasped leg in the object frame [m].
     pub leg: Vec2<f64>,
     /// The step δt_i = t_{i+1} − t_i with the learner's substeps.
     pub cfg: StepConfig,
+    /// Whether this is its trajectory's first transition (where a carried
+    /// velocity, [`Velocity::Innovation`], starts from the measured one).
+    pub first: bool,
 }
 
 /// The force held over the step from sample `i` to `i + 1`: the mean of the
@@ -173,6 +301,25 @@ pub struct Transition<const NX: usize> {
 pub fn interval_force(traj: &Trajectory, i: usize) -> Vec2<f64> {
     let (a, b) = (traj.force[i], traj.force[i + 1]);
     Vec2::new(0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]))
+}
+
+/// The force over the step from sample `i` to `i + 1` as polynomial
+/// coefficients in t ∈ [0, 1]: the line between the samples, or the
+/// Catmull–Rom cubic whose tangents are the central differences of the
+/// samples either side (one-sided at a trajectory's ends).
+pub fn force_profile(traj: &Trajectory, i: usize, cubic: bool) -> [Vec2<f64>; 4] {
+    let f = |j: usize| Vec2::new(traj.force[j][0], traj.force[j][1]);
+    let (a, b) = (f(i), f(i + 1));
+    if !cubic {
+        return [a, b - a, Vec2::zeros(), Vec2::zeros()];
+    }
+    let m0 = if i > 0 { (b - f(i - 1)) * 0.5 } else { b - a };
+    let m1 = if i + 2 < traj.len() {
+        (f(i + 2) - a) * 0.5
+    } else {
+        b - a
+    };
+    [a, m0, (b - a) * 3.0 - m0 * 2.0 - m1, (a - b) * 2.0 + m0 + m1]
 }
 
 /// The transitions of trajectories for a state of dimension `NX` (3: pose;
@@ -195,8 +342,11 @@ pub fn transitions<const NX: usize>(
                 x: traj.state::<NX>(i),
                 next: traj.state::<NX>(i + 1),
                 force: interval_force(traj, i),
+                linear: force_profile(traj, i, false),
+                cubic: force_profile(traj, i, true),
                 leg,
                 cfg: StepConfig::new(traj.t[i + 1] - traj.t[i], substeps)?,
+                first: i == range.start,
             });
         }
     }
@@ -214,7 +364,31 @@ pub struct NoiseModel {
     pub group: Vec<usize>,
 }
 
+/// Where each step of an inertial model starts its velocity from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Velocity {
+    /// The central difference of the measured poses at every sample; all
+    /// six state components enter the likelihood (the first design).
+    Measured,
+    /// The prediction-error (innovations) form: a trajectory's first step
+    /// starts from the central-difference velocity, every later one from the
+    /// previous step's predicted velocity corrected by learned gains times
+    /// the pose innovation; only the pose enters the likelihood.
+    #[default]
+    Innovation,
+}
+
 impl NoiseModel {
+    /// The pose components alone (σ_pos for x and y, σ_θ), for an inertial
+    /// state whose velocity is carried by the model rather than measured.
+    pub fn pose_only() -> Self {
+        NoiseModel {
+            names: vec!["sigma_pos", "sigma_theta"],
+            scales: vec![0.05, 0.1],
+            group: vec![0, 0, 1],
+        }
+    }
+
     /// Four scales for the inertial 6-state (σ_pos for x and y, σ_θ, σ_vel
     /// for ẋ and ẏ, σ_ω); two for the pose-only 3-state (σ_pos, σ_θ).
     pub fn for_state(nx: usize) -> Self {
@@ -244,6 +418,12 @@ pub struct Posterior<M, const NX: usize, const NP: usize> {
     bounds: [Interval; NP],
     noise: NoiseModel,
     initial_sigma: Vec<f64>,
+    /// Richardson run weights, coarsest first ([`Integrator::weights`]); one run is the plain step.
+    weights: Vec<f64>,
+    /// How the force varies over each step ([`Integrator::force`]).
+    force: ForceHold,
+    /// Where each step's starting velocity comes from ([`Posterior::with_velocity`]).
+    velocity: Velocity,
     _model: PhantomData<M>,
 }
 
@@ -265,17 +445,119 @@ impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> Posterior<M, NX, NP>
             bounds,
             initial_sigma: noise.scales.clone(),
             noise,
+            weights: vec![1.0],
+            force: ForceHold::Mean,
+            velocity: Velocity::Measured,
             _model: PhantomData,
         };
+        post.reset_initial_sigma();
+        Ok(post)
+    }
+
+    /// The same posterior with the transitions' steps extrapolated over
+    /// `levels` Richardson runs ([`Integrator`]; the transitions' substeps
+    /// are the coarsest run's).
+    pub fn with_levels(mut self, levels: u32) -> Result<Self, LearnError> {
+        let substeps = self.transitions.first().map_or(1, |t| t.cfg.substeps());
+        self.weights = Integrator::new(substeps, levels)?.weights();
+        self.reset_initial_sigma();
+        Ok(self)
+    }
+
+    /// The same posterior with the force over each step taken as `force`.
+    pub fn with_force(mut self, force: ForceHold) -> Self {
+        self.force = force;
+        self.reset_initial_sigma();
+        self
+    }
+
+    /// The same posterior with each step's starting velocity taken from
+    /// `velocity` ([`Velocity`]). Pose-only states have no velocity and keep
+    /// the measured-state likelihood whatever is asked.
+    pub fn with_velocity(mut self, velocity: Velocity) -> Self {
+        self.velocity = if NX == 6 { velocity } else { Velocity::Measured };
+        self.noise = match self.velocity {
+            Velocity::Innovation => NoiseModel::pose_only(),
+            Velocity::Measured => NoiseModel::for_state(NX),
+        };
+        self.reset_initial_sigma();
+        self
+    }
+
+    /// The learned innovation gains (k_vel for ẋ and ẏ, k_ω for θ̇), or none.
+    fn gains(&self) -> usize {
+        match self.velocity {
+            Velocity::Innovation => 2,
+            Velocity::Measured => 0,
+        }
+    }
+
+    /// The next state predicted for transition `tr` on scalar type `T`.
+    #[inline]
+    fn predict<T: Scalar>(
+        &self,
+        tr: &Transition<NX>,
+        x: &SVector<T, NX>,
+        u: &Vec2<T>,
+        p: &M::Params<T>,
+    ) -> Option<SVector<T, NX>> {
+        let profile = match self.force {
+            ForceHold::Mean => None,
+            ForceHold::Linear => Some(&tr.linear),
+            ForceHold::Cubic => Some(&tr.cubic),
+        };
+        Integrator::extrapolate::<M, T, NX, NP>(&self.weights, x, u, profile, &tr.leg, p, &tr.cfg).ok()
+    }
+
+    /// Steps through every transition in order on scalar type `T`, handing
+    /// each prediction to `visit`. With [`Velocity::Innovation`] a
+    /// trajectory's later steps start from the measured pose and the velocity
+    /// v̂ = v_pred + K e/δt carried from the step before, e the pose
+    /// innovation (measured − predicted, heading wrapped) and K = `gains`.
+    fn walk<T: Scalar>(
+        &self,
+        p: &M::Params<T>,
+        gains: &[T],
+        mut visit: impl FnMut(&Transition<NX>, &SVector<T, NX>),
+    ) -> Result<(), DensityError> {
+        let innovation = self.velocity == Velocity::Innovation && NX == 6 && gains.len() == 2;
+        let mut carried: Option<[T; 3]> = None;
+        for tr in &self.transitions {
+            let mut x = tr.x.map(T::from);
+            if let (true, false, Some(v)) = (innovation, tr.first, &carried) {
+                for c in 0..3 {
+                    x[3 + c] = v[c];
+                }
+            }
+            let out = self
+                .predict::<T>(tr, &x, &tr.force.map(T::from), p)
+                .ok_or(DensityError::NonFinite)?;
+            visit(tr, &out);
+            if innovation {
+                let inv_dt = 1.0 / tr.cfg.dt();
+                // e_k as a dual: value the (wrapped) residual, derivative −∂f_k.
+                let e = |k: usize| T::from(residual(k, tr.next[k], out[k].re()) + out[k].re()) - out[k];
+                carried = Some([
+                    out[3] + gains[0] * e(0) * inv_dt,
+                    out[4] + gains[0] * e(1) * inv_dt,
+                    out[5] + gains[1] * e(2) * inv_dt,
+                ]);
+            }
+        }
+        Ok(())
+    }
+
+    fn reset_initial_sigma(&mut self) {
+        let priors = self.priors;
         // Start the noise scales at the residual RMS of the prior means, so
         // the first trajectories are not spent shrinking σ by orders of magnitude.
         let means = M::Params::<f64>::from_array(priors.map(|p| p.mean));
-        let ss = post.sum_squares(&means);
-        let counts = post.group_counts();
-        post.initial_sigma = ss
+        let ss = self.sum_squares(&means);
+        let counts = self.group_counts();
+        self.initial_sigma = ss
             .iter()
             .zip(&counts)
-            .zip(&post.noise.scales)
+            .zip(&self.noise.scales)
             .map(|((s, n), scale)| {
                 let rms = (s / *n as f64).sqrt();
                 if rms.is_finite() && rms > 0.0 {
@@ -285,7 +567,6 @@ impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> Posterior<M, NX, NP>
                 }
             })
             .collect();
-        Ok(post)
     }
 
     /// The transitions it was built from.
@@ -302,68 +583,90 @@ impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> Posterior<M, NX, NP>
         counts
     }
 
-    /// Σ r² per noise group at parameters `p` (plain f64 steps).
+    /// Σ r² per noise group at parameters `p` (plain f64 steps; innovation
+    /// gains, if any, at ½).
     pub fn sum_squares(&self, p: &M::Params<f64>) -> Vec<f64> {
         let mut ss = vec![0.0; self.noise.names.len()];
-        for tr in &self.transitions {
-            let f = M::step(&tr.x, &tr.force, &tr.leg, p, &tr.cfg);
-            for k in 0..NX {
+        let gains = vec![0.5; self.gains()];
+        let group = &self.noise.group;
+        let walked = self.walk::<f64>(p, &gains, |tr, f| {
+            for k in 0..group.len() {
                 let r = residual(k, tr.next[k], f[k]);
-                ss[self.noise.group[k]] += r * r;
+                ss[group[k]] += r * r;
             }
+        });
+        if walked.is_err() {
+            return vec![f64::NAN; ss.len()];
         }
         ss
     }
 
-    fn split(&self, z: &[f64]) -> ([f64; NP], Vec<f64>) {
+    /// Φ, the innovation gains and the noise scales at `z`.
+    fn split(&self, z: &[f64]) -> ([f64; NP], Vec<f64>, Vec<f64>) {
         let phi = std::array::from_fn(|j| self.bounds[j].forward(z[j]));
-        let sigma = z[NP..].iter().map(|w| w.exp()).collect();
-        (phi, sigma)
+        let ng = self.gains();
+        let gains = z[NP..NP + ng].iter().map(|&w| GAIN.forward(w)).collect();
+        let sigma = z[NP + ng..].iter().map(|w| w.exp()).collect();
+        (phi, gains, sigma)
     }
 
     /// [`LogDensity::log_density`] with ∂f/∂Φ from num-dual's `DualSVec64`:
     /// the original implementation, kept as the reference the faster
     /// [`GradDual`] path is tested and benchmarked against.
     pub fn log_density_reference(&self, z: &[f64], grad: &mut [f64]) -> Result<f64, DensityError> {
-        self.log_density_with::<DualSVec64<NP>>(z, grad)
+        match (self.gains(), NP) {
+            (0, _) => self.log_density_with::<DualSVec64<NP>, NP>(z, grad),
+            (_, 6) => self.log_density_with::<DualSVec64<8>, 8>(z, grad),
+            (_, 7) => self.log_density_with::<DualSVec64<9>, 9>(z, grad),
+            (_, 11) => self.log_density_with::<DualSVec64<13>, 13>(z, grad),
+            _ => self.log_density_with::<DualSVec64<16>, 16>(z, grad),
+        }
     }
 
-    /// The log density and its gradient, with ∂f/∂Φ from the dual type `D`.
-    fn log_density_with<D: ParamDual<NP>>(&self, z: &[f64], grad: &mut [f64]) -> Result<f64, DensityError> {
+    /// The log density and its gradient, with ∂f/∂(Φ, K) from the dual type
+    /// `D` of `NL` ≥ NP + gains lanes (Φ in lanes 0..NP, the gains after).
+    fn log_density_with<D: ParamDual<NL>, const NL: usize>(
+        &self,
+        z: &[f64],
+        grad: &mut [f64],
+    ) -> Result<f64, DensityError> {
         let dim = LogDensity::dim(self);
-        if z.len() != dim || grad.len() != dim {
+        let ngain = self.gains();
+        if z.len() != dim || grad.len() != dim || NL < NP + ngain {
             return Err(DensityError::Dimension {
                 got: z.len().min(grad.len()),
                 expected: dim,
             });
         }
-        let (phi, sigma) = self.split(z);
+        let (phi, gains, sigma) = self.split(z);
         let ng = sigma.len();
         let inv_var: Vec<f64> = sigma.iter().map(|s| 1.0 / (s * s)).collect();
 
-        // Likelihood: Σ_i Σ_k −r²/(2σ_k²) − log σ_k, with ∂/∂Φ from one
-        // forward-mode pass over Φ per transition.
+        // Likelihood: Σ_i Σ_k −r²/(2σ_k²) − log σ_k, with ∂/∂(Φ, K) from one
+        // forward-mode pass per transition.
         let seeded = M::Params::<D>::from_array(std::array::from_fn(|j| D::seed(phi[j], j)));
+        let gains_d: Vec<D> = gains.iter().enumerate().map(|(j, &k)| D::seed(k, NP + j)).collect();
         let mut ss = vec![0.0; ng];
-        let mut g_phi = [0.0; NP];
-        for tr in &self.transitions {
-            let out = M::step(&tr.x.map(D::from), &tr.force.map(D::from), &tr.leg, &seeded, &tr.cfg);
-            for k in 0..NX {
-                let g = self.noise.group[k];
+        let mut g_lanes = [0.0; NL];
+        let group = &self.noise.group;
+        self.walk::<D>(&seeded, &gains_d, |tr, out| {
+            for k in 0..group.len() {
+                let g = group[k];
                 let r = residual(k, tr.next[k], out[k].value());
                 ss[g] += r * r;
                 // ∂(−r²/2σ²)/∂Φ = (r/σ²) ∂f/∂Φ.
                 let w = r * inv_var[g];
                 let eps = out[k].lanes();
-                for j in 0..NP {
-                    g_phi[j] += w * eps[j];
+                for j in 0..NL {
+                    g_lanes[j] += w * eps[j];
                 }
             }
-        }
+        })?;
         let counts = self.group_counts();
+        let off = NP + ngain;
         let mut lp = 0.0;
         for g in 0..ng {
-            lp += -0.5 * ss[g] * inv_var[g] - counts[g] as f64 * z[NP + g];
+            lp += -0.5 * ss[g] * inv_var[g] - counts[g] as f64 * z[off + g];
         }
 
         // Truncated-normal priors (the truncation constant does not depend on
@@ -374,14 +677,20 @@ impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> Posterior<M, NX, NP>
             lp += -0.5 * d * d / (p.sd * p.sd);
             let (dtheta, log_j, dlog_j) = self.bounds[j].jacobian(z[j]);
             lp += log_j;
-            grad[j] = (g_phi[j] - d / (p.sd * p.sd)) * dtheta + dlog_j;
+            grad[j] = (g_lanes[j] - d / (p.sd * p.sd)) * dtheta + dlog_j;
+        }
+        // Innovation gains: uniform on (0, 1), log-odds transformed.
+        for j in 0..ngain {
+            let (dk, log_j, dlog_j) = GAIN.jacobian(z[NP + j]);
+            lp += log_j;
+            grad[NP + j] = g_lanes[NP + j] * dk + dlog_j;
         }
         // Noise: half-normal priors on σ = e^w, with log-Jacobian w.
         for g in 0..ng {
             let s2 = sigma[g] * sigma[g];
             let scale2 = self.noise.scales[g] * self.noise.scales[g];
-            lp += -0.5 * s2 / scale2 + z[NP + g];
-            grad[NP + g] = -(counts[g] as f64) + ss[g] * inv_var[g] - s2 / scale2 + 1.0;
+            lp += -0.5 * s2 / scale2 + z[off + g];
+            grad[off + g] = -(counts[g] as f64) + ss[g] * inv_var[g] - s2 / scale2 + 1.0;
         }
         if lp.is_finite() && grad.iter().all(|g| g.is_finite()) {
             Ok(lp)
@@ -391,6 +700,12 @@ impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> Posterior<M, NX, NP>
     }
 }
 
+/// The innovation gains' range: K ∈ (0, 1), uniform prior.
+const GAIN: Interval = Interval { lower: 0.0, upper: 1.0 };
+
+/// Names of the innovation gains, in the unconstrained vector's order.
+pub const GAIN_NAMES: [&str; 2] = ["k_vel", "k_omega"];
+
 /// The residual of state component `k`; headings are compared modulo 2π.
 fn residual(k: usize, measured: f64, predicted: f64) -> f64 {
     let r = measured - predicted;
@@ -399,24 +714,32 @@ fn residual(k: usize, measured: f64, predicted: f64) -> f64 {
 
 impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> LogDensity for Posterior<M, NX, NP> {
     fn dim(&self) -> usize {
-        NP + self.noise.names.len()
+        NP + self.gains() + self.noise.names.len()
     }
 
     fn names(&self) -> Vec<String> {
         M::Params::<f64>::NAMES
             .iter()
+            .chain(&GAIN_NAMES[..self.gains()])
             .chain(&self.noise.names)
             .map(|s| s.to_string())
             .collect()
     }
 
     fn log_density(&self, z: &[f64], grad: &mut [f64]) -> Result<f64, DensityError> {
-        self.log_density_with::<GradDual<NP>>(z, grad)
+        // The lane count is a compile-time constant: Φ alone, or Φ and the two gains.
+        match (self.gains(), NP) {
+            (0, _) => self.log_density_with::<GradDual<NP>, NP>(z, grad),
+            (_, 6) => self.log_density_with::<GradDual<8>, 8>(z, grad),
+            (_, 7) => self.log_density_with::<GradDual<9>, 9>(z, grad),
+            (_, 11) => self.log_density_with::<GradDual<13>, 13>(z, grad),
+            _ => self.log_density_with::<GradDual<16>, 16>(z, grad),
+        }
     }
 
     fn constrain(&self, z: &[f64]) -> Vec<f64> {
-        let (phi, sigma) = self.split(z);
-        phi.into_iter().chain(sigma).collect()
+        let (phi, gains, sigma) = self.split(z);
+        phi.into_iter().chain(gains).chain(sigma).collect()
     }
 
     fn initial_point(&self) -> Vec<f64> {
@@ -429,18 +752,41 @@ impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> LogDensity for Poste
                 b.inverse(self.priors[j].mean.clamp(b.lower + margin, b.upper - margin))
             })
             .collect();
+        // Gains start at ½.
+        z.extend(std::iter::repeat_n(0.0, self.gains()));
         z.extend(self.initial_sigma.iter().map(|s| s.ln()));
         z
     }
 }
 
-/// A learner model family's posterior for an object, boxed over the model.
+/// A learner model family's posterior for an object, boxed over the model,
+/// with the default integrator at `substeps` coarsest substeps
+/// ([`DEFAULT_LEVELS`] Richardson runs).
 pub fn posterior(
     kind: ModelKind,
     spec: &ObjectSpec,
     trajectories: &[Trajectory],
     substeps: u32,
 ) -> Result<Box<dyn LogDensity>, LearnError> {
+    posterior_with(
+        kind,
+        spec,
+        trajectories,
+        Integrator::new(substeps, DEFAULT_LEVELS)?,
+        Velocity::default(),
+    )
+}
+
+/// [`posterior`] with an explicit integrator.
+pub fn posterior_with(
+    kind: ModelKind,
+    spec: &ObjectSpec,
+    trajectories: &[Trajectory],
+    integrator: Integrator,
+    velocity: Velocity,
+) -> Result<Box<dyn LogDensity>, LearnError> {
+    let substeps = integrator.substeps;
+    let levels = integrator.levels;
     let legs: Vec<Vec2<f64>> = spec
         .legs
         .iter()
@@ -455,24 +801,36 @@ pub fn posterior(
             if tr.is_empty() {
                 return Err(none(0));
             }
-            Box::new(Posterior::<PointMassWheel, 6, 7>::new(
-                tr,
-                spec.priors.point_mass_wheel()?,
-            )?)
+            Box::new(
+                Posterior::<PointMassWheel, 6, 7>::new(tr, spec.priors.point_mass_wheel()?)?
+                    .with_levels(levels)?
+                    .with_force(integrator.force)
+                    .with_velocity(velocity),
+            )
         }
         ModelKind::TwoWheel => {
             let tr = transitions::<6>(trajectories, &legs, substeps)?;
             if tr.is_empty() {
                 return Err(none(0));
             }
-            Box::new(Posterior::<TwoWheel, 6, 11>::new(tr, spec.priors.two_wheel()?)?)
+            Box::new(
+                Posterior::<TwoWheel, 6, 11>::new(tr, spec.priors.two_wheel()?)?
+                    .with_levels(levels)?
+                    .with_force(integrator.force)
+                    .with_velocity(velocity),
+            )
         }
         ModelKind::FrictionOnly => {
             let tr = transitions::<3>(trajectories, &legs, substeps)?;
             if tr.is_empty() {
                 return Err(none(0));
             }
-            Box::new(Posterior::<FrictionOnly, 3, 6>::new(tr, spec.priors.friction_only()?)?)
+            Box::new(
+                Posterior::<FrictionOnly, 3, 6>::new(tr, spec.priors.friction_only()?)?
+                    .with_levels(levels)?
+                    .with_force(integrator.force)
+                    .with_velocity(velocity),
+            )
         }
     })
 }

@@ -2,6 +2,7 @@
 //! feedback and with the state reset to the measured one every few seconds, and the final displacement error.
 
 use crate::data::Trajectory;
+use crate::density::{DEFAULT_LEVELS, Integrator};
 use crate::error::LearnError;
 use caster_model::{
     Dynamics, FrictionOnly, FrictionOnlyParams, ModelKind, ParamSet, PointMassWheel, PointMassWheelParams, StepConfig,
@@ -56,6 +57,8 @@ fn roll<M: Dynamics<NX, NP>, const NX: usize, const NP: usize>(
     // Every model is evaluated over the same samples, 1..=n−2, where the
     // inertial models have a central-difference velocity.
     let (first, last) = (1, traj.len() - 2);
+    // The learner's own integrator: the same Richardson runs and force over the step.
+    let weights = Integrator::new(substeps, DEFAULT_LEVELS)?.weights();
     let mut out = Rollout {
         t: Vec::new(),
         actual: Vec::new(),
@@ -84,9 +87,10 @@ fn roll<M: Dynamics<NX, NP>, const NX: usize, const NP: usize>(
             reason: format!("leg {} is not a leg of this object", traj.leg[i]),
         })?;
         let u = crate::density::interval_force(traj, i);
+        let profile = crate::density::force_profile(traj, i, true);
         let cfg = StepConfig::new(traj.t[i + 1] - traj.t[i], substeps)?;
-        open = M::step(&open, &u, &leg, p, &cfg);
-        fb = M::step(&fb, &u, &leg, p, &cfg);
+        open = Integrator::extrapolate::<M, f64, NX, NP>(&weights, &open, &u, Some(&profile), &leg, p, &cfg)?;
+        fb = Integrator::extrapolate::<M, f64, NX, NP>(&weights, &fb, &u, Some(&profile), &leg, p, &cfg)?;
     }
     Ok(out)
 }
@@ -95,6 +99,8 @@ fn roll<M: Dynamics<NX, NP>, const NX: usize, const NP: usize>(
 /// in the flat order; extra entries such as noise scales are ignored) from
 /// the measured state at sample 1, driven by the measured forces, without
 /// feedback and with a reset to the measured state every `period` seconds.
+/// Each step is the learner's: [`DEFAULT_LEVELS`] Richardson runs from
+/// `substeps` substeps, under the Catmull–Rom force between the samples.
 pub fn predict(
     kind: ModelKind,
     params: &[f64],

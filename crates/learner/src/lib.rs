@@ -19,14 +19,15 @@ pub mod sampler;
 
 pub use data::{COLUMNS, Trajectory, parse_trajectory};
 pub use density::{
-    DEFAULT_SUBSTEPS, DensityError, Interval, LogDensity, NoiseModel, ParamDual, Posterior, Transition,
-    param_jacobian_with, posterior, transitions,
+    DEFAULT_LEVELS, DEFAULT_SUBSTEPS, DensityError, ForceHold, GAIN_NAMES, Integrator, Interval, LogDensity,
+    NoiseModel, ParamDual, Posterior, Transition, Velocity, force_profile, param_jacobian_with, posterior,
+    posterior_with, transitions,
 };
 pub use diagnostics::{Summary, ebfmi, ess_bulk, ess_tail, hdi, mcse_mean, rhat, summarize};
 pub use dual::GradDual;
 pub use error::LearnError;
 pub use evaluate::{Prediction, Rollout, evaluate, predict};
-pub use sampler::{ChainDraws, SamplerConfig, Samples, sample};
+pub use sampler::{ChainDraws, MassMatrix, SamplerConfig, Samples, sample};
 
 /// The command-line name of a model family: `point-mass`, `two-wheel`, `friction-only`.
 pub fn model_cli_name(kind: caster_model::ModelKind) -> &'static str {

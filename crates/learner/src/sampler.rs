@@ -4,7 +4,10 @@ use crate::density::{DensityError, LogDensity};
 use crate::error::LearnError;
 use nuts_rs::rand::SeedableRng;
 use nuts_rs::rand::rngs::ChaCha8Rng;
-use nuts_rs::{Chain, CpuLogpFunc, CpuMath, CpuMathError, DiagNutsSettings, HasDims, LogpError, Settings};
+use nuts_rs::{
+    Chain, CpuLogpFunc, CpuMath, CpuMathError, DiagNutsSettings, HasDims, LogpError, LowRankNutsSettings, Math,
+    Settings,
+};
 use std::collections::HashMap;
 
 /// How to sample.
@@ -22,6 +25,21 @@ pub struct SamplerConfig {
     pub max_depth: u64,
     /// Threads to run chains on (at least 1); the draws do not depend on it.
     pub threads: usize,
+    /// The mass matrix adapted in warm-up.
+    pub mass_matrix: MassMatrix,
+    /// The mean acceptance statistic the step size is adapted to (dual averaging).
+    pub target_accept: f64,
+}
+
+/// The mass matrix NUTS adapts in warm-up (nuts-rs's two Euclidean adaptations).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum MassMatrix {
+    /// Diagonal, from the draws' and gradients' variances (nuts-rs `DiagNutsSettings`).
+    #[default]
+    Diagonal,
+    /// Diagonal plus a low-rank correction from the draws' and gradients'
+    /// covariance (nuts-rs `LowRankNutsSettings`, nutpie's `low_rank_modified_mass_matrix`).
+    LowRank,
 }
 
 impl Default for SamplerConfig {
@@ -34,6 +52,8 @@ impl Default for SamplerConfig {
             seed: 2026,
             max_depth: 10,
             threads: 2,
+            mass_matrix: MassMatrix::Diagonal,
+            target_accept: 0.65,
         }
     }
 }
@@ -55,6 +75,8 @@ pub struct ChainDraws {
     pub step_size: f64,
     /// Divergences during warm-up (not counted in `diverging`).
     pub tune_divergences: usize,
+    /// Leapfrog steps during warm-up (not counted in `steps`).
+    pub tune_steps: u64,
 }
 
 /// All chains' draws of one run.
@@ -160,15 +182,6 @@ fn chain_seed(seed: u64, chain: usize) -> u64 {
 }
 
 fn run_chain(density: &dyn LogDensity, cfg: &SamplerConfig, chain: usize) -> Result<ChainDraws, LearnError> {
-    let mut settings = DiagNutsSettings {
-        num_tune: cfg.tune as u64,
-        num_draws: cfg.draws as u64,
-        maxdepth: cfg.max_depth,
-        num_chains: cfg.chains,
-        seed: cfg.seed,
-        ..DiagNutsSettings::default()
-    };
-    settings.store_divergences = false;
     let mut rng = ChaCha8Rng::seed_from_u64(chain_seed(cfg.seed, chain));
 
     // Jitter the start uniformly by ±0.5 in the unconstrained space, as
@@ -187,11 +200,54 @@ fn run_chain(density: &dyn LogDensity, cfg: &SamplerConfig, chain: usize) -> Res
     }
 
     let math = CpuMath::new(Func { density });
-    let mut sampler = settings
-        .new_chain(chain as u64, math, &mut rng)
-        .map_err(|e| LearnError::Settings(e.to_string()))?;
+    match cfg.mass_matrix {
+        MassMatrix::Diagonal => {
+            let mut settings = DiagNutsSettings {
+                num_tune: cfg.tune as u64,
+                num_draws: cfg.draws as u64,
+                maxdepth: cfg.max_depth,
+                num_chains: cfg.chains,
+                seed: cfg.seed,
+                ..DiagNutsSettings::default()
+            };
+            settings.store_divergences = false;
+            settings.adapt_options.step_size_settings.target_accept = cfg.target_accept;
+            let sampler = settings
+                .new_chain(chain as u64, math, &mut rng)
+                .map_err(|e| LearnError::Settings(e.to_string()))?;
+            draw_chain(density, cfg, chain, sampler, &start, |s| (s.point.energy, s.depth))
+        }
+        MassMatrix::LowRank => {
+            let mut settings = LowRankNutsSettings {
+                num_tune: cfg.tune as u64,
+                num_draws: cfg.draws as u64,
+                maxdepth: cfg.max_depth,
+                num_chains: cfg.chains,
+                seed: cfg.seed,
+                ..LowRankNutsSettings::default()
+            };
+            settings.store_divergences = false;
+            settings.adapt_options.step_size_settings.target_accept = cfg.target_accept;
+            let sampler = settings
+                .new_chain(chain as u64, math, &mut rng)
+                .map_err(|e| LearnError::Settings(e.to_string()))?;
+            draw_chain(density, cfg, chain, sampler, &start, |s| (s.point.energy, s.depth))
+        }
+    }
+}
+
+/// Runs one chain from `start` through warm-up and draws; `read` takes the
+/// Hamiltonian energy and the tree depth from the chain type's statistics.
+fn draw_chain<M: Math, C: Chain<M>>(
+    density: &dyn LogDensity,
+    cfg: &SamplerConfig,
+    chain: usize,
+    mut sampler: C,
+    start: &[f64],
+    read: impl Fn(&C::Stats) -> (f64, u64),
+) -> Result<ChainDraws, LearnError> {
     sampler
-        .set_position(&start)
+        .set_position(start)
         .map_err(|_| LearnError::NonFiniteInit { chain, value: f64::NAN })?;
 
     let mut out = ChainDraws {
@@ -202,6 +258,7 @@ fn run_chain(density: &dyn LogDensity, cfg: &SamplerConfig, chain: usize) -> Res
         steps: Vec::with_capacity(cfg.draws),
         step_size: f64::NAN,
         tune_divergences: 0,
+        tune_steps: 0,
     };
     for _ in 0..cfg.tune + cfg.draws {
         let (position, _, stats, progress) = sampler.expanded_draw().map_err(|e| LearnError::AllChainsFailed {
@@ -210,11 +267,13 @@ fn run_chain(density: &dyn LogDensity, cfg: &SamplerConfig, chain: usize) -> Res
         })?;
         if progress.tuning {
             out.tune_divergences += usize::from(progress.diverging);
+            out.tune_steps += progress.num_steps;
             continue;
         }
         out.draws.push(density.constrain(&position));
-        out.energy.push(stats.point.energy);
-        out.depth.push(stats.depth);
+        let (energy, depth) = read(&stats);
+        out.energy.push(energy);
+        out.depth.push(depth);
         out.diverging.push(progress.diverging);
         out.steps.push(progress.num_steps);
         out.step_size = progress.step_size;

@@ -2,7 +2,10 @@
 //! `caster_model::param_jacobian`, and for the whole log density against `Posterior::log_density_reference`, at random
 //! parameters for every model.
 
-use caster_learner::{GradDual, LogDensity, Posterior, Trajectory, param_jacobian_with, parse_trajectory, transitions};
+use caster_learner::{
+    DEFAULT_LEVELS, ForceHold, GradDual, LogDensity, Posterior, Trajectory, Velocity, param_jacobian_with,
+    parse_trajectory, transitions,
+};
 use caster_model::{
     Dynamics, FrictionOnly, ObjectSpec, ParamSet, PointMassWheel, Prior, TwoWheel, Vec2, param_jacobian,
 };
@@ -76,8 +79,26 @@ fn check_model<M: Dynamics<NX, NP>, const NX: usize, const NP: usize>(name: &str
         }
     }
 
-    // The whole log density and gradient, at random points of the sampling space.
-    let post = Posterior::<M, NX, NP>::new(tr, priors).unwrap();
+    // The whole log density and gradient, at random points of the sampling
+    // space: the plain one-step likelihood (measured state, force held at the
+    // mean, one run) and the default one (innovation gains, cubic force,
+    // Richardson runs), which carries two more lanes.
+    let plain = Posterior::<M, NX, NP>::new(tr, priors).unwrap();
+    let default = plain
+        .clone()
+        .with_levels(DEFAULT_LEVELS)
+        .unwrap()
+        .with_force(ForceHold::default())
+        .with_velocity(Velocity::default());
+    check_density(name, &plain, &mut rng);
+    check_density(&format!("{name} (default likelihood)"), &default, &mut rng);
+}
+
+fn check_density<M: Dynamics<NX, NP>, const NX: usize, const NP: usize>(
+    name: &str,
+    post: &Posterior<M, NX, NP>,
+    rng: &mut ChaCha8Rng,
+) {
     let z0 = post.initial_point();
     for draw in 0..20 {
         let z: Vec<f64> = z0.iter().map(|v| v + rng.random_range(-1.5..1.5)).collect();

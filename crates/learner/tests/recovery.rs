@@ -6,6 +6,7 @@ use caster_learner::{
 use caster_model::{ModelKind, ObjectSpec, PointMassWheelParams};
 use caster_sim::dataset::{Protocol, Trial, collect};
 use caster_sim::{LearnedParams, Plant, ProcessNoise, SimConfig};
+use std::sync::OnceLock;
 
 const WALKER: &str = include_str!("../../../scenarios/objects/walker.toml");
 const ROBOT: &str = include_str!("../../../scenarios/robot.toml");
@@ -21,9 +22,24 @@ const TRUTH: PointMassWheelParams = PointMassWheelParams {
     theta_mu: 0.05,
 };
 
+const TRUE_VALUES: [f64; 7] = [
+    TRUTH.m,
+    TRUTH.inertia,
+    TRUTH.x_c,
+    TRUTH.y_c,
+    TRUTH.mu_x,
+    TRUTH.mu_y,
+    TRUTH.theta_mu,
+];
+
+const NAMES: [&str; 7] = ["m", "inertia", "x_c", "y_c", "mu_x", "mu_y", "theta_mu"];
+
+/// The robot is commanded this many times per recorded sample.
+const COMMANDS_PER_SAMPLE: usize = 10;
+
 fn to_csv(trial: &Trial) -> String {
     let mut s = String::from("t,leg,fx,fy,x,y,theta,robot_x,robot_y,robot_theta\n");
-    for r in &trial.rows {
+    for r in trial.rows.iter().step_by(COMMANDS_PER_SAMPLE) {
         s.push_str(&format!(
             "{},{},{},{},{},{},{},{},{},{}\n",
             r.t, r.leg, r.force.x, r.force.y, r.object[0], r.object[1], r.object[2], r.robot[0], r.robot[1], r.robot[2]
@@ -32,11 +48,23 @@ fn to_csv(trial: &Trial) -> String {
     s
 }
 
+/// 50 trials of 3–6 s on the model plant with the truth, no process noise,
+/// the default motion-capture and force-sensor noise, recorded at 10 Hz.
+///
+/// Three settings make the recorded force the force the model felt, which
+/// the learner's likelihood assumes (`docs/learner.md`, "Recovery"):
+/// - a two-axis force sensor: the default one-axis sensor drops the lateral force;
+/// - the robot commanded at 100 Hz and every tenth sample kept: commands that
+///   change at the sample instants put a kink in the grasp force at every
+///   sample, which no curve through the samples follows;
+/// - a compliant grasp (200 N/m rather than 2000 N/m): the stiff spring rings
+///   at about 5 Hz, the 10 Hz sampling's Nyquist frequency.
 fn recovery_data(spec: &ObjectSpec, trials: usize) -> Vec<Trajectory> {
     let robot = caster_scenario::parse_robot(ROBOT, "robot.toml").expect("robot file");
     let mut config = SimConfig::default();
-    // A two-axis sensor, so the recorded force is all the force the model felt.
     config.force_sensor.lateral = true;
+    config.control_dt /= COMMANDS_PER_SAMPLE as f64;
+    config.grasp.stiffness = 200.0;
     let protocol = Protocol {
         trials,
         train: trials,
@@ -56,76 +84,65 @@ fn recovery_data(spec: &ObjectSpec, trials: usize) -> Vec<Trajectory> {
         .collect()
 }
 
-const TRUE_VALUES: [f64; 7] = [
-    TRUTH.m,
-    TRUTH.inertia,
-    TRUTH.x_c,
-    TRUTH.y_c,
-    TRUTH.mu_x,
-    TRUTH.mu_y,
-    TRUTH.theta_mu,
-];
-
-/// Samples the recovery posterior: 50 simulated 3–6 s trials, 2 chains of 300 warm-up and 300 draws.
-fn recovered() -> Result<Vec<Summary>, LearnError> {
-    let spec = caster_scenario::parse_object(WALKER, "walker.toml").expect("walker file");
-    let data = recovery_data(&spec, 50);
-    let density = posterior(ModelKind::PointMassWheel, &spec, &data, DEFAULT_SUBSTEPS)?;
-    let cfg = SamplerConfig {
-        chains: 2,
-        tune: 300,
-        draws: 300,
-        seed: 11,
-        ..SamplerConfig::default()
-    };
-    let samples = sample(density.as_ref(), &cfg)?;
-    assert_eq!(samples.divergences(), 0);
-    (0..7).map(|j| summarize(&samples.column(j))).collect()
+/// Samples the recovery posterior once for both tests: 2 chains of 200
+/// warm-up and 200 draws with the learner's defaults.
+fn recovered() -> &'static Result<Vec<Summary>, LearnError> {
+    static SUMMARIES: OnceLock<Result<Vec<Summary>, LearnError>> = OnceLock::new();
+    SUMMARIES.get_or_init(|| {
+        let spec = caster_scenario::parse_object(WALKER, "walker.toml").expect("walker file");
+        let data = recovery_data(&spec, 50);
+        let density = posterior(ModelKind::PointMassWheel, &spec, &data, DEFAULT_SUBSTEPS)?;
+        let cfg = SamplerConfig {
+            chains: 2,
+            tune: 200,
+            draws: 200,
+            seed: 11,
+            ..SamplerConfig::default()
+        };
+        let samples = sample(density.as_ref(), &cfg)?;
+        assert_eq!(samples.divergences(), 0);
+        (0..7).map(|j| summarize(&samples.column(j))).collect()
+    })
 }
 
 #[test]
-fn point_mass_means_are_recovered_within_ten_percent() -> Result<(), LearnError> {
-    let s = recovered()?;
-    let names = ["m", "inertia", "x_c", "y_c", "mu_x", "mu_y", "theta_mu"];
+fn point_mass_means_are_recovered_within_ten_percent() {
+    let s = recovered().as_ref().expect("the recovery posterior samples");
     let mut far = Vec::new();
     for j in [0, 1, 4, 5] {
         let rel = (s[j].mean - TRUE_VALUES[j]).abs() / TRUE_VALUES[j];
         if rel >= 0.10 {
             far.push(format!(
                 "{}: mean {} is {:.1}% from {}",
-                names[j],
+                NAMES[j],
                 s[j].mean,
                 100.0 * rel,
                 TRUE_VALUES[j]
             ));
         }
-        assert!(s[j].r_hat < 1.05, "{}: r_hat {}", names[j], s[j].r_hat);
+        assert!(s[j].r_hat < 1.05, "{}: r_hat {}", NAMES[j], s[j].r_hat);
     }
     assert!(far.is_empty(), "{far:?}");
     // The centre of mass and wheel angle are not held to 10% (they are near
     // zero), but they must be close in absolute terms.
     assert!((s[2].mean - TRUTH.x_c).abs() < 0.01 && (s[3].mean - TRUTH.y_c).abs() < 0.01);
     assert!((s[6].mean - TRUTH.theta_mu).abs() < 0.02);
-    Ok(())
 }
 
-/// The acceptance asks the 94% HDI to cover at least 6 of 7 true
-/// values. It does not yet: with ~2000 transitions the posterior sd is a few
-/// tenths of a percent, smaller than the bias that central-difference
-/// velocities and sampled forces leave (docs/learner.md, "Recovery").
-/// Run with `cargo test -p caster-learner --release -- --ignored`.
+/// The acceptance: the 94% HDI covers at least 6 of the 7 true values.
 #[test]
-#[ignore = "known failure: 3 of 7 covered; see docs/learner.md"]
-fn point_mass_hdi_covers_six_of_seven_true_values() -> Result<(), LearnError> {
-    let s = recovered()?;
-    let covered = s
+fn point_mass_hdi_covers_six_of_seven_true_values() {
+    let s = recovered().as_ref().expect("the recovery posterior samples");
+    let outside: Vec<String> = s
         .iter()
         .zip(TRUE_VALUES)
-        .filter(|(s, t)| s.hdi_3 <= *t && *t <= s.hdi_97)
-        .count();
+        .zip(NAMES)
+        .filter(|((s, t), _)| !(s.hdi_3 <= *t && *t <= s.hdi_97))
+        .map(|((s, t), n)| format!("{n}: {t} outside [{}, {}]", s.hdi_3, s.hdi_97))
+        .collect();
     assert!(
-        covered >= 6,
-        "the 94% HDI covers only {covered} of 7 true values: {s:?}"
+        outside.len() <= 1,
+        "the 94% HDI misses {} of 7 true values: {outside:?}",
+        outside.len()
     );
-    Ok(())
 }

@@ -21,26 +21,26 @@ pub fn c<T: Scalar>(v: f64) -> T {
 }
 
 /// Rotates `v` by the angle whose sine and cosine are given.
-#[inline]
+#[inline(always)]
 pub fn rotate<T: Scalar>(sin: T, cos: T, v: Vec2<T>) -> Vec2<T> {
     Vec2::new(cos * v.x - sin * v.y, sin * v.x + cos * v.y)
 }
 
 /// Rotates `v` by minus the angle whose sine and cosine are given.
-#[inline]
+#[inline(always)]
 pub fn rotate_back<T: Scalar>(sin: T, cos: T, v: Vec2<T>) -> Vec2<T> {
     Vec2::new(cos * v.x + sin * v.y, -sin * v.x + cos * v.y)
 }
 
 /// `ω × a` for a planar angular velocity `ω` about +z, i.e. `J a` with `J` the
 /// rotation by +90°.
-#[inline]
+#[inline(always)]
 pub fn perp<T: Scalar>(a: Vec2<T>) -> Vec2<T> {
     Vec2::new(-a.y, a.x)
 }
 
 /// The planar cross product `a × b` (the z component).
-#[inline]
+#[inline(always)]
 pub fn cross<T: Scalar>(a: Vec2<T>, b: Vec2<T>) -> T {
     a.x * b.y - a.y * b.x
 }
