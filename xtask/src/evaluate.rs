@@ -24,6 +24,8 @@ pub struct EvalArgs {
     pub sampler: SamplerConfig,
     /// Substeps.
     pub substeps: u32,
+    /// Only these objects (every object folder when empty).
+    pub objects: Vec<String>,
 }
 
 #[allow(clippy::print_stdout)]
@@ -67,6 +69,9 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         .map(|e| e.file_name().to_string_lossy().into_owned())
         .collect();
     objects.sort();
+    if !args.objects.is_empty() {
+        objects.retain(|o| args.objects.contains(o));
+    }
     let out = args.results.join("models");
     fs::create_dir_all(&out)?;
     let mut rows = Vec::new();

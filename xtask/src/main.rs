@@ -5,6 +5,8 @@ mod evaluate;
 mod export;
 mod learn;
 mod plot;
+mod report;
+mod reproduce;
 mod scenarios;
 mod simulate;
 
@@ -21,6 +23,42 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Task {
+    /// The whole paper: learning, model comparison, simulation, physical-style
+    /// and contact-plant trials; writes REPORT.md, report.json, trials.jsonl and
+    /// figures/ under --out. Resumable: finished trials and cached posteriors
+    /// are kept and skipped.
+    Reproduce {
+        /// Output folder.
+        #[arg(long, default_value = "results")]
+        out: PathBuf,
+        /// Trials per cell (the paper: 50).
+        #[arg(long, default_value_t = 50)]
+        trials: usize,
+        /// At most 5 trials per cell and short chains (100 + 100 draws).
+        #[arg(long)]
+        quick: bool,
+        /// Run one phase only (the report is written from everything recorded).
+        #[arg(long, value_enum)]
+        only: Option<reproduce::Phase>,
+        /// Objects, comma-separated (default: all).
+        #[arg(long, value_delimiter = ',')]
+        objects: Vec<String>,
+        /// Tasks, comma-separated (default: all).
+        #[arg(long, value_delimiter = ',')]
+        tasks: Vec<u32>,
+        /// Worker threads for trials (default: all cores). Results do not depend on it.
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Base seed of the trials.
+        #[arg(long, default_value_t = 2026)]
+        seed: u64,
+        /// The scenario folder.
+        #[arg(long, default_value = "scenarios")]
+        scenarios: PathBuf,
+        /// The datasets folder.
+        #[arg(long, default_value = "datasets")]
+        datasets: PathBuf,
+    },
     /// Closed-loop trials of the controller in the simulator.
     Simulate {
         /// The object, by file name in scenarios/objects.
@@ -167,6 +205,29 @@ enum Task {
 fn main() -> anyhow::Result<()> {
     let cli = Cli::parse();
     match cli.task {
+        Task::Reproduce {
+            out,
+            trials,
+            quick,
+            only,
+            objects,
+            tasks,
+            jobs,
+            seed,
+            scenarios,
+            datasets,
+        } => reproduce::run(&reproduce::Options {
+            out: workspace_path(out),
+            trials,
+            quick,
+            only,
+            objects,
+            tasks,
+            jobs,
+            seed,
+            scenarios: workspace_path(scenarios),
+            datasets: workspace_path(datasets),
+        }),
         Task::Learn {
             object,
             model,
@@ -212,6 +273,7 @@ fn main() -> anyhow::Result<()> {
                 ..caster_learner::SamplerConfig::default()
             },
             substeps,
+            objects: Vec::new(),
         }),
         Task::Scenarios { dir } => scenarios::run(&workspace_path(dir)),
         Task::Simulate {

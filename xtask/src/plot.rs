@@ -229,3 +229,77 @@ pub fn trial(
     root.present()?;
     Ok(())
 }
+
+/// Several trials of one task over the room: each one's object path (its
+/// footprint at the start and end) and robot path, in its own colour.
+pub fn compare(
+    out: &Path,
+    room: &caster_scenario::Room,
+    spec: &caster_model::ObjectSpec,
+    goal: [f64; 3],
+    runs: &[(&str, &[Sample], bool)],
+    title: &str,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let w = room.walls;
+    let scale = 140.0;
+    let size = (
+        ((w.x_max - w.x_min) * scale) as u32 + 80,
+        ((w.y_max - w.y_min) * scale) as u32 + 80,
+    );
+    let root = SVGBackend::new(out, size).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!("{title}: object path (solid), robot path (thin), goal (green)"),
+            ("sans-serif", 15),
+        )
+        .margin(10)
+        .x_label_area_size(25)
+        .y_label_area_size(35)
+        .build_cartesian_2d(w.x_min..w.x_max, w.y_min..w.y_max)?;
+    chart.configure_mesh().disable_mesh().draw()?;
+    for o in &room.obstacles {
+        let pts: Vec<(f64, f64)> = o.polygon.iter().map(|p| (p[0], p[1])).collect();
+        chart.draw_series(std::iter::once(Polygon::new(pts, RGBColor(200, 200, 200).filled())))?;
+    }
+    let footprint = |pose: [f64; 3]| -> Vec<(f64, f64)> {
+        let (s, c) = pose[2].sin_cos();
+        let mut v: Vec<(f64, f64)> = spec
+            .footprint
+            .iter()
+            .map(|p| (pose[0] + c * p[0] - s * p[1], pose[1] + s * p[0] + c * p[1]))
+            .collect();
+        v.push(v[0]);
+        v
+    };
+    chart.draw_series(std::iter::once(PathElement::new(
+        footprint(goal),
+        GREEN.stroke_width(3),
+    )))?;
+    let colors = [BLUE, RED, MAGENTA, CYAN];
+    for (i, (name, history, success)) in runs.iter().enumerate() {
+        let c = colors[i % colors.len()];
+        let object: Vec<(f64, f64)> = history.iter().map(|h| (h.1[0], h.1[1])).collect();
+        let robot: Vec<(f64, f64)> = history.iter().map(|h| (h.2[0], h.2[1])).collect();
+        chart.draw_series(std::iter::once(PathElement::new(robot, c.mix(0.4).stroke_width(1))))?;
+        chart
+            .draw_series(std::iter::once(PathElement::new(object, c.stroke_width(2))))?
+            .label(format!("{name}: {}", if *success { "success" } else { "failure" }))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 15, y)], c.stroke_width(2)));
+        if let (Some(first), Some(last)) = (history.first(), history.last()) {
+            for pose in [first.1, last.1] {
+                chart.draw_series(std::iter::once(PathElement::new(
+                    footprint(pose),
+                    c.mix(0.6).stroke_width(1),
+                )))?;
+            }
+        }
+    }
+    chart
+        .configure_series_labels()
+        .border_style(BLACK)
+        .background_style(WHITE.mix(0.8))
+        .draw()?;
+    root.present()?;
+    Ok(())
+}

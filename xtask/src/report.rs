@@ -1,0 +1,726 @@
+//! The reproduction's report: `report.json`, `REPORT.md` and `figures/*.svg` from `trials.jsonl`,
+//! the posteriors and the model errors under the output folder.
+
+use crate::reproduce::{
+    Options, PAPER_PHYSICAL, PAPER_SIM, Phase, Record, Selection, cell_config, phase_cells, posterior, protocol,
+    read_records,
+};
+use crate::scenarios;
+use crate::simulate::{self, Cell, Histogram, Method, TrialSpec};
+use anyhow::{Context, Result, anyhow};
+use caster_learner::model_cli_name;
+use caster_model::ModelKind;
+use plotters::prelude::*;
+use serde_json::{Value, json};
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::fs;
+use std::path::Path;
+
+/// The aggregate of one (phase, object, task, method) cell.
+#[derive(Clone, Debug, Default)]
+struct Agg {
+    trials: usize,
+    successes: usize,
+    collisions: usize,
+    pos_err: f64,
+    ori_err: f64,
+    time_s: f64,
+    time_success_s: f64,
+    regrasps: f64,
+    repositions: f64,
+    errors: Vec<(f64, f64)>,
+}
+
+impl Agg {
+    fn add(&mut self, r: &Record) {
+        let x = &r.outcome;
+        self.trials += 1;
+        self.successes += usize::from(x.success);
+        self.collisions += usize::from(x.collision.is_some());
+        self.pos_err += x.pos_err;
+        self.ori_err += x.ori_err;
+        self.time_s += x.time_s;
+        if x.success {
+            self.time_success_s += x.time_s;
+        }
+        self.regrasps += x.regrasps as f64;
+        self.repositions += x.repositions as f64;
+        self.errors.push((x.pos_err, x.ori_err));
+    }
+
+    fn rate(&self) -> f64 {
+        100.0 * self.successes as f64 / self.trials.max(1) as f64
+    }
+
+    fn json(&self) -> Value {
+        let n = self.trials.max(1) as f64;
+        json!({
+            "trials": self.trials,
+            "successes": self.successes,
+            "success_rate": self.successes as f64 / n,
+            "collisions": self.collisions,
+            "pos_err_mean": self.pos_err / n,
+            "ori_err_mean": self.ori_err / n,
+            "time_s_mean": self.time_s / n,
+            "time_s_mean_success": if self.successes > 0 { json!(self.time_success_s / self.successes as f64) } else { Value::Null },
+            "regrasps_mean": self.regrasps / n,
+            "repositions_mean": self.repositions / n,
+        })
+    }
+}
+
+type Key = (Phase, String, u32, Method);
+
+fn get_agg<'a>(aggs: &'a BTreeMap<Key, Agg>, phase: Phase, object: &str, task: u32, m: Method) -> Option<&'a Agg> {
+    aggs.get(&(phase, object.to_string(), task, m))
+}
+
+fn paper_rate(object: &str, task: u32) -> Option<f64> {
+    PAPER_SIM
+        .iter()
+        .find(|r| r.0 == object)
+        .and_then(|r| r.1.get(task as usize - 1).copied())
+}
+
+/// Writes the report from everything recorded under `o.out` for the current configuration.
+pub(crate) fn write(
+    o: &Options,
+    loaded: &scenarios::Loaded,
+    sel: &Selection,
+    scenario_hash: u64,
+    timings: &BTreeMap<&str, f64>,
+    pool: &rayon::ThreadPool,
+) -> Result<()> {
+    let records = read_records(&o.out.join("trials.jsonl"))?;
+    // Only the trials of the current configuration of each selected cell count.
+    let mut configs = BTreeMap::new();
+    for phase in [Phase::Sim, Phase::Physical, Phase::Hifi] {
+        let (_, n, latency, region, _) = protocol(phase, sel.trials);
+        for (object, task) in phase_cells(phase, &sel.objects, &sel.tasks) {
+            if let Ok((_, h)) = posterior(&o.out, &object) {
+                let c = cell_config(scenario_hash, h, phase, &format!("{latency} {region:?}"));
+                configs.insert((phase, object, task), (c, n));
+            }
+        }
+    }
+    let mut aggs: BTreeMap<Key, Agg> = BTreeMap::new();
+    let mut planning: BTreeMap<String, (Histogram, Histogram, usize, usize, usize, usize)> = BTreeMap::new();
+    for r in &records {
+        let Some((config, n)) = configs.get(&(r.phase, r.object.clone(), r.task)) else {
+            continue;
+        };
+        if &r.config != config || r.trial >= *n {
+            continue;
+        }
+        aggs.entry((r.phase, r.object.clone(), r.task, r.method))
+            .or_default()
+            .add(r);
+        if r.phase == Phase::Sim && r.method == Method::Mpc {
+            let p = planning.entry(r.object.clone()).or_default();
+            p.0.merge(&r.outcome.plan);
+            p.1.merge(&r.outcome.opt);
+            p.2 += r.outcome.solves;
+            p.3 += r.outcome.nodes;
+            p.4 += r.outcome.warm_starts;
+            p.5 += r.outcome.warm_start_hits;
+        }
+    }
+
+    let figures = o.out.join("figures");
+    fs::create_dir_all(&figures)?;
+    let mut figure_errors = Vec::new();
+    let mut note = |what: &str, r: Result<(), Box<dyn std::error::Error>>| {
+        if let Err(e) = r {
+            figure_errors.push(format!("{what}: {e}"));
+        }
+    };
+    note(
+        "success rates",
+        success_figure(&figures.join("success_rates.svg"), &aggs, sel),
+    );
+    for object in &sel.objects {
+        note(
+            "errors",
+            error_scatter(&figures.join(format!("errors_{object}.svg")), object, &aggs, sel),
+        );
+    }
+    if sel.objects.iter().any(|o| o == "walker") {
+        for &task in &sel.tasks {
+            let path = figures.join(format!("trajectories_walker_task{task}.svg"));
+            note(
+                "trajectories",
+                trajectory_figure(&path, o, loaded, task, pool).map_err(|e| e.to_string().into()),
+            );
+        }
+    }
+
+    // report.json
+    let cells = |phase: Phase| -> Value {
+        let mut m = serde_json::Map::new();
+        for ((p, object, task, method), a) in &aggs {
+            if *p != phase {
+                continue;
+            }
+            let obj = m.entry(object.clone()).or_insert_with(|| json!({}));
+            let t = obj
+                .as_object_mut()
+                .and_then(|o| Some(o.entry(task.to_string()).or_insert_with(|| json!({}))))
+                .and_then(|t| t.as_object_mut());
+            if let Some(t) = t {
+                t.insert(method.name().into(), a.json());
+            }
+        }
+        Value::Object(m)
+    };
+    let mut learning = serde_json::Map::new();
+    for object in &sel.objects {
+        let mut per = serde_json::Map::new();
+        for kind in ModelKind::ALL {
+            let p = o
+                .out
+                .join("learn")
+                .join(object)
+                .join(model_cli_name(kind))
+                .join("summary.json");
+            if let Ok(text) = fs::read_to_string(&p) {
+                let v: Value = serde_json::from_str(&text).with_context(|| format!("{} is not JSON", p.display()))?;
+                per.insert(model_cli_name(kind).into(), v);
+            }
+        }
+        learning.insert(object.clone(), Value::Object(per));
+    }
+    let models: Value = fs::read_to_string(o.out.join("models").join("errors.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .unwrap_or(Value::Null);
+    let mut planning_json = serde_json::Map::new();
+    for (object, (plan, opt, solves, nodes, warm, hits)) in &planning {
+        planning_json.insert(
+            object.clone(),
+            json!({
+                "steps": plan.count(), "median": plan.quantile(0.5), "p99": plan.quantile(0.99),
+                "opt_steps": opt.count(), "opt_median": opt.quantile(0.5), "opt_p99": opt.quantile(0.99),
+                "solves": solves, "nodes_per_solve": *nodes as f64 / (*solves).max(1) as f64,
+                "warm_starts": warm, "warm_start_hits": hits,
+            }),
+        );
+    }
+    let report = json!({
+        "sim": cells(Phase::Sim),
+        "hifi": cells(Phase::Hifi),
+        "physical": cells(Phase::Physical),
+        "learning": learning,
+        "models": models,
+        "planning_ms": planning_json,
+        "paper": {
+            "sim": PAPER_SIM.iter().map(|(o, r)| (o.to_string(), json!(r))).collect::<serde_json::Map<_, _>>(),
+            "physical": PAPER_PHYSICAL.iter().map(|(t, s, time)| json!({"task": t, "success_rate": s / 100.0, "time_s_mean": time})).collect::<Vec<_>>(),
+        },
+        "config": {
+            "trials": sel.trials, "quick": o.quick, "seed": o.seed, "objects": sel.objects, "tasks": sel.tasks,
+            "scenarios_hash": format!("{scenario_hash:016x}"), "time_limit_s": 180.0,
+            "phase_wall_s": timings,
+        },
+    });
+    let json_path = o.out.join("report.json");
+    fs::write(&json_path, serde_json::to_string_pretty(&report)?)
+        .with_context(|| format!("cannot write {}", json_path.display()))?;
+
+    let md = markdown(o, sel, &aggs, &report, &figure_errors);
+    let md_path = o.out.join("REPORT.md");
+    fs::write(&md_path, md).with_context(|| format!("cannot write {}", md_path.display()))?;
+    check(&json_path, sel, o)?;
+    Ok(())
+}
+
+/// Fails unless `report.json` parses and holds every selected cell of every phase that ran.
+fn check(path: &Path, sel: &Selection, o: &Options) -> Result<()> {
+    let text = fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let v: Value = serde_json::from_str(&text).with_context(|| format!("{} is not JSON", path.display()))?;
+    let mut missing = Vec::new();
+    for phase in [Phase::Sim, Phase::Physical, Phase::Hifi] {
+        if o.only.is_some_and(|p| p != phase) {
+            continue;
+        }
+        let (_, n, _, _, methods) = protocol(phase, sel.trials);
+        for (object, task) in phase_cells(phase, &sel.objects, &sel.tasks) {
+            for m in methods {
+                let cell = &v[phase.name()][&object][task.to_string()][m.name()];
+                if cell["trials"].as_u64() != Some(n as u64) {
+                    missing.push(format!("{}/{object}/{task}/{}", phase.name(), m.name()));
+                }
+            }
+        }
+    }
+    if o.only.is_none_or(|p| p == Phase::Learning) {
+        for object in &sel.objects {
+            for kind in ModelKind::ALL {
+                if v["learning"][object][model_cli_name(kind)]["params"].is_null() {
+                    missing.push(format!("learning/{object}/{}", model_cli_name(kind)));
+                }
+            }
+        }
+    }
+    if !missing.is_empty() {
+        return Err(anyhow!(
+            "{}: {} cells missing or incomplete: {}",
+            path.display(),
+            missing.len(),
+            missing.join(", ")
+        ));
+    }
+    Ok(())
+}
+
+fn markdown(
+    o: &Options,
+    sel: &Selection,
+    aggs: &BTreeMap<Key, Agg>,
+    report: &Value,
+    figure_errors: &[String],
+) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "# Caster: reproduction of the paper\n");
+    let _ = writeln!(
+        s,
+        "Written by `cargo xtask reproduce{}` with {} trials per cell, base seed {}. Every number below is \
+         measured by this run (or read from its cache under `{}`); the paper's numbers are beside ours. \
+         Schema of `report.json`: docs/reproduce.md.\n",
+        if o.quick { " --quick" } else { "" },
+        sel.trials,
+        o.seed,
+        o.out.display()
+    );
+
+    // 1. Learning.
+    let _ = writeln!(s, "## 1. Learned parameters\n");
+    let _ = writeln!(
+        s,
+        "Posterior mean and 94% HDI per parameter, with R̂ and bulk/tail ESS. The data come from the \
+         contact plant (docs/datasets.md), which is not in any model's family: only mass, inertia and \
+         centre of mass have a ground truth to compare with (`datasets/<object>/truth.toml`).\n"
+    );
+    for object in &sel.objects {
+        let truth = truth_of(&o.datasets, object);
+        for kind in ModelKind::ALL {
+            let v = &report["learning"][object][model_cli_name(kind)];
+            let Some(params) = v["params"].as_object() else {
+                let _ = writeln!(s, "- {object}, {}: not learned in this run.\n", model_cli_name(kind));
+                continue;
+            };
+            let _ = writeln!(
+                s,
+                "**{object}, {}** ({} chains × {} draws after {} warm-up, {} divergences, {:.0} s)\n",
+                model_cli_name(kind),
+                v["chains"],
+                v["draws"],
+                v["tune"],
+                v["divergences"],
+                v["wall_s"].as_f64().unwrap_or(f64::NAN)
+            );
+            let _ = writeln!(s, "| parameter | mean | 94% HDI | R̂ | ESS bulk | ESS tail | truth |");
+            let _ = writeln!(s, "|---|---|---|---|---|---|---|");
+            for name in kind.param_names() {
+                let p = &params[*name];
+                let f = |k: &str| p[k].as_f64().unwrap_or(f64::NAN);
+                let t = truth.get(*name).map_or("—".to_string(), |t| format!("{t:.3}"));
+                let _ = writeln!(
+                    s,
+                    "| {name} | {:.3} | [{:.3}, {:.3}] | {:.3} | {:.0} | {:.0} | {t} |",
+                    f("mean"),
+                    f("hdi_3"),
+                    f("hdi_97"),
+                    f("r_hat"),
+                    f("ess_bulk"),
+                    f("ess_tail")
+                );
+            }
+            let _ = writeln!(s);
+        }
+    }
+
+    // 2. Models.
+    let _ = writeln!(s, "## 2. Model comparison\n");
+    if report["models"].is_null() {
+        let _ = writeln!(s, "Not run (`--only models`).\n");
+    } else {
+        let _ = writeln!(
+            s,
+            "Final displacement error on each object's 20 test trajectories, posterior-mean parameters, \
+             without feedback and with the state reset to the measurement every 2 s (the paper's figure). \
+             Figures: [bar chart](models/errors.svg), overlays in `models/`.\n"
+        );
+        let _ = writeln!(s, "```json\n{}\n```\n", report["models"]);
+    }
+
+    // 3. Simulation.
+    let _ = writeln!(s, "## 3. Simulation trials (`model` plant)\n");
+    let _ = writeln!(
+        s,
+        "True parameters drawn from the point-mass posterior per trial, planning with its mean, process \
+         and sensor noise; success within 0.1 m and 0.2 rad of the goal in 180 s with no collision. \
+         MPC and LQR trial k share a seed (paired).\n\n![success rates](figures/success_rates.svg)\n"
+    );
+    success_table(&mut s, Phase::Sim, sel, aggs);
+    cell_table(&mut s, Phase::Sim, sel, aggs);
+    let _ = writeln!(s, "Final errors per object and task (MPC), goal region dashed:\n");
+    for object in &sel.objects {
+        let _ = writeln!(s, "![{object}](figures/errors_{object}.svg)");
+    }
+    let _ = writeln!(s);
+    if sel.objects.iter().any(|o| o == "walker") {
+        let _ = writeln!(s, "MPC against LQR, walker, trial 0 of each task:\n");
+        for t in &sel.tasks {
+            let _ = writeln!(s, "![task {t}](figures/trajectories_walker_task{t}.svg)");
+        }
+        let _ = writeln!(s);
+    }
+
+    // 4. Physical-style.
+    let _ = writeln!(s, "## 4. Physical-style trials (contact plant, 0.1 s mocap latency)\n");
+    let _ = writeln!(
+        s,
+        "The walker, 0.2 m / 0.3 rad goal region, as the paper's physical runs.\n"
+    );
+    let _ = writeln!(
+        s,
+        "| task | trials | Caster success | paper | Caster mean time [s] | paper |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|");
+    for (task, rate, time) in PAPER_PHYSICAL {
+        if let Some(a) = get_agg(aggs, Phase::Physical, "walker", task, Method::Mpc) {
+            let t = if a.successes > 0 {
+                format!("{:.0}", a.time_success_s / a.successes as f64)
+            } else {
+                "—".into()
+            };
+            let _ = writeln!(
+                s,
+                "| {task} | {} | {:.0}% | {rate:.0}% | {t} | {time:.0} |",
+                a.trials,
+                a.rate()
+            );
+        }
+    }
+    let _ = writeln!(s);
+
+    // 5. Hifi.
+    let _ = writeln!(s, "## 5. Beyond the paper: the same table on the contact plant\n");
+    let _ = writeln!(
+        s,
+        "The object is the contact simulator (fixed wheels, swivel casters, Coulomb glides), planning with \
+         the point-mass posterior mean learned from its data: the model error the paper could not test.\n"
+    );
+    success_table(&mut s, Phase::Hifi, sel, aggs);
+    cell_table(&mut s, Phase::Hifi, sel, aggs);
+
+    // 6. Planning.
+    let _ = writeln!(s, "## 6. Planning time (simulation trials, MPC)\n");
+    let _ = writeln!(
+        s,
+        "Per control step, and on the steps where Algorithm 1 ran over every leg. Quantiles from 20-per-decade \
+         log bins (within 12% above the true value).\n"
+    );
+    let _ = writeln!(
+        s,
+        "| object | steps | median [ms] | p99 [ms] | Algorithm-1 steps | median [ms] | p99 [ms] | B&B solves | nodes/solve | warm starts | warm-start hits |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|");
+    if let Some(p) = report["planning_ms"].as_object() {
+        for (object, v) in p {
+            let f = |k: &str| v[k].as_f64().unwrap_or(f64::NAN);
+            let _ = writeln!(
+                s,
+                "| {object} | {} | {:.2} | {:.1} | {} | {:.1} | {:.1} | {} | {:.1} | {} | {} |",
+                v["steps"],
+                f("median"),
+                f("p99"),
+                v["opt_steps"],
+                f("opt_median"),
+                f("opt_p99"),
+                v["solves"],
+                f("nodes_per_solve"),
+                v["warm_starts"],
+                v["warm_start_hits"]
+            );
+        }
+    }
+    let _ = writeln!(s);
+
+    // 7. Differences.
+    let _ = writeln!(s, "## 7. Where we differ and why\n");
+    let mut below = Vec::new();
+    let mut lqr_not_below = Vec::new();
+    let mut collisions = 0;
+    for object in &sel.objects {
+        for &task in &sel.tasks {
+            let (Some(m), Some(l)) = (
+                get_agg(aggs, Phase::Sim, object, task, Method::Mpc),
+                get_agg(aggs, Phase::Sim, object, task, Method::Lqr),
+            ) else {
+                continue;
+            };
+            collisions += m.collisions + l.collisions;
+            if let Some(p) = paper_rate(object, task)
+                && m.rate() < p
+            {
+                below.push(format!("{object} task {task} ({:.0}% vs {p:.0}%)", m.rate()));
+            }
+            if l.rate() >= m.rate() {
+                lqr_not_below.push(format!(
+                    "{object} task {task} (LQR {:.0}%, MPC {:.0}%)",
+                    l.rate(),
+                    m.rate()
+                ));
+            }
+        }
+    }
+    let list = |v: &[String]| if v.is_empty() { "none".to_string() } else { v.join("; ") };
+    let _ = writeln!(s, "- Simulation cells where MPC is below the paper: {}.", list(&below));
+    let _ = writeln!(s, "- Cells where LQR is not below MPC: {}.", list(&lqr_not_below));
+    let _ = writeln!(s, "- Collisions in the simulation trials: {collisions}.");
+    let _ = writeln!(
+        s,
+        "- The data are our contact simulator's, not the paper's furniture, and the `model` plant is the \
+         learned point-mass family itself: a trial's truth differs from the planning model only by the \
+         posterior's spread and the noise. Where that posterior is narrow, LQR tracking its first plan \
+         meets little model error, unlike the paper's LQR; section 5 adds the model error back.\n\
+         - The robot's motion between grasps uses the pose-only path problem and pure pursuit rather than \
+         the exact-curvature `opt_motion` (docs/controller.md), for planning time.\n"
+    );
+    if !figure_errors.is_empty() {
+        let _ = writeln!(s, "Figures that could not be drawn: {}.\n", figure_errors.join("; "));
+    }
+    s
+}
+
+fn success_table(s: &mut String, phase: Phase, sel: &Selection, aggs: &BTreeMap<Key, Agg>) {
+    let _ = write!(s, "| object |");
+    for t in &sel.tasks {
+        let _ = write!(s, " task {t} MPC | LQR | paper |");
+    }
+    let _ = writeln!(s);
+    let _ = write!(s, "|---|");
+    for _ in &sel.tasks {
+        let _ = write!(s, "---|---|---|");
+    }
+    let _ = writeln!(s);
+    for object in &sel.objects {
+        let _ = write!(s, "| {object} |");
+        for &t in &sel.tasks {
+            let cell =
+                |m| get_agg(aggs, phase, object, t, m).map_or("—".to_string(), |a| format!("{:.0}%", a.rate()));
+            let paper = paper_rate(object, t).map_or("—".into(), |p| format!("{p:.0}%"));
+            let _ = write!(s, " {} | {} | {paper} |", cell(Method::Mpc), cell(Method::Lqr));
+        }
+        let _ = writeln!(s);
+    }
+    let _ = writeln!(s);
+}
+
+fn cell_table(s: &mut String, phase: Phase, sel: &Selection, aggs: &BTreeMap<Key, Agg>) {
+    let _ = writeln!(
+        s,
+        "| object | task | method | trials | success | collisions | pos. error [m] | heading error [rad] | time [s] | re-grasps | repositionings |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|");
+    for object in &sel.objects {
+        for &t in &sel.tasks {
+            for m in [Method::Mpc, Method::Lqr] {
+                if let Some(a) = get_agg(aggs, phase, object, t, m) {
+                    let n = a.trials.max(1) as f64;
+                    let _ = writeln!(
+                        s,
+                        "| {object} | {t} | {} | {} | {:.0}% | {} | {:.3} | {:.3} | {:.1} | {:.2} | {:.2} |",
+                        m.name(),
+                        a.trials,
+                        a.rate(),
+                        a.collisions,
+                        a.pos_err / n,
+                        a.ori_err / n,
+                        a.time_s / n,
+                        a.regrasps / n,
+                        a.repositions / n
+                    );
+                }
+            }
+        }
+    }
+    let _ = writeln!(s);
+}
+
+/// Mass, inertia and centre of mass from `datasets/<object>/truth.toml`, by parameter name.
+fn truth_of(datasets: &Path, object: &str) -> BTreeMap<&'static str, f64> {
+    let mut m = BTreeMap::new();
+    let Ok(text) = fs::read_to_string(datasets.join(object).join("truth.toml")) else {
+        return m;
+    };
+    let Ok(v) = text.parse::<toml::Table>() else { return m };
+    let body = v.get("body");
+    if let Some(x) = body.and_then(|b| b.get("mass")).and_then(toml::Value::as_float) {
+        m.insert("m", x);
+    }
+    if let Some(x) = body.and_then(|b| b.get("inertia")).and_then(toml::Value::as_float) {
+        m.insert("inertia", x);
+    }
+    if let Some(c) = body.and_then(|b| b.get("com")).and_then(toml::Value::as_array) {
+        if let Some(x) = c.first().and_then(toml::Value::as_float) {
+            m.insert("x_c", x);
+        }
+        if let Some(y) = c.get(1).and_then(toml::Value::as_float) {
+            m.insert("y_c", y);
+        }
+    }
+    m
+}
+
+type Plot = Result<(), Box<dyn std::error::Error>>;
+
+fn success_figure(path: &Path, aggs: &BTreeMap<Key, Agg>, sel: &Selection) -> Plot {
+    let cells: Vec<(String, u32)> = sel
+        .objects
+        .iter()
+        .flat_map(|o| sel.tasks.iter().map(move |t| (o.clone(), *t)))
+        .collect();
+    let root = SVGBackend::new(path, (1000, 420)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            "Success rate, model plant: MPC (blue), LQR (red), paper (grey)",
+            ("sans-serif", 16),
+        )
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(40)
+        .build_cartesian_2d(0.0..cells.len() as f64, 0.0..100.0)?;
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(cells.len())
+        .x_label_formatter(&|x| {
+            let i = x.floor() as usize;
+            cells.get(i).map_or(String::new(), |(o, t)| {
+                format!("{} {t}", o.chars().take(6).collect::<String>())
+            })
+        })
+        .y_desc("%")
+        .draw()?;
+    for (i, (object, task)) in cells.iter().enumerate() {
+        let x = i as f64;
+        let bars = [
+            (
+                aggs.get(&(Phase::Sim, object.clone(), *task, Method::Mpc))
+                    .map(Agg::rate),
+                BLUE.filled(),
+            ),
+            (
+                aggs.get(&(Phase::Sim, object.clone(), *task, Method::Lqr))
+                    .map(Agg::rate),
+                RED.filled(),
+            ),
+            (paper_rate(object, *task), RGBColor(150, 150, 150).filled()),
+        ];
+        for (k, (v, style)) in bars.into_iter().enumerate() {
+            if let Some(v) = v {
+                let x0 = x + 0.1 + 0.27 * k as f64;
+                chart.draw_series(std::iter::once(Rectangle::new([(x0, 0.0), (x0 + 0.25, v)], style)))?;
+            }
+        }
+    }
+    root.present()?;
+    Ok(())
+}
+
+fn error_scatter(path: &Path, object: &str, aggs: &BTreeMap<Key, Agg>, sel: &Selection) -> Plot {
+    let root = SVGBackend::new(path, (480, 380)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let max_p = 0.5;
+    let max_o = 1.0;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(format!("{object}: final errors (MPC, model plant)"), ("sans-serif", 15))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(45)
+        .build_cartesian_2d(0.0..max_p, 0.0..max_o)?;
+    chart
+        .configure_mesh()
+        .x_desc("position error [m] (clipped at 0.5)")
+        .y_desc("heading error [rad] (clipped at 1)")
+        .draw()?;
+    let dashed = BLACK.mix(0.6).stroke_width(1);
+    chart.draw_series(std::iter::once(PathElement::new(
+        vec![(0.1, 0.0), (0.1, 0.2), (0.0, 0.2)],
+        dashed,
+    )))?;
+    let colors = [BLUE, RED, GREEN, MAGENTA, CYAN];
+    for (i, &task) in sel.tasks.iter().enumerate() {
+        let Some(a) = aggs.get(&(Phase::Sim, object.to_string(), task, Method::Mpc)) else {
+            continue;
+        };
+        let c = colors[i % colors.len()];
+        chart
+            .draw_series(
+                a.errors
+                    .iter()
+                    .map(|&(p, o)| Circle::new((p.min(max_p), o.min(max_o)), 3, c.filled())),
+            )?
+            .label(format!("task {task}"))
+            .legend(move |(x, y)| Circle::new((x, y), 3, c.filled()));
+    }
+    chart
+        .configure_series_labels()
+        .border_style(BLACK)
+        .background_style(WHITE.mix(0.8))
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
+
+/// Trial 0 of a walker task with MPC and with LQR on the model plant, re-run
+/// (they are deterministic) to draw both object paths over the room.
+fn trajectory_figure(
+    path: &Path,
+    o: &Options,
+    loaded: &scenarios::Loaded,
+    task: u32,
+    pool: &rayon::ThreadPool,
+) -> Result<()> {
+    if path.exists() {
+        return Ok(());
+    }
+    let (draws, _) = posterior(&o.out, "walker")?;
+    let cell = Cell::new(loaded, &o.scenarios, "walker", task, Some(draws))?;
+    let seed = crate::reproduce::trial_seed(o.seed, Phase::Sim, "walker", task, 0);
+    let runs: Vec<Result<simulate::Outcome>> = pool.install(|| {
+        use rayon::prelude::*;
+        [Method::Mpc, Method::Lqr]
+            .par_iter()
+            .map(|&method| {
+                simulate::run_trial(
+                    &cell,
+                    &TrialSpec {
+                        method,
+                        plant: simulate::PlantKind::Model,
+                        seed,
+                        time_limit: 180.0,
+                        latency: 0.0,
+                        region: [0.1, 0.2],
+                    },
+                    false,
+                )
+            })
+            .collect()
+    });
+    let mpc = runs[0].as_ref().map_err(|e| anyhow!("{e:#}"))?;
+    let lqr = runs[1].as_ref().map_err(|e| anyhow!("{e:#}"))?;
+    crate::plot::compare(
+        path,
+        &cell.room,
+        &cell.spec,
+        cell.poses.object_goal,
+        &[("MPC", &mpc.history, mpc.success), ("LQR", &lqr.history, lqr.success)],
+        &format!("walker task {task}"),
+    )
+    .map_err(|e| anyhow!("drawing {}: {e}", path.display()))
+}

@@ -1,0 +1,575 @@
+//! `cargo xtask reproduce`: the paper's learning, model comparison and trials in one resumable,
+//! parallel run, written as `trials.jsonl`, `report.json`, `REPORT.md` and `figures/`.
+
+use crate::learn::{self, LearnArgs};
+use crate::simulate::{self, Cell, Method, Outcome, PlantKind, TrialSpec};
+use crate::{evaluate, report, scenarios};
+use anyhow::{Context, Result, anyhow, bail};
+use caster_learner::{SamplerConfig, model_cli_name};
+use caster_model::ModelKind;
+use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+use std::collections::{BTreeMap, HashSet};
+use std::fs;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+/// The phases, in the order they run.
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, clap::ValueEnum, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum Phase {
+    /// Posterior sampling, every object × model.
+    Learning,
+    /// The three models' prediction errors on the test trajectories.
+    Models,
+    /// The paper's simulation trials: the `model` plant, MPC and LQR.
+    Sim,
+    /// The paper's physical trials, on the contact plant with mocap latency.
+    Physical,
+    /// The simulation table again on the contact plant (beyond the paper).
+    Hifi,
+}
+
+impl Phase {
+    pub(crate) fn name(self) -> &'static str {
+        match self {
+            Phase::Learning => "learning",
+            Phase::Models => "models",
+            Phase::Sim => "sim",
+            Phase::Physical => "physical",
+            Phase::Hifi => "hifi",
+        }
+    }
+}
+
+/// `cargo xtask reproduce` options.
+pub struct Options {
+    /// Output folder.
+    pub out: PathBuf,
+    /// Trials per cell (the paper: 50).
+    pub trials: usize,
+    /// 5 trials per cell and short chains.
+    pub quick: bool,
+    /// Run only this phase (the report is always written).
+    pub only: Option<Phase>,
+    /// Objects to run (all when empty).
+    pub objects: Vec<String>,
+    /// Tasks to run (all when empty).
+    pub tasks: Vec<u32>,
+    /// Worker threads (all cores when `None`).
+    pub jobs: Option<usize>,
+    /// Base seed of every trial.
+    pub seed: u64,
+    /// The scenario folder.
+    pub scenarios: PathBuf,
+    /// The datasets folder.
+    pub datasets: PathBuf,
+}
+
+/// The paper's simulation success rates [%], rows walker, blue chair, gray
+/// chair, rack, columns tasks 1–4.
+pub(crate) const PAPER_SIM: [(&str, [f64; 4]); 4] = [
+    ("walker", [96.0, 66.0, 70.0, 56.0]),
+    ("blue_chair", [50.0, 24.0, 50.0, 32.0]),
+    ("gray_chair", [60.0, 24.0, 38.0, 48.0]),
+    ("rack", [16.0, 36.0, 0.0, 0.0]),
+];
+
+/// The paper's physical walker trials: task, success [%], mean run time [s].
+pub(crate) const PAPER_PHYSICAL: [(u32, f64, f64); 2] = [(1, 80.0, 125.0), (2, 40.0, 160.0)];
+
+/// Physical-style trials: the paper's 5 per task, its wider goal region and our mocap latency.
+const PHYSICAL_TRIALS: usize = 5;
+const PHYSICAL_REGION: [f64; 2] = [0.2, 0.3];
+const PHYSICAL_LATENCY: f64 = 0.1;
+const TIME_LIMIT: f64 = 180.0;
+
+/// 64-bit FNV-1a, for cache keys and seeds: stable across runs and platforms.
+pub(crate) fn fnv(parts: &[&[u8]]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for part in parts {
+        for b in part.iter().chain(std::iter::once(&0xff)) {
+            h ^= u64::from(*b);
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+    h
+}
+
+/// The hash of every file under `dir` (recursively, in name order) with its relative path.
+fn hash_tree(dir: &Path) -> Result<u64> {
+    fn walk(dir: &Path, root: &Path, out: &mut Vec<(String, Vec<u8>)>) -> Result<()> {
+        let mut entries: Vec<PathBuf> = fs::read_dir(dir)
+            .with_context(|| format!("cannot list {}", dir.display()))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .collect();
+        entries.sort();
+        for p in entries {
+            if p.is_dir() {
+                walk(&p, root, out)?;
+            } else {
+                let rel = p.strip_prefix(root).unwrap_or(&p).display().to_string();
+                out.push((
+                    rel,
+                    fs::read(&p).with_context(|| format!("cannot read {}", p.display()))?,
+                ));
+            }
+        }
+        Ok(())
+    }
+    let mut files = Vec::new();
+    walk(dir, dir, &mut files)?;
+    let parts: Vec<&[u8]> = files.iter().flat_map(|(n, b)| [n.as_bytes(), b.as_slice()]).collect();
+    Ok(fnv(&parts))
+}
+
+fn hex(h: u64) -> String {
+    format!("{h:016x}")
+}
+
+/// A trial's seed from the base seed, phase, object, task and trial index.
+/// The method is left out on purpose: MPC and LQR trial k see the same true
+/// parameters and the same noise, so the comparison is paired.
+pub(crate) fn trial_seed(base: u64, phase: Phase, object: &str, task: u32, trial: usize) -> u64 {
+    let h = fnv(&[
+        &base.to_le_bytes(),
+        phase.name().as_bytes(),
+        object.as_bytes(),
+        &task.to_le_bytes(),
+        &(trial as u64).to_le_bytes(),
+    ]);
+    // SplitMix64's finalizer, so that neighbouring trials get unrelated seeds.
+    let mut z = h.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// One line of `trials.jsonl`.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub(crate) struct Record {
+    /// `phase/object/task/method/trial`.
+    pub(crate) key: String,
+    /// Hash of everything the trial depends on (scenarios, posterior, protocol).
+    pub(crate) config: String,
+    pub(crate) phase: Phase,
+    pub(crate) object: String,
+    pub(crate) task: u32,
+    pub(crate) method: Method,
+    pub(crate) plant: PlantKind,
+    pub(crate) trial: usize,
+    pub(crate) seed: u64,
+    /// Wall time of the trial [s].
+    pub(crate) wall_s: f64,
+    #[serde(flatten)]
+    pub(crate) outcome: Outcome,
+}
+
+/// Reads `trials.jsonl`, keeping every complete line; a line cut short by an
+/// interrupted run is dropped and the file rewritten without it.
+pub(crate) fn read_records(path: &Path) -> Result<Vec<Record>> {
+    if !path.exists() {
+        return Ok(Vec::new());
+    }
+    let text = fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut records = Vec::new();
+    let mut dropped = 0;
+    let mut seen = HashSet::new();
+    for line in text.lines() {
+        match serde_json::from_str::<Record>(line) {
+            Ok(r) => {
+                // A trial recorded twice (two runs sharing the folder) counts once.
+                if seen.insert((r.key.clone(), r.config.clone())) {
+                    records.push(r);
+                } else {
+                    dropped += 1;
+                }
+            }
+            Err(_) => dropped += 1,
+        }
+    }
+    if dropped > 0 || !text.is_empty() && !text.ends_with('\n') {
+        let tmp = path.with_extension("jsonl.tmp");
+        let mut body = String::new();
+        for r in &records {
+            body.push_str(&serde_json::to_string(r)?);
+            body.push('\n');
+        }
+        fs::write(&tmp, body).with_context(|| format!("cannot write {}", tmp.display()))?;
+        fs::rename(&tmp, path).with_context(|| format!("cannot replace {}", path.display()))?;
+    }
+    Ok(records)
+}
+
+fn bar(len: usize, what: &str) -> ProgressBar {
+    let pb = ProgressBar::new(len as u64);
+    if let Ok(style) = ProgressStyle::with_template("{prefix:>9} [{bar:30}] {pos}/{len} {msg} (eta {eta})") {
+        pb.set_style(style.progress_chars("=> "));
+    }
+    pb.set_prefix(what.to_string());
+    pb
+}
+
+/// The sampler settings of a run.
+fn sampler(quick: bool) -> SamplerConfig {
+    let d = SamplerConfig::default();
+    if quick {
+        SamplerConfig {
+            tune: 100,
+            draws: 100,
+            ..d
+        }
+    } else {
+        d
+    }
+}
+
+/// What a run selected.
+pub(crate) struct Selection {
+    pub(crate) objects: Vec<String>,
+    pub(crate) tasks: Vec<u32>,
+    pub(crate) trials: usize,
+}
+
+/// Runs the reproduction.
+pub fn run(o: &Options) -> Result<()> {
+    let loaded = scenarios::load(&o.scenarios)?;
+    let all_objects: Vec<String> = loaded.objects.iter().map(|s| s.name.clone()).collect();
+    let objects = if o.objects.is_empty() {
+        all_objects.clone()
+    } else {
+        for name in &o.objects {
+            if !all_objects.contains(name) {
+                bail!(
+                    "--objects: no object `{name}` in {} (there are: {})",
+                    o.scenarios.join("objects").display(),
+                    all_objects.join(", ")
+                );
+            }
+        }
+        o.objects.clone()
+    };
+    let all_tasks: Vec<u32> = loaded.tasks.iter().map(|t| t.id).collect();
+    let tasks = if o.tasks.is_empty() {
+        all_tasks.clone()
+    } else {
+        for t in &o.tasks {
+            if !all_tasks.contains(t) {
+                bail!("--tasks: no task {t} in {}", o.scenarios.join("tasks.toml").display());
+            }
+        }
+        o.tasks.clone()
+    };
+    for object in &objects {
+        let train = o.datasets.join(object).join("train");
+        if !train.is_dir() {
+            bail!("missing dataset {}: run `cargo xtask datasets`", train.display());
+        }
+    }
+    let trials = if o.quick { o.trials.min(5) } else { o.trials };
+    if trials == 0 {
+        bail!("--trials must be at least 1");
+    }
+    let jobs = o
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs.max(1))
+        .build()
+        .map_err(|e| anyhow!("cannot start {jobs} worker threads: {e}"))?;
+    fs::create_dir_all(o.out.join("figures")).with_context(|| format!("cannot create {}", o.out.display()))?;
+    let runs = |p: Phase| o.only.is_none_or(|only| only == p);
+    let started = std::time::Instant::now();
+    let mut timings = BTreeMap::new();
+
+    let sampler = sampler(o.quick);
+    if runs(Phase::Learning) {
+        let t = std::time::Instant::now();
+        learning(o, &objects, &sampler)?;
+        timings.insert("learning", t.elapsed().as_secs_f64());
+    }
+    if runs(Phase::Models) {
+        let t = std::time::Instant::now();
+        models(o, &objects, &sampler)?;
+        timings.insert("models", t.elapsed().as_secs_f64());
+    }
+    let scenario_hash = hash_tree(&o.scenarios)?;
+    let log = o.out.join("trials.jsonl");
+    let mut done: HashSet<(String, String)> = read_records(&log)?.into_iter().map(|r| (r.key, r.config)).collect();
+    for phase in [Phase::Sim, Phase::Physical, Phase::Hifi] {
+        if !runs(phase) {
+            continue;
+        }
+        let t = std::time::Instant::now();
+        trials_phase(
+            o,
+            &pool,
+            &loaded,
+            phase,
+            &objects,
+            &tasks,
+            trials,
+            scenario_hash,
+            &log,
+            &mut done,
+        )?;
+        timings.insert(phase.name(), t.elapsed().as_secs_f64());
+    }
+    let selection = Selection { objects, tasks, trials };
+    let t = std::time::Instant::now();
+    report::write(o, &loaded, &selection, scenario_hash, &timings, &pool)?;
+    timings.insert("report", t.elapsed().as_secs_f64());
+    say(&format!(
+        "wrote {} and {} in {:.0} s ({})",
+        o.out.join("REPORT.md").display(),
+        o.out.join("report.json").display(),
+        started.elapsed().as_secs_f64(),
+        timings
+            .iter()
+            .map(|(k, v)| format!("{k} {v:.0} s"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    ));
+    Ok(())
+}
+
+#[allow(clippy::print_stdout)]
+fn say(line: &str) {
+    println!("{line}");
+}
+
+/// The cache key of one posterior: its training data, object file and sampler settings.
+fn learning_key(o: &Options, object: &str, kind: ModelKind, sampler: &SamplerConfig) -> Result<String> {
+    let data = hash_tree(&o.datasets.join(object).join("train"))?;
+    let file = o.scenarios.join("objects").join(format!("{object}.toml"));
+    let spec = fs::read(&file).with_context(|| format!("cannot read {}", file.display()))?;
+    Ok(hex(fnv(&[
+        &data.to_le_bytes(),
+        &spec,
+        model_cli_name(kind).as_bytes(),
+        format!("{sampler:?}").as_bytes(),
+    ])))
+}
+
+fn learning(o: &Options, objects: &[String], sampler: &SamplerConfig) -> Result<()> {
+    let pb = bar(objects.len() * ModelKind::ALL.len(), "learning");
+    for object in objects {
+        for kind in ModelKind::ALL {
+            let dir = o.out.join("learn").join(object).join(model_cli_name(kind));
+            let key = learning_key(o, object, kind, sampler)?;
+            let key_file = dir.join("cache_key");
+            let cached = fs::read_to_string(&key_file).is_ok_and(|k| k.trim() == key)
+                && dir.join("summary.json").exists()
+                && dir.join("draws.csv").exists();
+            pb.set_message(format!("{object} {}", model_cli_name(kind)));
+            if !cached {
+                pb.suspend(|| {
+                    learn::run(&LearnArgs {
+                        object: object.clone(),
+                        model: model_cli_name(kind).into(),
+                        sampler: *sampler,
+                        substeps: caster_learner::DEFAULT_SUBSTEPS,
+                        out: o.out.join("learn"),
+                        dataset: o.datasets.join(object).join("train"),
+                        object_file: o.scenarios.join("objects").join(format!("{object}.toml")),
+                    })
+                })
+                .with_context(|| format!("learning {object} {}", model_cli_name(kind)))?;
+                fs::write(&key_file, &key).with_context(|| format!("cannot write {}", key_file.display()))?;
+            }
+            pb.inc(1);
+        }
+    }
+    pb.finish_with_message("done");
+    Ok(())
+}
+
+fn models(o: &Options, objects: &[String], sampler: &SamplerConfig) -> Result<()> {
+    let out = o.out.join("models");
+    let mut parts = Vec::new();
+    for object in objects {
+        for kind in ModelKind::ALL {
+            let k = o
+                .out
+                .join("learn")
+                .join(object)
+                .join(model_cli_name(kind))
+                .join("cache_key");
+            let key = fs::read_to_string(&k)
+                .with_context(|| format!("{} missing: run the learning phase first", k.display()))?;
+            parts.push(format!("{object} {key}"));
+        }
+    }
+    parts.push(hex(hash_tree(&o.datasets)?));
+    let bytes: Vec<&[u8]> = parts.iter().map(|p| p.as_bytes()).collect();
+    let key = hex(fnv(&bytes));
+    let key_file = out.join("cache_key");
+    if fs::read_to_string(&key_file).is_ok_and(|k| k.trim() == key) && out.join("errors.json").exists() {
+        say("models: cached");
+        return Ok(());
+    }
+    let pb = bar(1, "models");
+    pb.suspend(|| {
+        evaluate::run(&evaluate::EvalArgs {
+            datasets: o.datasets.clone(),
+            scenarios: o.scenarios.clone(),
+            results: o.out.clone(),
+            sampler: *sampler,
+            substeps: caster_learner::DEFAULT_SUBSTEPS,
+            objects: objects.to_vec(),
+        })
+    })?;
+    fs::create_dir_all(&out)?;
+    fs::write(&key_file, &key).with_context(|| format!("cannot write {}", key_file.display()))?;
+    pb.inc(1);
+    pb.finish_with_message("done");
+    Ok(())
+}
+
+/// The point-mass posterior draws of `object` under `out`, and their file's hash.
+pub(crate) fn posterior(out: &Path, object: &str) -> Result<(Vec<simulate::Draw>, u64)> {
+    let dir = out.join("learn").join(object).join("point-mass");
+    let file = dir.join("draws.csv");
+    let bytes = fs::read(&file).with_context(|| {
+        format!(
+            "{} missing: run `cargo xtask reproduce --only learning` (the trials plan with this posterior)",
+            file.display()
+        )
+    })?;
+    Ok((simulate::read_draws(&dir)?, fnv(&[&bytes])))
+}
+
+/// The protocol of a trial phase: plant, trials per cell, latency, region, methods.
+pub(crate) fn protocol(phase: Phase, trials: usize) -> (PlantKind, usize, f64, [f64; 2], &'static [Method]) {
+    match phase {
+        Phase::Physical => (
+            PlantKind::Hifi,
+            trials.min(PHYSICAL_TRIALS),
+            PHYSICAL_LATENCY,
+            PHYSICAL_REGION,
+            &[Method::Mpc],
+        ),
+        Phase::Hifi => (PlantKind::Hifi, trials, 0.0, [0.1, 0.2], &[Method::Mpc, Method::Lqr]),
+        _ => (PlantKind::Model, trials, 0.0, [0.1, 0.2], &[Method::Mpc, Method::Lqr]),
+    }
+}
+
+/// The objects and tasks a trial phase covers.
+pub(crate) fn phase_cells(phase: Phase, objects: &[String], tasks: &[u32]) -> Vec<(String, u32)> {
+    let mut cells = Vec::new();
+    for object in objects {
+        for &task in tasks {
+            // The paper ran the walker only, on two tasks.
+            if phase == Phase::Physical && (object != "walker" || !PAPER_PHYSICAL.iter().any(|p| p.0 == task)) {
+                continue;
+            }
+            cells.push((object.clone(), task));
+        }
+    }
+    cells
+}
+
+/// The configuration hash of a cell's trials.
+pub(crate) fn cell_config(scenario_hash: u64, posterior_hash: u64, phase: Phase, trials_protocol: &str) -> String {
+    hex(fnv(&[
+        &scenario_hash.to_le_bytes(),
+        &posterior_hash.to_le_bytes(),
+        phase.name().as_bytes(),
+        trials_protocol.as_bytes(),
+        &TIME_LIMIT.to_le_bytes(),
+    ]))
+}
+
+fn trials_phase(
+    o: &Options,
+    pool: &rayon::ThreadPool,
+    loaded: &scenarios::Loaded,
+    phase: Phase,
+    objects: &[String],
+    tasks: &[u32],
+    trials: usize,
+    scenario_hash: u64,
+    log: &Path,
+    done: &mut HashSet<(String, String)>,
+) -> Result<()> {
+    let (plant, n, latency, region, methods) = protocol(phase, trials);
+    let mut cells = BTreeMap::new();
+    let mut todo = Vec::new();
+    for (object, task) in phase_cells(phase, objects, tasks) {
+        let (draws, posterior_hash) = posterior(&o.out, &object)?;
+        let config = cell_config(scenario_hash, posterior_hash, phase, &format!("{latency} {region:?}"));
+        let cell = Cell::new(loaded, &o.scenarios, &object, task, Some(draws))?;
+        for &method in methods {
+            for k in 0..n {
+                let key = format!("{}/{object}/{task}/{}/{k}", phase.name(), method.name());
+                if !done.contains(&(key.clone(), config.clone())) {
+                    todo.push((object.clone(), task, method, k, key, config.clone()));
+                }
+            }
+        }
+        cells.insert((object, task), cell);
+    }
+    let total: usize = todo.len();
+    let pb = bar(total, phase.name());
+    if total == 0 {
+        pb.finish_with_message("cached");
+        return Ok(());
+    }
+    let file = fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(log)
+        .with_context(|| format!("cannot open {}", log.display()))?;
+    let writer = Mutex::new(file);
+    let results: Vec<Result<(String, String)>> = pool.install(|| {
+        todo.par_iter()
+            .map(|(object, task, method, k, key, config)| {
+                let cell = &cells[&(object.clone(), *task)];
+                let seed = trial_seed(o.seed, phase, object, *task, *k);
+                let spec = TrialSpec {
+                    method: *method,
+                    plant,
+                    seed,
+                    time_limit: TIME_LIMIT,
+                    latency,
+                    region,
+                };
+                let t = std::time::Instant::now();
+                let outcome =
+                    simulate::run_trial(cell, &spec, false).with_context(|| format!("trial {key} (seed {seed})"))?;
+                let record = Record {
+                    key: key.clone(),
+                    config: config.clone(),
+                    phase,
+                    object: object.clone(),
+                    task: *task,
+                    method: *method,
+                    plant,
+                    trial: *k,
+                    seed,
+                    wall_s: t.elapsed().as_secs_f64(),
+                    outcome,
+                };
+                let mut line = serde_json::to_string(&record)?;
+                line.push('\n');
+                {
+                    // One write per line, flushed before the next trial counts as done.
+                    let mut f = writer.lock().map_err(|_| anyhow!("a trial thread panicked"))?;
+                    f.write_all(line.as_bytes())
+                        .and_then(|()| f.flush())
+                        .with_context(|| format!("cannot append to {}", log.display()))?;
+                }
+                pb.inc(1);
+                Ok((key.clone(), config.clone()))
+            })
+            .collect()
+    });
+    pb.finish_with_message("done");
+    for r in results {
+        done.insert(r?);
+    }
+    Ok(())
+}
