@@ -92,6 +92,11 @@ pub fn run(args: &EvalArgs) -> Result<()> {
                 .join(object)
                 .join(model_cli_name(kind))
                 .join("summary.json");
+            if !summary.exists() && args.sampler.draws == 0 {
+                // `--draws 0`: evaluate only the posteriors already learned.
+                say(&format!("{} missing: skipped (--draws 0)", summary.display()));
+                continue;
+            }
             if !summary.exists() {
                 say(&format!("{} missing: learning it now", summary.display()));
                 learn::run(&LearnArgs {

@@ -73,14 +73,15 @@ pub fn run(args: &LearnArgs) -> Result<()> {
     let data = load_dir(&args.dataset, spec.legs.len())?;
     let density = posterior(kind, &spec, &data, args.substeps)?;
     say(&format!(
-        "learning {} / {}: {} trajectories, {} chains × ({} warm-up + {} draws), {} substeps",
+        "learning {} / {}: {} trajectories, {} chains × ({} warm-up + {} draws), Richardson over {}× (1..={}) substeps",
         args.object,
         model_cli_name(kind),
         data.len(),
         args.sampler.chains,
         args.sampler.tune,
         args.sampler.draws,
-        args.substeps
+        args.substeps,
+        caster_learner::DEFAULT_LEVELS
     ));
     let start = Instant::now();
     let samples = sample(density.as_ref(), &args.sampler)?;
@@ -102,12 +103,14 @@ pub fn run(args: &LearnArgs) -> Result<()> {
         .map(|s| s.ess_bulk.min(s.ess_tail))
         .fold(f64::INFINITY, f64::min);
     let gradients: u64 = samples.chains.iter().flat_map(|c| c.steps.iter()).sum();
+    let tune_gradients: u64 = samples.chains.iter().map(|c| c.tune_steps).sum();
     say(&format!(
-        "wall {wall:.1} s, {:.0} draws/s, min ESS {:.0} ({:.1} ESS/s), {} divergences, {} leapfrog steps after warm-up, E-BFMI {}",
+        "wall {wall:.1} s, {:.0} draws/s, min ESS {:.0} ({:.1} ESS/s), {} divergences, {} leapfrog steps in warm-up and {} after, E-BFMI {}",
         draws as f64 / wall,
         min_ess,
         min_ess / wall,
         samples.divergences(),
+        tune_gradients,
         gradients,
         samples
             .chains
@@ -195,6 +198,10 @@ fn summary_json(args: &LearnArgs, kind: ModelKind, samples: &Samples, s: &[Summa
         "tune": args.sampler.tune,
         "seed": args.sampler.seed,
         "substeps": args.substeps,
+        "richardson_levels": caster_learner::DEFAULT_LEVELS,
+        "target_accept": args.sampler.target_accept,
+        "leapfrog_steps_tune": samples.chains.iter().map(|c| c.tune_steps).sum::<u64>(),
+        "leapfrog_steps_draws": samples.chains.iter().flat_map(|c| c.steps.iter()).sum::<u64>(),
         "wall_s": wall,
         "divergences": samples.divergences(),
         "ebfmi": samples.chains.iter().map(|c| ebfmi(&c.energy)).collect::<Vec<_>>(),

@@ -6,7 +6,8 @@
 //! and for `recovery` data `nomocap`, `noforce`, `nowheel` (no sensor or wheel noise), `stiffgrasp` (10× grasp
 //! stiffness and damping), `fast` (robot commanded at 100 Hz, every tenth sample kept), `synthetic` (poses remade by the
 //! truth model at 1 ms from the recorded forces). Environment: `GRASP_K`, `GRASP_C` (grasp stiffness, damping),
-//! `CUTOFF` (force filter [Hz]), `ACCEPT` (target acceptance).
+//! `CUTOFF` (force filter [Hz]), `ACCEPT` (target acceptance), `START` (start-search iterations; 0 starts at the
+//! prior means).
 
 use caster_learner::{
     Integrator, MassMatrix, SamplerConfig, Trajectory, parse_trajectory, posterior_with, sample, summarize,
@@ -176,7 +177,14 @@ fn main() {
         draws,
         seed: 11,
         mass_matrix: mm,
-        target_accept: std::env::var("ACCEPT").ok().and_then(|v| v.parse().ok()).unwrap_or(SamplerConfig::default().target_accept),
+        start_iterations: std::env::var("START")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(SamplerConfig::default().start_iterations),
+        target_accept: std::env::var("ACCEPT")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(SamplerConfig::default().target_accept),
         ..SamplerConfig::default()
     };
     let start = Instant::now();

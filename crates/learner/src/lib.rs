@@ -27,7 +27,7 @@ pub use diagnostics::{Summary, ebfmi, ess_bulk, ess_tail, hdi, mcse_mean, rhat, 
 pub use dual::GradDual;
 pub use error::LearnError;
 pub use evaluate::{Prediction, Rollout, evaluate, predict};
-pub use sampler::{ChainDraws, MassMatrix, SamplerConfig, Samples, sample};
+pub use sampler::{ChainDraws, MassMatrix, SamplerConfig, Samples, find_start, sample};
 
 /// The command-line name of a model family: `point-mass`, `two-wheel`, `friction-only`.
 pub fn model_cli_name(kind: caster_model::ModelKind) -> &'static str {

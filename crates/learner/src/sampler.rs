@@ -29,6 +29,9 @@ pub struct SamplerConfig {
     pub mass_matrix: MassMatrix,
     /// The mean acceptance statistic the step size is adapted to (dual averaging).
     pub target_accept: f64,
+    /// Iterations of the start search ([`find_start`]); 0 starts every chain
+    /// from the density's initial point.
+    pub start_iterations: usize,
 }
 
 /// The mass matrix NUTS adapts in warm-up (nuts-rs's two Euclidean adaptations).
@@ -54,6 +57,7 @@ impl Default for SamplerConfig {
             threads: 2,
             mass_matrix: MassMatrix::Diagonal,
             target_accept: 0.65,
+            start_iterations: 200,
         }
     }
 }
@@ -181,13 +185,56 @@ fn chain_seed(seed: u64, chain: usize) -> u64 {
     z ^ (z >> 31)
 }
 
-fn run_chain(density: &dyn LogDensity, cfg: &SamplerConfig, chain: usize) -> Result<ChainDraws, LearnError> {
+/// A point near the posterior mode to start the chains from: Adam ascent of
+/// the log density (step 0.05 in the unconstrained space, β = 0.9, 0.999)
+/// from the density's initial point, keeping the best point seen, stopping
+/// early at a non-finite density. Deterministic, and computed once for all
+/// chains. Without it a chain can spend its warm-up crossing to a secondary
+/// mode: on the walker, one of four chains settled at θ_μ ≈ π/2 with μ_x and
+/// μ_y swapped, the wheel frame turned a quarter turn, 5 prior sd from θ_μ's
+/// prior mean (`docs/learner.md`).
+pub fn find_start(density: &dyn LogDensity, iterations: usize) -> Vec<f64> {
+    let mut z = density.initial_point();
+    let n = z.len();
+    let mut g = vec![0.0; n];
+    let Ok(mut best_lp) = density.log_density(&z, &mut g) else {
+        return z;
+    };
+    let mut best = z.clone();
+    let (step, b1, b2): (f64, f64, f64) = (0.05, 0.9, 0.999);
+    let (mut m, mut v) = (vec![0.0; n], vec![0.0; n]);
+    for t in 1..=iterations {
+        let (c1, c2) = (1.0 - b1.powi(t as i32), 1.0 - b2.powi(t as i32));
+        for j in 0..n {
+            m[j] = b1 * m[j] + (1.0 - b1) * g[j];
+            v[j] = b2 * v[j] + (1.0 - b2) * g[j] * g[j];
+            z[j] += step * (m[j] / c1) / ((v[j] / c2).sqrt() + 1e-12);
+        }
+        match density.log_density(&z, &mut g) {
+            Ok(lp) if lp.is_finite() => {
+                if lp > best_lp {
+                    best_lp = lp;
+                    best.clone_from(&z);
+                }
+            }
+            _ => break,
+        }
+    }
+    best
+}
+
+fn run_chain(
+    density: &dyn LogDensity,
+    cfg: &SamplerConfig,
+    chain: usize,
+    centre: &[f64],
+) -> Result<ChainDraws, LearnError> {
     let mut rng = ChaCha8Rng::seed_from_u64(chain_seed(cfg.seed, chain));
 
     // Jitter the start uniformly by ±0.5 in the unconstrained space, as
     // PyMC's jitter+adapt_diag does by ±1 (ours is narrower because the
     // interval transform stretches the tails of tight priors).
-    let mut start = density.initial_point();
+    let mut start = centre.to_vec();
     for z in start.iter_mut() {
         let u: f64 = nuts_rs::rand::RngExt::random_range(&mut rng, -0.5..0.5);
         *z += u;
@@ -281,8 +328,9 @@ fn draw_chain<M: Math, C: Chain<M>>(
     Ok(out)
 }
 
-/// Runs `cfg.chains` NUTS chains (diagonal mass matrix and step size adapted
-/// in warm-up) on `cfg.threads` threads.
+/// Runs `cfg.chains` NUTS chains (mass matrix and step size adapted in
+/// warm-up) on `cfg.threads` threads, each started from the point
+/// [`find_start`] finds, jittered by its own stream.
 ///
 /// Same seed, same draws, whatever the thread count. A chain that fails is
 /// dropped; if every chain fails the first failure is returned.
@@ -294,6 +342,7 @@ pub fn sample(density: &dyn LogDensity, cfg: &SamplerConfig) -> Result<Samples, 
         )));
     }
     let threads = cfg.threads.clamp(1, cfg.chains);
+    let centre = find_start(density, cfg.start_iterations);
     let mut results: Vec<Option<Result<ChainDraws, LearnError>>> = (0..cfg.chains).map(|_| None).collect();
     let next = std::sync::atomic::AtomicUsize::new(0);
     let slots = std::sync::Mutex::new(&mut results);
@@ -305,7 +354,7 @@ pub fn sample(density: &dyn LogDensity, cfg: &SamplerConfig) -> Result<Samples, 
                     if c >= cfg.chains {
                         break;
                     }
-                    let r = run_chain(density, cfg, c);
+                    let r = run_chain(density, cfg, c, &centre);
                     if let Ok(mut s) = slots.lock() {
                         s[c] = Some(r);
                     }
