@@ -88,9 +88,9 @@ fn closed_loop_problem(
     use caster_sim::{Gripper, Plant, Sim, SimConfig};
     let poses = task.poses_for(&spec.name);
     let config = loaded.controller.for_object(&spec.name)?;
-    let geometry = crate::simulate::geometry(spec, &loaded.robot);
-    let scene = scenarios::scene(&loaded.room)?;
-    let mut controller = crate::simulate::mpc_controller(
+    let geometry = caster_trials::geometry(spec, &loaded.robot);
+    let scene = caster_trials::scene(&loaded.room)?;
+    let mut controller = caster_trials::mpc_controller(
         &loaded.robot,
         spec,
         &geometry,
@@ -113,7 +113,7 @@ fn closed_loop_problem(
     let mut prev = obs.object_pose;
     let mut seen = 0;
     while sim.time() < 180.0 {
-        let input = crate::simulate::control_input(&obs, prev, config.dt);
+        let input = caster_trials::control_input(&obs, prev, config.dt);
         let d = controller.step(&input);
         if d.mode == Mode::Manipulation {
             seen += 1;
@@ -154,10 +154,10 @@ fn nominal_problem(
     let object = spec.name.as_str();
     let task_id = task.id;
     let poses = task.poses_for(object);
-    let scene = scenarios::scene(&loaded.room)?;
+    let scene = caster_trials::scene(&loaded.room)?;
     // Clearance: half the object's larger footprint side, the same rule as
     // the mpc_step bench (docs/solver.md says why not the circumradius).
-    let clearance = 0.5 * scenarios::footprint_size(spec);
+    let clearance = 0.5 * caster_trials::footprint_size(spec);
     let horizon = Horizon {
         steps: 15,
         dt: 0.1,

@@ -146,7 +146,7 @@ fn draw(out: &Path, name: &str, trials: &[Rows]) -> Result<(), Box<dyn std::erro
 
 /// One control step of a trial: time, true object pose, true robot pose,
 /// mode, held leg.
-pub type Sample = (f64, [f64; 3], [f64; 3], caster_controller::Mode, Option<usize>);
+pub use caster_trials::Sample;
 
 /// Draws one closed-loop trial: the room and its obstacles, the object's
 /// footprint every second (the held leg marked), the robot's path, the goal

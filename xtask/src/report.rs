@@ -6,10 +6,11 @@ use crate::reproduce::{
     read_records,
 };
 use crate::scenarios;
-use crate::simulate::{self, Cell, Histogram, Method, TrialSpec};
+use crate::simulate;
 use anyhow::{Context, Result, anyhow};
 use caster_learner::model_cli_name;
 use caster_model::ModelKind;
+use caster_trials::{Histogram, Method, Outcome, TrialSpec};
 use plotters::prelude::*;
 use serde_json::{Value, json};
 use std::collections::BTreeMap;
@@ -165,7 +166,7 @@ pub(crate) fn write(
             let obj = m.entry(object.clone()).or_insert_with(|| json!({}));
             let t = obj
                 .as_object_mut()
-                .and_then(|o| Some(o.entry(task.to_string()).or_insert_with(|| json!({}))))
+                .map(|o| o.entry(task.to_string()).or_insert_with(|| json!({})))
                 .and_then(|t| t.as_object_mut());
             if let Some(t) = t {
                 t.insert(method.name().into(), a.json());
@@ -690,24 +691,24 @@ fn trajectory_figure(
         return Ok(());
     }
     let (draws, _) = posterior(&o.out, "walker")?;
-    let cell = Cell::new(loaded, &o.scenarios, "walker", task, Some(draws))?;
+    let cell = simulate::cell(loaded, &o.scenarios, "walker", task, Some(draws))?;
     let seed = crate::reproduce::trial_seed(o.seed, Phase::Sim, "walker", task, 0);
-    let runs: Vec<Result<simulate::Outcome>> = pool.install(|| {
+    let runs: Vec<Result<Outcome, caster_trials::TrialError>> = pool.install(|| {
         use rayon::prelude::*;
         [Method::Mpc, Method::Lqr]
             .par_iter()
             .map(|&method| {
-                simulate::run_trial(
+                caster_trials::run_trial(
                     &cell,
                     &TrialSpec {
                         method,
-                        plant: simulate::PlantKind::Model,
+                        plant: caster_trials::PlantKind::Model,
                         seed,
                         time_limit: 180.0,
                         latency: 0.0,
                         region: [0.1, 0.2],
                     },
-                    false,
+                    None,
                 )
             })
             .collect()

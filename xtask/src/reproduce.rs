@@ -2,11 +2,12 @@
 //! parallel run, written as `trials.jsonl`, `report.json`, `REPORT.md` and `figures/`.
 
 use crate::learn::{self, LearnArgs};
-use crate::simulate::{self, Cell, Method, Outcome, PlantKind, TrialSpec};
+use crate::simulate;
 use crate::{evaluate, report, scenarios};
 use anyhow::{Context, Result, anyhow, bail};
 use caster_learner::{SamplerConfig, model_cli_name};
 use caster_model::ModelKind;
+use caster_trials::{Method, Outcome, PlantKind, TrialSpec};
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use std::collections::{BTreeMap, HashSet};
@@ -430,7 +431,7 @@ fn models(o: &Options, objects: &[String], sampler: &SamplerConfig) -> Result<()
 }
 
 /// The point-mass posterior draws of `object` under `out`, and their file's hash.
-pub(crate) fn posterior(out: &Path, object: &str) -> Result<(Vec<simulate::Draw>, u64)> {
+pub(crate) fn posterior(out: &Path, object: &str) -> Result<(Vec<caster_trials::Draw>, u64)> {
     let dir = out.join("learn").join(object).join("point-mass");
     let file = dir.join("draws.csv");
     let bytes = fs::read(&file).with_context(|| {
@@ -501,7 +502,7 @@ fn trials_phase(
     for (object, task) in phase_cells(phase, objects, tasks) {
         let (draws, posterior_hash) = posterior(&o.out, &object)?;
         let config = cell_config(scenario_hash, posterior_hash, phase, &format!("{latency} {region:?}"));
-        let cell = Cell::new(loaded, &o.scenarios, &object, task, Some(draws))?;
+        let cell = simulate::cell(loaded, &o.scenarios, &object, task, Some(draws))?;
         for &method in methods {
             for k in 0..n {
                 let key = format!("{}/{object}/{task}/{}/{k}", phase.name(), method.name());
@@ -538,8 +539,8 @@ fn trials_phase(
                     region,
                 };
                 let t = std::time::Instant::now();
-                let outcome =
-                    simulate::run_trial(cell, &spec, false).with_context(|| format!("trial {key} (seed {seed})"))?;
+                let outcome = caster_trials::run_trial(cell, &spec, None)
+                    .with_context(|| format!("trial {key} (seed {seed})"))?;
                 let record = Record {
                     key: key.clone(),
                     config: config.clone(),
@@ -572,4 +573,86 @@ fn trials_phase(
         done.insert(r?);
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn options(out: &Path, jobs: usize) -> Options {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        Options {
+            out: out.to_path_buf(),
+            trials: 2,
+            quick: false,
+            only: Some(Phase::Sim),
+            objects: vec!["walker".into()],
+            tasks: vec![1],
+            jobs: Some(jobs),
+            seed: 7,
+            scenarios: root.join("scenarios"),
+            datasets: root.join("datasets"),
+        }
+    }
+
+    /// A posterior of one draw at the walker's prior means, as `cargo xtask learn` writes it.
+    fn fake_posterior(out: &Path) {
+        let dir = out.join("learn").join("walker").join("point-mass");
+        fs::create_dir_all(&dir).expect("mkdir");
+        fs::write(
+            dir.join("draws.csv"),
+            "chain,draw,m,inertia,x_c,y_c,mu_x,mu_y,theta_mu\n0,0,2.5,0.15,0.0,0.0,50.0,15.0,0.0\n",
+        )
+        .expect("write");
+    }
+
+    fn outcomes(out: &Path) -> Vec<(String, bool, u64, String)> {
+        let mut v: Vec<_> = read_records(&out.join("trials.jsonl"))
+            .expect("records")
+            .into_iter()
+            .map(|r| (r.key, r.outcome.success, r.outcome.pos_err.to_bits(), r.config))
+            .collect();
+        v.sort();
+        v
+    }
+
+    #[test]
+    fn an_interrupted_run_resumes_without_losing_or_repeating_a_trial_on_any_number_of_jobs() {
+        let base = std::env::temp_dir().join(format!("caster-reproduce-test-{}", std::process::id()));
+        let (a, b) = (base.join("one"), base.join("two"));
+        for d in [&a, &b] {
+            let _ = fs::remove_dir_all(d);
+            fake_posterior(d);
+        }
+        run(&options(&a, 1)).expect("first run");
+        let full = outcomes(&a);
+        assert_eq!(full.len(), 4, "2 trials × MPC and LQR");
+        // Interrupt: keep the first record and half of the second line.
+        let log = a.join("trials.jsonl");
+        let text = fs::read_to_string(&log).expect("log");
+        let lines: Vec<&str> = text.lines().collect();
+        let cut = format!("{}\n{}", lines[0], &lines[1][..lines[1].len() / 2]);
+        fs::write(&log, cut).expect("cut");
+        run(&options(&a, 2)).expect("resumed run");
+        assert_eq!(outcomes(&a), full, "the resumed run recorded the same trials once each");
+        // A rerun has nothing left to do and changes nothing.
+        run(&options(&a, 2)).expect("rerun");
+        assert_eq!(outcomes(&a), full);
+        // Another folder on two jobs from scratch: the same records.
+        run(&options(&b, 2)).expect("two jobs");
+        assert_eq!(outcomes(&b), full);
+        let report: serde_json::Value =
+            serde_json::from_str(&fs::read_to_string(a.join("report.json")).expect("report")).expect("json");
+        assert_eq!(report["sim"]["walker"]["1"]["mpc"]["trials"], 2);
+        let _ = fs::remove_dir_all(&base);
+    }
+
+    #[test]
+    fn seeds_depend_on_the_trial_not_on_the_method_or_its_neighbours() {
+        let s = |k| trial_seed(2026, Phase::Sim, "walker", 1, k);
+        assert_ne!(s(0), s(1));
+        assert_eq!(s(3), trial_seed(2026, Phase::Sim, "walker", 1, 3));
+        assert_ne!(s(0), trial_seed(2026, Phase::Hifi, "walker", 1, 0));
+        assert_ne!(s(0), trial_seed(2026, Phase::Sim, "walker", 2, 0));
+    }
 }

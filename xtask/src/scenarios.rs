@@ -232,31 +232,3 @@ fn summary(l: &Loaded) -> String {
     ));
     out
 }
-
-/// The room as the solver's scene: walls and convex obstacles.
-pub(crate) fn scene(room: &Room) -> Result<caster_solver::Scene> {
-    let w = room.walls;
-    Ok(caster_solver::Scene {
-        walls: caster_solver::Bounds {
-            x_lo: w.x_min,
-            x_hi: w.x_max,
-            y_lo: w.y_min,
-            y_hi: w.y_max,
-        },
-        obstacles: room
-            .obstacles
-            .iter()
-            .map(|o| caster_solver::Obstacle::from_points(&o.name, &o.polygon))
-            .collect::<Result<_, _>>()?,
-    })
-}
-
-/// The larger side of an object's footprint bounding box [m]; the planner's
-/// clearance is a fraction of it (docs/solver.md says why not the circumradius).
-pub(crate) fn footprint_size(spec: &ObjectSpec) -> f64 {
-    let extent = |k: usize| {
-        let v = spec.footprint.iter().map(|p| p[k]);
-        v.clone().fold(f64::MIN, f64::max) - v.fold(f64::MAX, f64::min)
-    };
-    extent(0).max(extent(1))
-}

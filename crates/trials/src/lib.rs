@@ -1,0 +1,578 @@
+//! Closed-loop trials: the controller driving the simulated robot and object, one trial at a time,
+//! with the outcome, planning-time histograms and solver counts. No IO: callers read the files.
+
+use caster_controller::{
+    ControlInput, Controller, ControllerConfig, GripperCommand, LqrControl, Mode, MpcControl, MpcPlanner,
+    ObjectGeometry, Planner,
+};
+use caster_model::{Create2, ObjectSpec, ParamSet, PointMassWheel, PointMassWheelParams, wrap_angle};
+use caster_scenario::{Room, Task, TaskPoses};
+use caster_sim::{Body, EventKind, Gripper, LearnedParams, Plant, ProcessNoise, Sim, SimConfig};
+use caster_solver::{BnbSettings, Scene};
+use std::time::Instant;
+
+/// What can stop a trial.
+#[derive(Debug, thiserror::Error)]
+pub enum TrialError {
+    /// The simulator refused a setting or a step.
+    #[error(transparent)]
+    Sim(#[from] caster_sim::SimError),
+    /// The room or a solver setting is unusable.
+    #[error(transparent)]
+    Solver(#[from] caster_solver::SolverError),
+    /// A bad argument, named.
+    #[error("{field}: {reason}")]
+    Invalid {
+        /// What was wrong.
+        field: &'static str,
+        /// Why.
+        reason: String,
+    },
+}
+
+/// Per control step: time, true object pose, true robot pose, mode, held leg.
+pub type Sample = (f64, [f64; 3], [f64; 3], Mode, Option<usize>);
+
+/// The planner's view of the room: walls and obstacles as convex polygons.
+pub fn scene(room: &Room) -> Result<Scene, TrialError> {
+    let w = room.walls;
+    Ok(Scene {
+        walls: caster_solver::Bounds {
+            x_lo: w.x_min,
+            x_hi: w.x_max,
+            y_lo: w.y_min,
+            y_hi: w.y_max,
+        },
+        obstacles: room
+            .obstacles
+            .iter()
+            .map(|o| caster_solver::Obstacle::from_points(&o.name, &o.polygon))
+            .collect::<Result<_, _>>()?,
+    })
+}
+
+/// The larger side of an object's footprint bounding box [m].
+pub fn footprint_size(spec: &ObjectSpec) -> f64 {
+    let extent = |k: usize| {
+        let v = spec.footprint.iter().map(|p| p[k]);
+        v.clone().fold(f64::MIN, f64::max) - v.fold(f64::MAX, f64::min)
+    };
+    extent(0).max(extent(1))
+}
+
+/// One posterior draw: Φ1 and, when the likelihood learned them, the
+/// one-step noise scales of position [m] and heading [rad].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Draw {
+    /// Φ1.
+    pub params: PointMassWheelParams,
+    /// (σ_position [m], σ_heading [rad]) per step, if learned.
+    pub sigma: Option<[f64; 2]>,
+}
+
+/// The control method of a trial.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// Algorithm 2 with MPC (the paper's method).
+    Mpc,
+    /// Time-varying LQR along the first plan (the paper's baseline).
+    Lqr,
+}
+
+impl Method {
+    /// `mpc` or `lqr`.
+    pub fn parse(s: &str) -> Result<Method, TrialError> {
+        match s {
+            "mpc" => Ok(Method::Mpc),
+            "lqr" => Ok(Method::Lqr),
+            other => Err(TrialError::Invalid {
+                field: "method",
+                reason: format!("`{other}`: expected `mpc` or `lqr`"),
+            }),
+        }
+    }
+    /// The name `parse` takes.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Mpc => "mpc",
+            Method::Lqr => "lqr",
+        }
+    }
+}
+
+/// What the object is simulated with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PlantKind {
+    /// The learned point-mass model with a posterior draw as truth, plus noise.
+    Model,
+    /// The contact plant.
+    Hifi,
+}
+
+impl PlantKind {
+    /// `model` or `hifi`.
+    pub fn parse(s: &str) -> Result<PlantKind, TrialError> {
+        match s {
+            "model" => Ok(PlantKind::Model),
+            "hifi" => Ok(PlantKind::Hifi),
+            other => Err(TrialError::Invalid {
+                field: "plant",
+                reason: format!("`{other}`: expected `model` or `hifi`"),
+            }),
+        }
+    }
+}
+
+/// One trial's settings besides the cell.
+#[derive(Clone, Copy, Debug)]
+pub struct TrialSpec {
+    /// MPC or LQR.
+    pub method: Method,
+    /// What the object is simulated with.
+    pub plant: PlantKind,
+    /// Seed of the plant's noise and of the posterior draw.
+    pub seed: u64,
+    /// Simulated time limit [s].
+    pub time_limit: f64,
+    /// Motion-capture latency [s].
+    pub latency: f64,
+    /// Success region: position [m] and heading [rad].
+    pub region: [f64; 2],
+}
+
+/// Planning times in log bins, 20 per decade from 1 µs, so that trials can be
+/// merged and quantiles read without keeping every step.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Histogram {
+    /// (bin, count) for the bins used.
+    pub bins: Vec<(u16, u32)>,
+}
+
+impl Histogram {
+    const PER_DECADE: f64 = 20.0;
+    const LOWEST_MS: f64 = 1e-3;
+
+    fn bin(ms: f64) -> u16 {
+        ((ms.max(Self::LOWEST_MS) / Self::LOWEST_MS).log10() * Self::PER_DECADE)
+            .floor()
+            .clamp(0.0, 400.0) as u16
+    }
+
+    /// The histogram of these times [ms].
+    pub fn from_samples(ms: &[f64]) -> Histogram {
+        let mut h = Histogram::default();
+        for &m in ms {
+            h.add(Self::bin(m), 1);
+        }
+        h
+    }
+
+    fn add(&mut self, bin: u16, count: u32) {
+        match self.bins.binary_search_by_key(&bin, |b| b.0) {
+            Ok(i) => self.bins[i].1 += count,
+            Err(i) => self.bins.insert(i, (bin, count)),
+        }
+    }
+
+    /// Adds another histogram's counts.
+    pub fn merge(&mut self, other: &Histogram) {
+        for &(b, c) in &other.bins {
+            self.add(b, c);
+        }
+    }
+
+    /// How many samples.
+    pub fn count(&self) -> u64 {
+        self.bins.iter().map(|b| u64::from(b.1)).sum()
+    }
+
+    /// The q-quantile as its bin's upper edge [ms] (within 12 % above); NaN if empty.
+    pub fn quantile(&self, q: f64) -> f64 {
+        let n = self.count();
+        if n == 0 {
+            return f64::NAN;
+        }
+        let want = ((n as f64 * q).ceil() as u64).clamp(1, n);
+        let mut seen = 0;
+        for &(b, c) in &self.bins {
+            seen += u64::from(c);
+            if seen >= want {
+                return Self::LOWEST_MS * 10f64.powf((f64::from(b) + 1.0) / Self::PER_DECADE);
+            }
+        }
+        f64::NAN
+    }
+}
+
+/// One finished trial.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct Outcome {
+    /// In the region in time, without collision.
+    pub success: bool,
+    /// The first contact of object or robot with the room, if any.
+    pub collision: Option<String>,
+    /// Final position error [m].
+    pub pos_err: f64,
+    /// Final heading error [rad].
+    pub ori_err: f64,
+    /// Simulated time at the end [s].
+    pub time_s: f64,
+    /// Changes of the held leg.
+    pub regrasps: usize,
+    /// Repositioning actions.
+    pub repositions: usize,
+    /// The mode at the end.
+    pub last_mode: String,
+    /// Every control step's planning time.
+    pub plan: Histogram,
+    /// The steps where Algorithm 1 ran.
+    pub opt: Histogram,
+    /// Branch-and-bound solves.
+    pub solves: usize,
+    /// Their nodes.
+    pub nodes: usize,
+    /// Solves given a warm start.
+    pub warm_starts: usize,
+    /// Solves whose first incumbent was the warm start.
+    pub warm_start_hits: usize,
+    /// Per control step: time, true object pose, true robot pose, mode, held leg.
+    #[serde(skip)]
+    pub history: Vec<Sample>,
+}
+
+/// Everything the trials of one object and task share.
+pub struct Cell {
+    /// The object.
+    pub spec: ObjectSpec,
+    /// The robot.
+    pub robot: Create2,
+    /// The room.
+    pub room: Room,
+    /// The room as the planner sees it.
+    pub scene: Scene,
+    /// The object as the controller sees it.
+    pub geometry: ObjectGeometry,
+    /// The controller's configuration.
+    pub config: ControllerConfig,
+    /// Start and goal poses.
+    pub poses: TaskPoses,
+    /// Posterior draws (or the prior means alone).
+    pub draws: Vec<Draw>,
+    /// The planning model: the draws' mean.
+    pub params: PointMassWheelParams,
+}
+
+impl Cell {
+    /// The cell of one object and task, planning with the mean of `draws`
+    /// (the object's prior means when `None`).
+    pub fn new(
+        spec: &ObjectSpec,
+        robot: &Create2,
+        room: &Room,
+        task: &Task,
+        config: ControllerConfig,
+        draws: Option<Vec<Draw>>,
+    ) -> Result<Cell, TrialError> {
+        config.validate().map_err(|reason| TrialError::Invalid {
+            field: "controller",
+            reason,
+        })?;
+        let priors = spec.priors.point_mass_wheel().map_err(|e| TrialError::Invalid {
+            field: "priors.point_mass_wheel",
+            reason: format!("`{}`: {e}", spec.name),
+        })?;
+        let draws = draws.unwrap_or_else(|| {
+            vec![Draw {
+                params: PointMassWheelParams::from_array(priors.map(|p| p.mean)),
+                sigma: None,
+            }]
+        });
+        if draws.is_empty() {
+            return Err(TrialError::Invalid {
+                field: "draws",
+                reason: format!("no posterior draws for `{}`", spec.name),
+            });
+        }
+        let mean: [f64; 7] =
+            std::array::from_fn(|i| draws.iter().map(|d| d.params.to_array()[i]).sum::<f64>() / draws.len() as f64);
+        Ok(Cell {
+            spec: spec.clone(),
+            robot: robot.clone(),
+            room: room.clone(),
+            scene: scene(room)?,
+            geometry: geometry(spec, robot),
+            config,
+            poses: task.poses_for(&spec.name),
+            draws,
+            params: PointMassWheelParams::from_array(mean),
+        })
+    }
+
+    /// A trial's true parameters: a posterior draw picked by a multiplicative
+    /// hash of its seed.
+    fn truth(&self, seed: u64) -> Draw {
+        self.draws[(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 33) as usize % self.draws.len()]
+    }
+}
+
+/// Runs one trial to its end; `trace`, when given, receives a line per control step.
+pub fn run_trial(cell: &Cell, t: &TrialSpec, trace: Option<&mut dyn FnMut(String)>) -> Result<Outcome, TrialError> {
+    let plant = match t.plant {
+        PlantKind::Model => {
+            let truth = cell.truth(t.seed);
+            // The pose noise the regression learned per step, when it learned one.
+            let [position_sd, angle_sd] = truth.sigma.unwrap_or([0.0025, 0.013]);
+            Plant::Model {
+                params: LearnedParams::PointMassWheel(truth.params),
+                noise: ProcessNoise {
+                    position_sd,
+                    angle_sd,
+                    velocity_sd: 0.005,
+                    angular_velocity_sd: 0.01,
+                },
+            }
+        }
+        PlantKind::Hifi => Plant::Hifi,
+    };
+    let mut sim_config = SimConfig::default();
+    sim_config.mocap.latency = t.latency;
+    let mut sim = Sim::new(
+        &cell.spec,
+        &cell.robot,
+        &cell.room,
+        plant,
+        sim_config,
+        cell.poses.object_start,
+        cell.poses.robot_start,
+        t.seed,
+    )?;
+    // The controller stops a little inside the success region (the default
+    // tolerance is 0.8 of the paper's 0.1 m / 0.2 rad).
+    let scale = [t.region[0] / 0.1, t.region[1] / 0.2];
+    let config = ControllerConfig {
+        goal_tolerance: [
+            cell.config.goal_tolerance[0] * scale[0],
+            cell.config.goal_tolerance[1] * scale[1],
+        ],
+        ..cell.config.clone()
+    };
+    let mut controller = mpc_controller(
+        &cell.robot,
+        &cell.spec,
+        &cell.geometry,
+        cell.params,
+        &config,
+        &cell.scene,
+        cell.poses.object_goal,
+    )?;
+    let (run, log) = match t.method {
+        Method::Mpc => {
+            let run = run_loop(&mut controller, &mut sim, t.time_limit, trace, &config)?;
+            (run, controller.planner.planner.log.clone())
+        }
+        Method::Lqr => {
+            let lqr_config = ControllerConfig {
+                reposition: false,
+                replan_every: usize::MAX / 2,
+                replan_tube: 1e9,
+                ..config.clone()
+            };
+            let mut c = Controller::new(
+                LqrControl::new(controller.planner),
+                lqr_config.clone(),
+                cell.robot.clone(),
+                cell.geometry.clone(),
+                cell.poses.object_goal,
+            );
+            let run = run_loop(&mut c, &mut sim, t.time_limit, trace, &lqr_config)?;
+            (run, c.planner.mpc.planner.log.clone())
+        }
+    };
+    let truth = sim.truth().object_pose;
+    let g = cell.poses.object_goal;
+    let pos_err = (truth[0] - g[0]).hypot(truth[1] - g[1]);
+    let ori_err = wrap_angle(truth[2] - g[2]).abs();
+    let success =
+        run.collision.is_none() && pos_err < t.region[0] && ori_err < t.region[1] && sim.time() <= t.time_limit;
+    Ok(Outcome {
+        success,
+        collision: run.collision,
+        pos_err,
+        ori_err,
+        time_s: sim.time(),
+        regrasps: run.regrasps,
+        repositions: run.repositions,
+        last_mode: format!("{:?}", run.last_mode),
+        plan: Histogram::from_samples(&run.plan_ms),
+        opt: Histogram::from_samples(&run.opt_ms),
+        solves: log.solves,
+        nodes: log.nodes,
+        warm_starts: log.warm_starts,
+        warm_start_hits: log.warm_start_hits,
+        history: run.history,
+    })
+}
+
+/// The object as the controller sees it.
+pub fn geometry(spec: &ObjectSpec, robot: &Create2) -> ObjectGeometry {
+    ObjectGeometry {
+        legs: spec
+            .legs
+            .iter()
+            .map(|l| caster_model::Vec2::new(l.position[0], l.position[1]))
+            .collect(),
+        graspable: spec.legs.iter().map(|l| l.graspable).collect(),
+        com: caster_model::Vec2::new(spec.com[0], spec.com[1]),
+        size: footprint_size(spec),
+        radius: spec.footprint.iter().map(|p| p[0].hypot(p[1])).fold(0.0, f64::max),
+        lateral_force_max: spec.lateral_force_max.unwrap_or(robot.lateral_force_max),
+    }
+}
+
+/// The MPC controller for one trial.
+pub fn mpc_controller(
+    robot: &Create2,
+    spec: &ObjectSpec,
+    geometry: &ObjectGeometry,
+    params: PointMassWheelParams,
+    config: &ControllerConfig,
+    scene: &Scene,
+    goal: [f64; 3],
+) -> Result<Controller<MpcControl<PointMassWheel, 7>>, TrialError> {
+    let planner = MpcPlanner::<PointMassWheel, 7> {
+        config: config.clone(),
+        robot: robot.clone(),
+        object: geometry.clone(),
+        params,
+        scene: scene.clone(),
+        // A node limit, not a time limit, so the same seed gives the same run on any machine load.
+        settings: BnbSettings::new().with_node_limit(300)?,
+        log: caster_controller::SolveLog::default(),
+        last_built: None,
+    };
+    let mpc = MpcControl::new(planner, spec.footprint.clone());
+    Ok(Controller::new(
+        mpc,
+        config.clone(),
+        robot.clone(),
+        geometry.clone(),
+        goal,
+    ))
+}
+
+/// The controller's input from a measurement and the previous measured
+/// object pose: velocities by a backward difference over one period.
+pub fn control_input(obs: &caster_sim::Observation, prev: [f64; 3], dt: f64) -> ControlInput {
+    let v = [
+        (obs.object_pose[0] - prev[0]) / dt,
+        (obs.object_pose[1] - prev[1]) / dt,
+        wrap_angle(obs.object_pose[2] - prev[2]) / dt,
+    ];
+    ControlInput {
+        object_pose: obs.object_pose,
+        object_velocity: v,
+        robot_pose: obs.robot_pose,
+        grasped: obs.grasped,
+    }
+}
+
+/// What one trial's loop returns.
+struct Run {
+    /// Per control step: time, true object pose, true robot pose, mode, held leg.
+    history: Vec<Sample>,
+    plan_ms: Vec<f64>,
+    /// Planning times of the steps where Algorithm 1 ran.
+    opt_ms: Vec<f64>,
+    regrasps: usize,
+    repositions: usize,
+    last_mode: Mode,
+    collision: Option<String>,
+}
+
+/// Closes the loop between a controller and the simulator until Done, a
+/// collision or the time limit.
+fn run_loop<P: Planner>(
+    controller: &mut Controller<P>,
+    sim: &mut Sim,
+    time_limit: f64,
+    mut trace: Option<&mut dyn FnMut(String)>,
+    config: &ControllerConfig,
+) -> Result<Run, TrialError> {
+    let mut obs = sim.observe();
+    let mut prev_pose = obs.object_pose;
+    let mut plan_ms = Vec::new();
+    let mut opt_ms = Vec::new();
+    let (mut regrasps, mut repositions) = (0, 0);
+    let mut last_mode = Mode::RobotMotion;
+    let mut last_leg = None;
+    let mut collision = None;
+    let mut history = Vec::new();
+    while sim.time() < time_limit {
+        let input = control_input(&obs, prev_pose, config.dt);
+        let t = Instant::now();
+        let d = controller.step(&input);
+        let ms = t.elapsed().as_secs_f64() * 1e3;
+        plan_ms.push(ms);
+        if d.replanned {
+            opt_ms.push(ms);
+        }
+        if let Some(trace) = trace.as_deref_mut() {
+            trace(format!(
+                "  t {:.1} mode {:?} leg {:?} grasped {:?} plan {:.1} ms cmd ({:.2}, {:.2}) object ({:.2}, {:.2}, {:.2})",
+                sim.time(),
+                d.mode,
+                d.leg,
+                obs.grasped,
+                plan_ms.last().copied().unwrap_or(0.0),
+                d.twist.v,
+                d.twist.omega,
+                obs.object_pose[0],
+                obs.object_pose[1],
+                obs.object_pose[2]
+            ));
+        }
+        if d.mode == Mode::Repositioning && last_mode != Mode::Repositioning {
+            repositions += 1;
+        }
+        // A re-grasp is holding a leg other than the one held before.
+        if obs.grasped.is_some() && last_leg.is_some() && obs.grasped != last_leg {
+            regrasps += 1;
+        }
+        last_mode = d.mode;
+        last_leg = obs.grasped.or(last_leg);
+        let truth = sim.truth();
+        history.push((sim.time(), truth.object_pose, truth.robot_pose, d.mode, obs.grasped));
+        if d.mode == Mode::Done {
+            break;
+        }
+        let gripper = match d.gripper {
+            GripperCommand::Open => Gripper::Open,
+            GripperCommand::Close => Gripper::Close,
+        };
+        prev_pose = obs.object_pose;
+        obs = sim.step(d.twist, gripper)?;
+        if let Some(e) = sim.events().iter().find(|e| {
+            matches!(
+                &e.kind,
+                EventKind::Contact {
+                    a: Body::Object | Body::Robot,
+                    b: Body::Obstacle(_) | Body::Wall
+                }
+            )
+        }) {
+            collision = Some(format!("{:?} at {:.1} s", e.kind, e.t));
+            break;
+        }
+    }
+    Ok(Run {
+        history,
+        plan_ms,
+        opt_ms,
+        regrasps,
+        repositions,
+        last_mode,
+        collision,
+    })
+}
