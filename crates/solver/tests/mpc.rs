@@ -389,10 +389,19 @@ fn scene_clearance_is_the_largest_inflation_a_point_stays_outside() {
     for p in [[2.3, 1.7], [0.5, 1.2], [1.4, 0.6], [1.5, 2.2]] {
         let c = table.separation(p);
         let outside = |h: &caster_solver::HalfSpaces| {
-            h.normals.iter().zip(&h.offsets).any(|(n, b)| n[0] * p[0] + n[1] * p[1] > *b)
+            h.normals
+                .iter()
+                .zip(&h.offsets)
+                .any(|(n, b)| n[0] * p[0] + n[1] * p[1] > *b)
         };
-        assert!(outside(&inflate(&table, c - 1e-9).expect("valid")), "{p:?} outside at {c}");
-        assert!(!outside(&inflate(&table, c + 1e-9).expect("valid")), "{p:?} inside past {c}");
+        assert!(
+            outside(&inflate(&table, c - 1e-9).expect("valid")),
+            "{p:?} outside at {c}"
+        );
+        assert!(
+            !outside(&inflate(&table, c + 1e-9).expect("valid")),
+            "{p:?} inside past {c}"
+        );
         assert!(c <= distance_to(&table, p) + 1e-12);
         // The scene's clearance is the least of that and the walls'.
         let walls = p[0].min(5.0 - p[0]).min(p[1]).min(4.0 - p[1]);
