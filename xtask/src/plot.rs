@@ -1,6 +1,8 @@
 //! SVG previews of the datasets: object and robot paths with orientation arrows, and the force over time.
 
 use anyhow::{Context, Result, anyhow};
+use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use std::fs;
 use std::path::Path;
@@ -148,6 +150,52 @@ fn draw(out: &Path, name: &str, trials: &[Rows]) -> Result<(), Box<dyn std::erro
 /// mode, held leg.
 pub use caster_trials::Sample;
 
+type RoomChart<'a> = ChartContext<'a, SVGBackend<'a>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// An SVG canvas for the room at `scale` pixels per metre, with a margin.
+fn room_area<'a>(out: &'a Path, room: &caster_scenario::Room, scale: f64) -> DrawingArea<SVGBackend<'a>, Shift> {
+    let w = room.walls;
+    let size = (
+        ((w.x_max - w.x_min) * scale) as u32 + 80,
+        ((w.y_max - w.y_min) * scale) as u32 + 80,
+    );
+    SVGBackend::new(out, size).into_drawing_area()
+}
+
+/// Axes over the room's walls with its obstacles drawn in grey.
+fn room_chart<'a>(
+    root: &DrawingArea<SVGBackend<'a>, Shift>,
+    room: &caster_scenario::Room,
+    caption: &str,
+    font: u32,
+) -> Result<RoomChart<'a>, Box<dyn std::error::Error>> {
+    let w = room.walls;
+    let mut chart = ChartBuilder::on(root)
+        .caption(caption, ("sans-serif", font))
+        .margin(10)
+        .x_label_area_size(25)
+        .y_label_area_size(35)
+        .build_cartesian_2d(w.x_min..w.x_max, w.y_min..w.y_max)?;
+    chart.configure_mesh().disable_mesh().draw()?;
+    for o in &room.obstacles {
+        let pts: Vec<(f64, f64)> = o.polygon.iter().map(|p| (p[0], p[1])).collect();
+        chart.draw_series(std::iter::once(Polygon::new(pts, RGBColor(200, 200, 200).filled())))?;
+    }
+    Ok(chart)
+}
+
+/// The object's footprint at `pose` in world coordinates, closed.
+fn footprint_at(spec: &caster_model::ObjectSpec, pose: [f64; 3]) -> Vec<(f64, f64)> {
+    let (s, c) = pose[2].sin_cos();
+    let mut v: Vec<(f64, f64)> = spec
+        .footprint
+        .iter()
+        .map(|p| (pose[0] + c * p[0] - s * p[1], pose[1] + s * p[0] + c * p[1]))
+        .collect();
+    v.push(v[0]);
+    v
+}
+
 /// Draws one closed-loop trial: the room and its obstacles, the object's
 /// footprint every second (the held leg marked), the robot's path, the goal
 /// footprint, and a dot where the mode changed.
@@ -158,41 +206,14 @@ pub fn trial(
     goal: [f64; 3],
     history: &[Sample],
 ) -> Result<(), Box<dyn std::error::Error>> {
-    let w = room.walls;
-    let scale = 160.0;
-    let size = (
-        ((w.x_max - w.x_min) * scale) as u32 + 80,
-        ((w.y_max - w.y_min) * scale) as u32 + 80,
-    );
-    let root = SVGBackend::new(out, size).into_drawing_area();
+    let root = room_area(out, room, 160.0);
     root.fill(&WHITE)?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            format!(
-                "{}: object every second (blue), robot path (red), goal (green)",
-                spec.name
-            ),
-            ("sans-serif", 16),
-        )
-        .margin(10)
-        .x_label_area_size(25)
-        .y_label_area_size(35)
-        .build_cartesian_2d(w.x_min..w.x_max, w.y_min..w.y_max)?;
-    chart.configure_mesh().disable_mesh().draw()?;
-    for o in &room.obstacles {
-        let pts: Vec<(f64, f64)> = o.polygon.iter().map(|p| (p[0], p[1])).collect();
-        chart.draw_series(std::iter::once(Polygon::new(pts, RGBColor(200, 200, 200).filled())))?;
-    }
-    let footprint = |pose: [f64; 3]| -> Vec<(f64, f64)> {
-        let (s, c) = pose[2].sin_cos();
-        let mut v: Vec<(f64, f64)> = spec
-            .footprint
-            .iter()
-            .map(|p| (pose[0] + c * p[0] - s * p[1], pose[1] + s * p[0] + c * p[1]))
-            .collect();
-        v.push(v[0]);
-        v
-    };
+    let caption = format!(
+        "{}: object every second (blue), robot path (red), goal (green)",
+        spec.name
+    );
+    let mut chart = room_chart(&root, room, &caption, 16)?;
+    let footprint = |pose| footprint_at(spec, pose);
     chart.draw_series(std::iter::once(PathElement::new(
         footprint(goal),
         GREEN.stroke_width(3),
@@ -240,38 +261,11 @@ pub fn compare(
     runs: &[(&str, &[Sample], bool)],
     title: &str,
 ) -> Result<(), Box<dyn std::error::Error>> {
-    let w = room.walls;
-    let scale = 140.0;
-    let size = (
-        ((w.x_max - w.x_min) * scale) as u32 + 80,
-        ((w.y_max - w.y_min) * scale) as u32 + 80,
-    );
-    let root = SVGBackend::new(out, size).into_drawing_area();
+    let root = room_area(out, room, 140.0);
     root.fill(&WHITE)?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            format!("{title}: object path (solid), robot path (thin), goal (green)"),
-            ("sans-serif", 15),
-        )
-        .margin(10)
-        .x_label_area_size(25)
-        .y_label_area_size(35)
-        .build_cartesian_2d(w.x_min..w.x_max, w.y_min..w.y_max)?;
-    chart.configure_mesh().disable_mesh().draw()?;
-    for o in &room.obstacles {
-        let pts: Vec<(f64, f64)> = o.polygon.iter().map(|p| (p[0], p[1])).collect();
-        chart.draw_series(std::iter::once(Polygon::new(pts, RGBColor(200, 200, 200).filled())))?;
-    }
-    let footprint = |pose: [f64; 3]| -> Vec<(f64, f64)> {
-        let (s, c) = pose[2].sin_cos();
-        let mut v: Vec<(f64, f64)> = spec
-            .footprint
-            .iter()
-            .map(|p| (pose[0] + c * p[0] - s * p[1], pose[1] + s * p[0] + c * p[1]))
-            .collect();
-        v.push(v[0]);
-        v
-    };
+    let caption = format!("{title}: object path (solid), robot path (thin), goal (green)");
+    let mut chart = room_chart(&root, room, &caption, 15)?;
+    let footprint = |pose| footprint_at(spec, pose);
     chart.draw_series(std::iter::once(PathElement::new(
         footprint(goal),
         GREEN.stroke_width(3),

@@ -69,15 +69,10 @@ pub(crate) fn read_draws(dir: &Path) -> Result<Vec<Draw>> {
             }
             Ok(v)
         };
-        let a: [f64; 7] = [
-            value(cols[0])?,
-            value(cols[1])?,
-            value(cols[2])?,
-            value(cols[3])?,
-            value(cols[4])?,
-            value(cols[5])?,
-            value(cols[6])?,
-        ];
+        let mut a = [0.0; 7];
+        for (x, &c) in a.iter_mut().zip(&cols) {
+            *x = value(c)?;
+        }
         let p = PointMassWheelParams::from_array(a);
         p.validate().with_context(|| format!("{}:{}", path.display(), k + 2))?;
         let sigma = match sigma_cols {
