@@ -221,7 +221,7 @@ fn record_trial(
         let v = sign * speed * env * (1.0 + 0.3 * (std::f64::consts::TAU * ripple_freq * t + ripple_phase).sin());
         let omega = env * omega_amp * (std::f64::consts::TAU * omega_freq * t + omega_phase).sin();
         let obs = sim.step(Twist { v, omega }, Gripper::Close)?;
-        if obs.grasped != Some(leg) || hit_wall(&sim) {
+        if obs.grasped != Some(leg) || touched(&sim) {
             break;
         }
         observations.push(obs);
@@ -265,8 +265,18 @@ fn record_trial(
     }))
 }
 
-fn hit_wall(sim: &Sim) -> bool {
-    sim.events()
-        .iter()
-        .any(|e| matches!(&e.kind, EventKind::Contact { b: Body::Wall, .. }))
+/// Whether anything has touched a wall, or the robot body another leg: a
+/// body push is a force the gripper's sensor never sees, so the recording
+/// would tell the learner of motion without its cause.
+fn touched(sim: &Sim) -> bool {
+    sim.events().iter().any(|e| {
+        matches!(
+            &e.kind,
+            EventKind::Contact { b: Body::Wall, .. }
+                | EventKind::Contact {
+                    a: Body::Robot,
+                    b: Body::Leg(_)
+                }
+        )
+    })
 }
