@@ -76,11 +76,18 @@ impl<M: Dynamics<6, NP>, const NP: usize> Planner for MpcControl<M, NP> {
                 None,
             ),
         };
+        // The force box is in the gripper's frame: the robot's heading
+        // relative to the object as it is now, not as Algorithm 1 chose it,
+        // since tracking the leg turns the robot.
+        let relative_heading = match input.grasped {
+            Some(_) => caster_model::wrap_angle(input.robot_pose[2] - input.object_pose[2]),
+            None => choice.relative_heading,
+        };
         let plan = self.planner.manipulate(
             &x,
             goal,
             choice.leg,
-            choice.relative_heading,
+            relative_heading,
             states,
             inputs,
             passes,

@@ -552,7 +552,13 @@ fn run_loop<P: Planner>(
             GripperCommand::Close => Gripper::Close,
         };
         prev_pose = obs.object_pose;
+        let seen = sim.events().len();
         obs = sim.step(d.twist, gripper)?;
+        if let Some(trace) = trace.as_deref_mut() {
+            for e in &sim.events()[seen..] {
+                trace(format!("  event at {:.2} s: {:?}", e.t, e.kind));
+            }
+        }
         if let Some(e) = sim.events().iter().find(|e| {
             matches!(
                 &e.kind,
