@@ -84,6 +84,17 @@ pub struct ControllerConfig {
     /// The longest the robot holds a stopped grasp waiting for the object to
     /// settle before it releases anyway [s].
     pub settle_time: f64,
+    /// Offset-free MPC: the weight in [0, 1] of each new one-step pose
+    /// prediction error in the running estimate of a constant pose
+    /// disturbance per step, which every manipulation plan then includes
+    /// (0 turns it off). It removes the steady-state offset a model error
+    /// otherwise leaves near the goal.
+    pub disturbance_gain: f64,
+    /// Whether the manipulation force box takes the robot's measured heading
+    /// relative to the object (true) or the relative heading of the grasp
+    /// Algorithm 1 chose (false, the default); docs/controller.md has both
+    /// measured.
+    pub measured_force_frame: bool,
 }
 
 impl Default for ControllerConfig {
@@ -114,6 +125,8 @@ impl Default for ControllerConfig {
             settle_time: 2.0,
             reposition_time: 20.0,
             stand_margin: 0.05,
+            disturbance_gain: 0.3,
+            measured_force_frame: false,
         }
     }
 }
@@ -156,6 +169,12 @@ impl ControllerConfig {
                 return Err(format!("controller.{name} = {v} must be finite and ≥ 0"));
             }
         }
+        if !(0.0..=1.0).contains(&self.disturbance_gain) {
+            return Err(format!(
+                "controller.disturbance_gain = {} must be in [0, 1]",
+                self.disturbance_gain
+            ));
+        }
         if self.horizon == 0 || self.replan_every == 0 {
             return Err("controller.horizon and controller.replan_every must be at least 1".into());
         }
@@ -170,5 +189,28 @@ impl ControllerConfig {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ControllerConfig;
+
+    #[test]
+    fn the_defaults_validate_and_a_bad_disturbance_gain_is_named() {
+        assert!(ControllerConfig::default().validate().is_ok());
+        for bad in [-0.1, 1.5, f64::NAN] {
+            let c = ControllerConfig {
+                disturbance_gain: bad,
+                ..ControllerConfig::default()
+            };
+            let err = c.validate().unwrap_err();
+            assert!(err.contains("disturbance_gain"), "{err}");
+        }
+        let off = ControllerConfig {
+            disturbance_gain: 0.0,
+            ..ControllerConfig::default()
+        };
+        assert!(off.validate().is_ok());
     }
 }

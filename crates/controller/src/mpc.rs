@@ -16,6 +16,9 @@ pub struct MpcControl<M: Dynamics<6, NP>, const NP: usize> {
     /// The object's footprint in its frame, an obstacle for the robot's motion.
     pub footprint: Vec<[f64; 2]>,
     previous: Option<(usize, Plan)>,
+    /// The estimated pose disturbance per step (offset-free MPC), and the
+    /// leg it was estimated on.
+    disturbance: SVector<f64, 6>,
     /// The robot's planned path and how many steps ago it was planned.
     path: Option<(Vec<[f64; 3]>, usize, [f64; 3])>,
 }
@@ -27,6 +30,7 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcControl<M, NP> {
             planner,
             footprint,
             previous: None,
+            disturbance: SVector::zeros(),
             path: None,
         }
     }
@@ -64,6 +68,19 @@ impl<M: Dynamics<6, NP>, const NP: usize> Planner for MpcControl<M, NP> {
 
     fn manipulate(&mut self, input: &ControlInput, goal: [f64; 3], choice: &Choice) -> Option<Plan> {
         let x = state(input);
+        // Offset-free MPC: the pose the last plan predicted for now against
+        // the measured one, filtered into a constant disturbance per step.
+        let gain = self.planner.config.disturbance_gain;
+        match &self.previous {
+            Some((leg, plan)) if *leg == choice.leg && plan.states.len() > 1 => {
+                let p = &plan.states[1];
+                let e = [x[0] - p[0], x[1] - p[1], caster_model::wrap_angle(x[2] - p[2])];
+                for k in 0..3 {
+                    self.disturbance[k] += gain * (e[k] - self.disturbance[k]);
+                }
+            }
+            _ => self.disturbance = SVector::zeros(),
+        }
         let (states, inputs, passes, warm) = match &self.previous {
             Some((leg, plan)) if *leg == choice.leg && plan.states.len() == self.planner.config.horizon + 1 => {
                 let (s, u) = shifted(plan);
@@ -76,12 +93,14 @@ impl<M: Dynamics<6, NP>, const NP: usize> Planner for MpcControl<M, NP> {
                 None,
             ),
         };
-        // The force box is in the gripper's frame: the robot's heading
-        // relative to the object as it is now, not as Algorithm 1 chose it,
-        // since tracking the leg turns the robot.
+        // Tracking the leg turns the robot away from the grasp Algorithm 1
+        // chose; which frame serves the force box better is measured, not
+        // obvious (docs/controller.md).
         let relative_heading = match input.grasped {
-            Some(_) => caster_model::wrap_angle(input.robot_pose[2] - input.object_pose[2]),
-            None => choice.relative_heading,
+            Some(_) if self.planner.config.measured_force_frame => {
+                caster_model::wrap_angle(input.robot_pose[2] - input.object_pose[2])
+            }
+            _ => choice.relative_heading,
         };
         let plan = self.planner.manipulate(
             &x,
@@ -92,6 +111,7 @@ impl<M: Dynamics<6, NP>, const NP: usize> Planner for MpcControl<M, NP> {
             inputs,
             passes,
             warm.as_ref(),
+            &self.disturbance,
         )?;
         if plan.states.is_empty() {
             self.previous = None;

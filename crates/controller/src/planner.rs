@@ -189,6 +189,7 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
         mut inputs: Vec<Vec2<f64>>,
         passes: usize,
         warm: Option<&WarmStart>,
+        disturbance: &SVector<f64, 6>,
     ) -> Option<Plan> {
         let weights = self.weights(x, goal);
         let horizon = self.horizon();
@@ -203,6 +204,13 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
                 &self.step_config(),
             )
             .ok()?;
+            let linear: Vec<LinearStep<6>> = linear
+                .into_iter()
+                .map(|mut l| {
+                    l.c += disturbance;
+                    l
+                })
+                .collect();
             let headings = states
                 .iter()
                 .take(horizon.steps)
@@ -320,7 +328,17 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
             }
             let relative = self.object.approach(leg);
             let inputs = vec![Vec2::zeros(); self.config.horizon];
-            let plan = self.manipulate(x, goal, leg, relative, nominal.clone(), inputs, 2, None);
+            let plan = self.manipulate(
+                x,
+                goal,
+                leg,
+                relative,
+                nominal.clone(),
+                inputs,
+                2,
+                None,
+                &SVector::zeros(),
+            );
             let (manipulation, status) = match &plan {
                 Some(p) if !p.states.is_empty() => (p.objective, p.status),
                 Some(p) => (f64::INFINITY, p.status),

@@ -84,8 +84,9 @@ fn recovery_data(spec: &ObjectSpec, trials: usize) -> Vec<Trajectory> {
         .collect()
 }
 
-/// Samples the recovery posterior once for both tests: 2 chains of 200
-/// warm-up and 200 draws with the learner's defaults.
+/// Samples the recovery posterior once for both tests: 2 chains of 300
+/// warm-up and 200 draws with the learner's defaults (200 warm-up left one
+/// divergence once the recordings stopped at body contact).
 fn recovered() -> &'static Result<Vec<Summary>, LearnError> {
     static SUMMARIES: OnceLock<Result<Vec<Summary>, LearnError>> = OnceLock::new();
     SUMMARIES.get_or_init(|| {
@@ -94,7 +95,7 @@ fn recovered() -> &'static Result<Vec<Summary>, LearnError> {
         let density = posterior(ModelKind::PointMassWheel, &spec, &data, DEFAULT_SUBSTEPS)?;
         let cfg = SamplerConfig {
             chains: 2,
-            tune: 200,
+            tune: 300,
             draws: 200,
             seed: 11,
             ..SamplerConfig::default()
