@@ -9,9 +9,6 @@ use caster_model::{Dynamics, LinearStep, Twist, Vec2, linearize};
 use caster_solver::{Plan, Presolve, Stats, Status};
 use nalgebra::{SVector, Vector2};
 
-/// A reference trajectory: states and the inputs between them.
-type Reference = (Vec<SVector<f64, 6>>, Vec<Vector2<f64>>);
-
 /// LQR tracking of an initial optimal plan.
 pub struct LqrControl<M: Dynamics<6, NP>, const NP: usize> {
     /// The MPC layer, used once for the plan and for robot motion.
@@ -24,8 +21,11 @@ pub struct LqrControl<M: Dynamics<6, NP>, const NP: usize> {
 }
 
 impl<M: Dynamics<6, NP>, const NP: usize> LqrControl<M, NP> {
-    /// Wraps an MPC layer.
-    pub fn new(mpc: MpcControl<M, NP>) -> Self {
+    /// Wraps an MPC layer, with its offset-free correction off: the
+    /// reference is the optimizer on the planning model alone, where the
+    /// "prediction error" would only be the plan's own linearization error.
+    pub fn new(mut mpc: MpcControl<M, NP>) -> Self {
+        mpc.planner.config.disturbance_gain = 0.0;
         LqrControl {
             mpc,
             choice: None,
@@ -46,36 +46,6 @@ impl<M: Dynamics<6, NP>, const NP: usize> LqrControl<M, NP> {
             p.config.goal_tolerance,
         );
         let cfg = caster_model::StepConfig::new(dt, 10).ok()?;
-        // The reference is the optimizer on the planning model alone: no
-        // offset-free correction, whose "errors" here would only be the
-        // plan's own linearization error.
-        let gain = std::mem::replace(&mut self.mpc.planner.config.disturbance_gain, 0.0);
-        let reference = self.roll_out(x0, goal, choice, &cfg, leg, params, tol);
-        self.mpc.planner.config.disturbance_gain = gain;
-        let (states, inputs) = reference?;
-        let linear: Vec<LinearStep<6>> = linearize::<M, 6, NP>(&states, &inputs, &leg, &params, &cfg).ok()?;
-        let gains = tv_lqr(
-            &linear,
-            &[100.0, 100.0, 10.0, 1.0, 1.0, 0.1],
-            0.01,
-            &[100.0, 100.0, 10.0, 1.0, 1.0, 0.1],
-        )?;
-        Some(Tracker { states, inputs, gains })
-    }
-
-    /// The receding-horizon optimizer run open loop on the planning model
-    /// from `x0` until the goal or `max_steps`.
-    #[allow(clippy::too_many_arguments)]
-    fn roll_out(
-        &mut self,
-        x0: SVector<f64, 6>,
-        goal: [f64; 3],
-        choice: &Choice,
-        cfg: &caster_model::StepConfig,
-        leg: Vec2<f64>,
-        params: M::Params<f64>,
-        tol: [f64; 2],
-    ) -> Option<Reference> {
         let mut x = x0;
         let (mut states, mut inputs) = (vec![x], Vec::new());
         for _ in 0..self.max_steps {
@@ -92,14 +62,21 @@ impl<M: Dynamics<6, NP>, const NP: usize> LqrControl<M, NP> {
             };
             let plan = self.mpc.manipulate(&input, goal, choice)?;
             let u = Vec2::new(plan.inputs[0][0], plan.inputs[0][1]);
-            x = M::step(&x, &u, &leg, &params, cfg);
+            x = M::step(&x, &u, &leg, &params, &cfg);
             states.push(x);
             inputs.push(Vector2::new(u.x, u.y));
         }
         if inputs.is_empty() {
             return None;
         }
-        Some((states, inputs))
+        let linear: Vec<LinearStep<6>> = linearize::<M, 6, NP>(&states, &inputs, &leg, &params, &cfg).ok()?;
+        let gains = tv_lqr(
+            &linear,
+            &[100.0, 100.0, 10.0, 1.0, 1.0, 0.1],
+            0.01,
+            &[100.0, 100.0, 10.0, 1.0, 1.0, 0.1],
+        )?;
+        Some(Tracker { states, inputs, gains })
     }
 }
 

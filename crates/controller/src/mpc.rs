@@ -16,8 +16,8 @@ pub struct MpcControl<M: Dynamics<6, NP>, const NP: usize> {
     /// The object's footprint in its frame, an obstacle for the robot's motion.
     pub footprint: Vec<[f64; 2]>,
     previous: Option<(usize, Plan)>,
-    /// The estimated pose disturbance per step (offset-free MPC), and the
-    /// leg it was estimated on.
+    /// The estimated pose disturbance per step (offset-free MPC); its
+    /// velocity part stays zero.
     disturbance: SVector<f64, 6>,
     /// The robot's planned path and how many steps ago it was planned.
     path: Option<(Vec<[f64; 3]>, usize, [f64; 3])>,
@@ -71,18 +71,22 @@ impl<M: Dynamics<6, NP>, const NP: usize> Planner for MpcControl<M, NP> {
         // Offset-free MPC: the pose the last plan predicted for now against
         // the measured one, filtered into a constant disturbance per step.
         let gain = self.planner.config.disturbance_gain;
-        match &self.previous {
-            Some((leg, plan)) if *leg == choice.leg && plan.states.len() > 1 => {
-                let p = &plan.states[1];
+        let same_leg = self
+            .previous
+            .as_ref()
+            .filter(|(leg, _)| *leg == choice.leg)
+            .map(|(_, p)| p);
+        match same_leg.and_then(|p| p.states.get(1)) {
+            Some(p) => {
                 let e = [x[0] - p[0], x[1] - p[1], caster_model::wrap_angle(x[2] - p[2])];
                 for k in 0..3 {
                     self.disturbance[k] += gain * (e[k] - self.disturbance[k]);
                 }
             }
-            _ => self.disturbance = SVector::zeros(),
+            None => self.disturbance = SVector::zeros(),
         }
-        let (states, inputs, passes, warm) = match &self.previous {
-            Some((leg, plan)) if *leg == choice.leg && plan.states.len() == self.planner.config.horizon + 1 => {
+        let (states, inputs, passes, warm) = match same_leg {
+            Some(plan) if plan.states.len() == self.planner.config.horizon + 1 => {
                 let (s, u) = shifted(plan);
                 (s, u, 1, Some(plan.shifted()))
             }

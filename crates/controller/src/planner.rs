@@ -196,7 +196,7 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
         let mut plan = None;
         for _ in 0..passes.max(1) {
             states[0] = *x;
-            let linear: Vec<LinearStep<6>> = linearize::<M, 6, NP>(
+            let mut linear: Vec<LinearStep<6>> = linearize::<M, 6, NP>(
                 &states,
                 &inputs,
                 &self.object.legs[leg],
@@ -204,13 +204,9 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
                 &self.step_config(),
             )
             .ok()?;
-            let linear: Vec<LinearStep<6>> = linear
-                .into_iter()
-                .map(|mut l| {
-                    l.c += disturbance;
-                    l
-                })
-                .collect();
+            for step in &mut linear {
+                step.c += disturbance;
+            }
             let headings = states
                 .iter()
                 .take(horizon.steps)
