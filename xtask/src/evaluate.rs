@@ -103,6 +103,7 @@ pub fn run(args: &EvalArgs) -> Result<()> {
                     object: object.clone(),
                     model: model_cli_name(kind).into(),
                     sampler: args.sampler,
+                    likelihood: learn::Likelihood::default(),
                     substeps: args.substeps,
                     out: args.results.join("learn"),
                     dataset: args.datasets.join(object).join("train"),

@@ -2,8 +2,8 @@
 
 use anyhow::{Context, Result, anyhow};
 use caster_learner::{
-    SamplerConfig, Samples, Summary, Trajectory, ebfmi, model_cli_name, parse_model, parse_trajectory, posterior,
-    sample, summarize,
+    SamplerConfig, Samples, Smoother, Summary, Trajectory, ebfmi, force_error_posterior, model_cli_name, parse_model,
+    parse_trajectory, posterior, sample, summarize,
 };
 use caster_model::{ModelKind, ObjectSpec};
 use plotters::prelude::*;
@@ -11,6 +11,27 @@ use std::fmt::Write as _;
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
+
+/// Which likelihood the posterior is sampled under (`docs/learner.md`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum Likelihood {
+    /// The force the measured motion needs against the force measured, the
+    /// sensor's unseen lateral force integrated out (the default).
+    #[default]
+    Force,
+    /// The paper's one-step prediction of the motion from the force.
+    Prediction,
+}
+
+impl Likelihood {
+    /// Its command-line and summary.json name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Likelihood::Force => "force",
+            Likelihood::Prediction => "prediction",
+        }
+    }
+}
 
 /// What to learn, from where, and how.
 pub struct LearnArgs {
@@ -20,7 +41,9 @@ pub struct LearnArgs {
     pub model: String,
     /// Sampler settings.
     pub sampler: SamplerConfig,
-    /// Substeps per sample step.
+    /// The likelihood.
+    pub likelihood: Likelihood,
+    /// Substeps per sample step (the prediction likelihood's integrator).
     pub substeps: u32,
     /// Output root; files go to `<out>/<object>/<model>/`.
     pub out: PathBuf,
@@ -71,17 +94,32 @@ pub fn run(args: &LearnArgs) -> Result<()> {
     })?;
     let spec = load_object(&args.object_file)?;
     let data = load_dir(&args.dataset, spec.legs.len())?;
-    let density = posterior(kind, &spec, &data, args.substeps)?;
+    let (density, how) = match args.likelihood {
+        Likelihood::Force => (
+            force_error_posterior(kind, &spec, &data, Smoother::DEFAULT)?,
+            format!(
+                "force-error likelihood, local cubic over {} samples, every {}th",
+                Smoother::DEFAULT.window,
+                Smoother::DEFAULT.stride
+            ),
+        ),
+        Likelihood::Prediction => (
+            posterior(kind, &spec, &data, args.substeps)?,
+            format!(
+                "one-step prediction likelihood, Richardson over {}× (1..={}) substeps",
+                args.substeps,
+                caster_learner::DEFAULT_LEVELS
+            ),
+        ),
+    };
     say(&format!(
-        "learning {} / {}: {} trajectories, {} chains × ({} warm-up + {} draws), Richardson over {}× (1..={}) substeps",
+        "learning {} / {}: {} trajectories, {} chains × ({} warm-up + {} draws), {how}",
         args.object,
         model_cli_name(kind),
         data.len(),
         args.sampler.chains,
         args.sampler.tune,
         args.sampler.draws,
-        args.substeps,
-        caster_learner::DEFAULT_LEVELS
     ));
     let start = Instant::now();
     let samples = sample(density.as_ref(), &args.sampler)?;
@@ -197,6 +235,7 @@ fn summary_json(args: &LearnArgs, kind: ModelKind, samples: &Samples, s: &[Summa
         "draws": args.sampler.draws,
         "tune": args.sampler.tune,
         "seed": args.sampler.seed,
+        "likelihood": args.likelihood.name(),
         "substeps": args.substeps,
         "richardson_levels": caster_learner::DEFAULT_LEVELS,
         "target_accept": args.sampler.target_accept,

@@ -167,7 +167,12 @@ enum Task {
         /// Seed of all sampler randomness.
         #[arg(long, default_value_t = 2026)]
         seed: u64,
-        /// Integrator substeps per sample step (docs/learner.md).
+        /// The likelihood: `force` (the force the motion needs against the
+        /// force measured) or `prediction` (the paper's one-step prediction of
+        /// the motion); docs/learner.md says why the default is `force`.
+        #[arg(long, value_enum, default_value_t = learn::Likelihood::Force)]
+        likelihood: learn::Likelihood,
+        /// Integrator substeps per sample step of the prediction likelihood (docs/learner.md).
         #[arg(long, default_value_t = caster_learner::DEFAULT_SUBSTEPS)]
         substeps: u32,
         /// Threads for the chains.
@@ -235,12 +240,14 @@ fn main() -> anyhow::Result<()> {
             tune,
             chains,
             seed,
+            likelihood,
             substeps,
             threads,
             out,
             dataset,
             object_file,
         } => learn::run(&learn::LearnArgs {
+            likelihood,
             sampler: caster_learner::SamplerConfig {
                 chains,
                 tune,

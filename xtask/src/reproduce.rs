@@ -352,6 +352,8 @@ fn learning_key(o: &Options, object: &str, kind: ModelKind, sampler: &SamplerCon
         &spec,
         model_cli_name(kind).as_bytes(),
         format!("{sampler:?}").as_bytes(),
+        learn::Likelihood::default().name().as_bytes(),
+        format!("{:?}", caster_learner::Smoother::DEFAULT).as_bytes(),
     ])))
 }
 
@@ -372,6 +374,7 @@ fn learning(o: &Options, objects: &[String], sampler: &SamplerConfig) -> Result<
                         object: object.clone(),
                         model: model_cli_name(kind).into(),
                         sampler: *sampler,
+                        likelihood: learn::Likelihood::default(),
                         substeps: caster_learner::DEFAULT_SUBSTEPS,
                         out: o.out.join("learn"),
                         dataset: o.datasets.join(object).join("train"),

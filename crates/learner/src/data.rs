@@ -30,6 +30,9 @@ pub struct Trajectory {
     pub force: Vec<[f64; 2]>,
     /// Object pose (x, y, θ) [m, m, rad], per sample; θ unwrapped (continuous).
     pub pose: Vec<[f64; 3]>,
+    /// Robot heading [rad], per sample: the gripper axis, which is the one
+    /// direction a one-axis force sensor measures along.
+    pub robot_heading: Vec<f64>,
 }
 
 fn data_err(origin: &str, line: usize, reason: impl Into<String>) -> LearnError {
@@ -85,6 +88,7 @@ pub fn parse_trajectory(text: &str, origin: &str, legs: usize) -> Result<Traject
         leg: Vec::new(),
         force: Vec::new(),
         pose: Vec::new(),
+        robot_heading: Vec::new(),
     };
     for (idx, line) in lines {
         let line_no = idx + 1;
@@ -111,7 +115,7 @@ pub fn parse_trajectory(text: &str, origin: &str, legs: usize) -> Result<Traject
             }
             *slot = value;
         }
-        let [t, leg, fx, fy, x, y, theta, ..] = v;
+        let [t, leg, fx, fy, x, y, theta, _, _, robot_theta] = v;
         if leg < 0.0 || leg.fract() != 0.0 || leg >= legs as f64 {
             return Err(data_err(
                 origin,
@@ -139,6 +143,7 @@ pub fn parse_trajectory(text: &str, origin: &str, legs: usize) -> Result<Traject
         traj.leg.push(leg as usize);
         traj.force.push([fx, fy]);
         traj.pose.push([x, y, theta]);
+        traj.robot_heading.push(robot_theta);
     }
     if traj.t.len() < 3 {
         return Err(LearnError::TooShort {

@@ -15,6 +15,7 @@ pub mod diagnostics;
 pub mod dual;
 pub mod error;
 pub mod evaluate;
+pub mod force_error;
 pub mod sampler;
 
 pub use data::{COLUMNS, Trajectory, parse_trajectory};
@@ -27,6 +28,9 @@ pub use diagnostics::{Summary, ebfmi, ess_bulk, ess_tail, hdi, mcse_mean, rhat, 
 pub use dual::GradDual;
 pub use error::LearnError;
 pub use evaluate::{Prediction, Rollout, evaluate, predict};
+pub use force_error::{
+    FORCE_NOISE_NAMES, ForceErrorPosterior, ForceSample, Smoother, force_error_posterior, force_samples,
+};
 pub use sampler::{ChainDraws, MassMatrix, SamplerConfig, Samples, find_start, sample};
 
 /// The command-line name of a model family: `point-mass`, `two-wheel`, `friction-only`.

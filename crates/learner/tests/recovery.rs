@@ -1,7 +1,8 @@
 //! Recovery: NUTS on data made by the simulator's `model` plant from known Φ1 finds them again.
 
 use caster_learner::{
-    DEFAULT_SUBSTEPS, LearnError, SamplerConfig, Summary, Trajectory, parse_trajectory, posterior, sample, summarize,
+    DEFAULT_SUBSTEPS, LearnError, SamplerConfig, Smoother, Summary, Trajectory, force_error_posterior,
+    parse_trajectory, posterior, sample, summarize,
 };
 use caster_model::{ModelKind, ObjectSpec, PointMassWheelParams};
 use caster_sim::dataset::{Protocol, Trial, collect};
@@ -104,6 +105,52 @@ fn recovered() -> &'static Result<Vec<Summary>, LearnError> {
         assert_eq!(samples.divergences(), 0);
         (0..7).map(|j| summarize(&samples.column(j))).collect()
     })
+}
+
+/// The same data under the force-error likelihood (the learner's default):
+/// 2 chains of 300 warm-up and 300 draws.
+fn recovered_force_error() -> &'static Result<Vec<Summary>, LearnError> {
+    static SUMMARIES: OnceLock<Result<Vec<Summary>, LearnError>> = OnceLock::new();
+    SUMMARIES.get_or_init(|| {
+        let spec = caster_scenario::parse_object(WALKER, "walker.toml").expect("walker file");
+        let data = recovery_data(&spec, 50);
+        let density = force_error_posterior(ModelKind::PointMassWheel, &spec, &data, Smoother::DEFAULT)?;
+        let cfg = SamplerConfig {
+            chains: 2,
+            tune: 300,
+            draws: 300,
+            seed: 11,
+            ..SamplerConfig::default()
+        };
+        let samples = sample(density.as_ref(), &cfg)?;
+        assert_eq!(samples.divergences(), 0);
+        (0..7).map(|j| summarize(&samples.column(j))).collect()
+    })
+}
+
+/// The force-error likelihood's means are within 10% too (measured: m +7.5%,
+/// I +6%, μ_x −1.7%, μ_y +0.3%). Its HDIs are not held to covering the
+/// truth: the local cubic's smoothing biases m and I by more than their
+/// posterior sd (`docs/learner.md`, "The force-error likelihood").
+#[test]
+fn force_error_means_are_recovered_within_ten_percent() {
+    let s = recovered_force_error()
+        .as_ref()
+        .expect("the recovery posterior samples");
+    for j in [0, 1, 4, 5] {
+        let rel = (s[j].mean - TRUE_VALUES[j]).abs() / TRUE_VALUES[j];
+        assert!(
+            rel < 0.10,
+            "{}: mean {} is {:.1}% from {}",
+            NAMES[j],
+            s[j].mean,
+            100.0 * rel,
+            TRUE_VALUES[j]
+        );
+        assert!(s[j].r_hat < 1.05, "{}: r_hat {}", NAMES[j], s[j].r_hat);
+    }
+    assert!((s[2].mean - TRUTH.x_c).abs() < 0.01 && (s[3].mean - TRUTH.y_c).abs() < 0.01);
+    assert!((s[6].mean - TRUTH.theta_mu).abs() < 0.02);
 }
 
 #[test]

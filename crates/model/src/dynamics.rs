@@ -122,6 +122,22 @@ pub trait Dynamics<const NX: usize, const NP: usize>: Copy + Send + Sync + 'stat
         h: f64,
     ) -> Vector<T, NX>;
 
+    /// Inverse dynamics: the generalized-force residual of the equations of
+    /// motion, M ν̇ + D ν − Q_r (world-frame force [N] and torque about the
+    /// model's reference point [N m]), at state `x` moving with `rate` = ẋ.
+    ///
+    /// It is zero exactly when `rate` is [`Dynamics::derivative`] at `x`
+    /// under `force`, and it is affine in `force`. The learner's force-error
+    /// likelihood compares the force a measured motion needs with the force
+    /// measured, instead of the motion a measured force predicts.
+    fn force_residual<T: Scalar>(
+        x: &Vector<T, NX>,
+        rate: &Vector<T, NX>,
+        force: &Vec2<T>,
+        leg: &Vec2<f64>,
+        p: &Self::Params<T>,
+    ) -> [T; 3];
+
     /// The discrete step x_{i+1} = f(x_i, u_i, δt, Φ): the force is held over
     /// the step (zero-order hold) and the substeps run in sequence.
     fn step<T: Scalar>(
@@ -308,6 +324,27 @@ impl<T: Scalar, const W: usize> Body<T, W> {
         )
     }
 
+    /// M ν̇ + D ν − Q_r about the COM, with ν̇ from the origin's acceleration
+    /// by c̈ = p̈ + α J a − ω² a (the inverse of [`Body::derivative`]'s map).
+    fn force_residual(&self, x: &Vector<T, 6>, rate: &Vector<T, 6>, force: &Vec2<T>, leg: &Vec2<f64>) -> [T; 3] {
+        let heading = Heading::new(x[2]);
+        let (_, nu) = to_com(x, &heading, self.com);
+        let t = terms(&heading, self.com, &self.wheels, leg, force);
+        let a = rotate(heading.s, heading.c, self.com);
+        let ja = perp(a);
+        let (w2, alpha) = (x[5] * x[5], rate[5]);
+        let nu_dot = [
+            rate[3] + alpha * ja.x - w2 * a.x,
+            rate[4] + alpha * ja.y - w2 * a.y,
+            alpha,
+        ];
+        let mass = [self.m, self.m, self.inertia];
+        std::array::from_fn(|i| {
+            let friction = t.damping[i][0] * nu[0] + t.damping[i][1] * nu[1] + t.damping[i][2] * nu[2];
+            mass[i] * nu_dot[i] + friction - t.robot[i]
+        })
+    }
+
     /// Semi-implicit Euler: velocity implicit through (M + hD) ν⁺ = M ν + h Q_r
     /// with D and Q_r frozen at the substep's start, then the pose advanced
     /// with ν⁺. Stable for any friction stiffness and never adds energy.
@@ -388,6 +425,16 @@ impl Dynamics<6, 7> for PointMassWheel {
     ) -> Vector<T, 6> {
         point_mass_body(p).substep(x, force, leg, h)
     }
+
+    fn force_residual<T: Scalar>(
+        x: &Vector<T, 6>,
+        rate: &Vector<T, 6>,
+        force: &Vec2<T>,
+        leg: &Vec2<f64>,
+        p: &Self::Params<T>,
+    ) -> [T; 3] {
+        point_mass_body(p).force_residual(x, rate, force, leg)
+    }
 }
 
 impl Dynamics<6, 11> for TwoWheel {
@@ -407,12 +454,28 @@ impl Dynamics<6, 11> for TwoWheel {
     ) -> Vector<T, 6> {
         two_wheel_body(p).substep(x, force, leg, h)
     }
+
+    fn force_residual<T: Scalar>(
+        x: &Vector<T, 6>,
+        rate: &Vector<T, 6>,
+        force: &Vec2<T>,
+        leg: &Vec2<f64>,
+        p: &Self::Params<T>,
+    ) -> [T; 3] {
+        two_wheel_body(p).force_residual(x, rate, force, leg)
+    }
 }
 
 impl FrictionOnly {
     /// The quasi-static twist: COM velocity and turn rate from D ν = Q_r, with
     /// D = blockdiag(K, μ_θ) for the wheel at the centre of resistance.
     fn twist<T: Scalar>(heading: &Heading<T>, force: &Vec2<T>, leg: &Vec2<f64>, p: &FrictionOnlyParams<T>) -> [T; 3] {
+        let t = Self::terms(heading, force, leg, p);
+        solve3(&t.damping, &t.robot)
+    }
+
+    /// D = blockdiag(K, μ_θ) and Q_r about the centre of resistance.
+    fn terms<T: Scalar>(heading: &Heading<T>, force: &Vec2<T>, leg: &Vec2<f64>, p: &FrictionOnlyParams<T>) -> Terms<T> {
         let com = Vec2::new(p.x_c, p.y_c);
         let wheel = Wheel {
             position: com,
@@ -422,7 +485,7 @@ impl FrictionOnly {
         };
         let mut t = terms(heading, com, &[wheel], leg, force);
         t.damping[2][2] += p.mu_theta;
-        solve3(&t.damping, &t.robot)
+        t
     }
 }
 
@@ -456,6 +519,23 @@ impl Dynamics<3, 6> for FrictionOnly {
         let (s1, c1) = theta.sin_cos();
         let a1 = rotate(s1, c1, com);
         Vector::<T, 3>::new(x[0] + a.x + nu[0] * h - a1.x, x[1] + a.y + nu[1] * h - a1.y, theta)
+    }
+
+    /// D ν − Q_r at the centre of resistance, ν = (ṗ + ω J a, ω) from the pose rate.
+    fn force_residual<T: Scalar>(
+        x: &Vector<T, 3>,
+        rate: &Vector<T, 3>,
+        force: &Vec2<T>,
+        leg: &Vec2<f64>,
+        p: &Self::Params<T>,
+    ) -> [T; 3] {
+        let heading = Heading::new(x[2]);
+        let t = Self::terms(&heading, force, leg, p);
+        let ja = perp(rotate(heading.s, heading.c, Vec2::new(p.x_c, p.y_c)));
+        let nu = [rate[0] + rate[2] * ja.x, rate[1] + rate[2] * ja.y, rate[2]];
+        std::array::from_fn(|i| {
+            t.damping[i][0] * nu[0] + t.damping[i][1] * nu[1] + t.damping[i][2] * nu[2] - t.robot[i]
+        })
     }
 }
 

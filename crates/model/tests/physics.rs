@@ -328,3 +328,48 @@ fn parameters_round_trip_and_validate() {
         StepConfig::new(0.0, 1).is_err() && StepConfig::new(0.1, 0).is_err() && StepConfig::new(f64::NAN, 1).is_err()
     );
 }
+
+/// The inverse dynamics undo the forward ones: the force residual of the
+/// rate `derivative` gives is zero, a wrong acceleration leaves exactly its
+/// inertial force, and the residual is affine in the force (what the
+/// learner's lateral-force marginalization relies on).
+#[test]
+fn force_residual_inverts_the_derivative() {
+    let mut r = rng(31);
+    for _ in 0..200 {
+        let (leg, x6, f) = (leg(&mut r), state6(&mut r), force(&mut r));
+        let p1 = point_mass(&mut r);
+        let p2 = two_wheel(&mut r);
+        let p3 = friction_only(&mut r);
+        let d1 = PointMassWheel::derivative(&x6, &f, &leg, &p1);
+        let d2 = TwoWheel::derivative(&x6, &f, &leg, &p2);
+        let x3 = SVector::<f64, 3>::new(x6[0], x6[1], x6[2]);
+        let d3 = FrictionOnly::derivative(&x3, &f, &leg, &p3);
+        for r0 in [
+            PointMassWheel::force_residual(&x6, &d1, &f, &leg, &p1),
+            TwoWheel::force_residual(&x6, &d2, &f, &leg, &p2),
+            FrictionOnly::force_residual(&x3, &d3, &f, &leg, &p3),
+        ] {
+            for v in r0 {
+                assert!(v.abs() < 1e-9, "residual {r0:?}");
+            }
+        }
+        // An acceleration error of the origin alone leaves m times it in that
+        // force row and nothing in the others.
+        let mut wrong = d1;
+        wrong[3] += 0.3;
+        let r1 = PointMassWheel::force_residual(&x6, &wrong, &f, &leg, &p1);
+        assert!((r1[0] - p1.m * 0.3).abs() < 1e-9 && r1[1].abs() < 1e-9 && r1[2].abs() < 1e-9);
+        // Affine in the force: r(F + e) − r(F) = −Q_r(e), whatever F.
+        let e = Vec2::new(0.0, 1.0);
+        let g = Vec2::new(1.5, -2.0);
+        let a = PointMassWheel::force_residual(&x6, &d1, &(f + e), &leg, &p1);
+        let b = PointMassWheel::force_residual(&x6, &d1, &f, &leg, &p1);
+        let c = PointMassWheel::force_residual(&x6, &d1, &(g + e), &leg, &p1);
+        let d = PointMassWheel::force_residual(&x6, &d1, &g, &leg, &p1);
+        for k in 0..3 {
+            assert!(((a[k] - b[k]) - (c[k] - d[k])).abs() < 1e-9);
+        }
+        assert!((a[1] - b[1] + 1.0).abs() < 1e-12);
+    }
+}
