@@ -289,7 +289,13 @@ fn trace_svg(path: &Path, samples: &Samples) -> Result<()> {
         trace.configure_mesh().disable_mesh().draw()?;
         for (c, chain) in col.iter().enumerate() {
             let color = Palette99::pick(c).stroke_width(1);
-            trace.draw_series(LineSeries::new(chain.iter().enumerate().map(|(i, v)| (i, *v)), color))?;
+            // At most 1000 vertices per chain: 5000-draw chains otherwise make
+            // the SVG the slowest part of a run, and a screen cannot show more.
+            let stride = (chain.len() / 1000).max(1);
+            trace.draw_series(LineSeries::new(
+                chain.iter().enumerate().step_by(stride).map(|(i, v)| (i, *v)),
+                color,
+            ))?;
         }
         // Marginal density per chain, as a 40-bin histogram outline.
         let bins = 40;
