@@ -212,5 +212,6 @@ fn nominal_problem(
         force,
         scene: &scene,
         clearance,
+        step_clearance: None,
     })?)
 }

@@ -95,6 +95,11 @@ pub struct ControllerConfig {
     /// Algorithm 1 chose (false, the default); docs/controller.md has both
     /// measured.
     pub measured_force_frame: bool,
+    /// The fraction in (0, 1] of the gripper's axial and lateral force
+    /// limits the manipulation plans may use. The grasp slips at the
+    /// lateral limit, and a plan that uses all of it slips at the first
+    /// error in the model or the force (docs/controller.md).
+    pub force_fraction: f64,
 }
 
 impl Default for ControllerConfig {
@@ -127,6 +132,7 @@ impl Default for ControllerConfig {
             stand_margin: 0.05,
             disturbance_gain: 0.3,
             measured_force_frame: false,
+            force_fraction: 0.6,
         }
     }
 }
@@ -175,6 +181,12 @@ impl ControllerConfig {
                 self.disturbance_gain
             ));
         }
+        if !(self.force_fraction > 0.0 && self.force_fraction <= 1.0) {
+            return Err(format!(
+                "controller.force_fraction = {} must be in (0, 1]",
+                self.force_fraction
+            ));
+        }
         if self.horizon == 0 || self.replan_every == 0 {
             return Err("controller.horizon and controller.replan_every must be at least 1".into());
         }
@@ -212,5 +224,12 @@ mod tests {
             ..ControllerConfig::default()
         };
         assert!(off.validate().is_ok());
+        for bad in [0.0, 1.2, f64::NAN] {
+            let c = ControllerConfig {
+                force_fraction: bad,
+                ..ControllerConfig::default()
+            };
+            assert!(c.validate().unwrap_err().contains("force_fraction"));
+        }
     }
 }

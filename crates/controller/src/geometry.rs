@@ -16,6 +16,8 @@ pub struct ObjectGeometry {
     pub size: f64,
     /// Largest distance of a footprint vertex from the object frame's origin [m].
     pub radius: f64,
+    /// Footprint vertices in the object frame [m].
+    pub footprint: Vec<Vec2<f64>>,
     /// The gripper's lateral force limit for this object [N].
     pub lateral_force_max: f64,
 }
@@ -32,6 +34,21 @@ pub fn to_world(pose: [f64; 3], p: Vec2<f64>) -> Vec2<f64> {
 }
 
 impl ObjectGeometry {
+    /// How far the footprint reaches along the unit world direction `n` at
+    /// heading `theta`, either way: max over vertices c of |n · R(θ) c|. An
+    /// origin outside a convex obstacle's face-offset (square-cornered)
+    /// inflation by at least this for every face normal has every vertex
+    /// outside the obstacle.
+    pub fn reach(&self, theta: f64, n: [f64; 2]) -> f64 {
+        self.footprint
+            .iter()
+            .map(|c| {
+                let w = rot(theta, *c);
+                (n[0] * w.x + n[1] * w.y).abs()
+            })
+            .fold(0.0, f64::max)
+    }
+
     /// The inward approach heading to `leg` relative to the object frame: the
     /// robot comes from outside, along the leg's radial direction from the
     /// centre of mass, heading inwards.
@@ -167,7 +184,26 @@ mod tests {
             com: Vec2::zeros(),
             size: 0.5,
             radius: 0.25 * 2f64.sqrt(),
+            footprint: vec![
+                Vec2::new(-0.25, -0.25),
+                Vec2::new(0.25, -0.25),
+                Vec2::new(0.25, 0.25),
+                Vec2::new(-0.25, 0.25),
+            ],
             lateral_force_max: 3.0,
+        }
+    }
+
+    #[test]
+    fn reach_is_the_half_side_square_on_and_the_half_diagonal_at_45_degrees() {
+        let g = chair();
+        assert!((g.reach(0.0, [1.0, 0.0]) - 0.25).abs() < 1e-12);
+        assert!((g.reach(0.3, [0.0, -1.0]) - 0.25 * (0.3f64.cos() + 0.3f64.sin())).abs() < 1e-12);
+        assert!((g.reach(std::f64::consts::FRAC_PI_4, [1.0, 0.0]) - g.radius).abs() < 1e-12);
+        // Never more than the circumradius, whatever the heading and face.
+        for k in 0..50 {
+            let (t, a) = (0.13 * k as f64, 0.29 * k as f64);
+            assert!(g.reach(t, [a.cos(), a.sin()]) <= g.radius + 1e-12);
         }
     }
 

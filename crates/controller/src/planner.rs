@@ -6,7 +6,7 @@ use crate::geometry::{ObjectGeometry, steer_gripper, to_world};
 use caster_model::{Create2, Dynamics, LinearStep, StepConfig, Vec2, linearize};
 use caster_solver::{
     BnbSettings, ClarabelNode, ForceLimits, Horizon, ManipulationProblem, Plan, Scene, Status, WarmStart, Weights,
-    nominal_states, nominal_traj, opt_manipulate,
+    inflate, nominal_states, nominal_traj, opt_manipulate,
 };
 use nalgebra::SVector;
 use std::time::{Duration, Instant};
@@ -132,6 +132,16 @@ pub struct MpcPlanner<M: Dynamics<6, NP>, const NP: usize> {
     pub last_built: Option<caster_solver::Built>,
 }
 
+/// The margin a planned step keeps beyond the footprint's reach [m]: the
+/// plant's truth and noise move the object a few millimetres off the plan
+/// each step, and a plan that keeps exactly the reach grazes the face.
+const REACH_MARGIN: f64 = 0.03;
+
+/// How much a planned step's clearance may exceed the previous step's (and
+/// the first step's the start's, less the 1 cm margin of
+/// [`MpcPlanner::clearance_at`]) [m].
+const CLEARANCE_RISE: f64 = 0.015;
+
 impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
     /// Distance fraction for the weight schedules: 0 at the goal, 1 at `far_distance`.
     fn far(&self, x: &SVector<f64, 6>, goal: [f64; 3]) -> f64 {
@@ -171,6 +181,47 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
         let small = self.config.clearance_fraction * self.object.size;
         let large = self.object.radius.max(small);
         (self.scene.clearance([pose[0], pose[1]]) - 0.01).clamp(small, large)
+    }
+
+    /// The clearance of each planned step h = 1 … H: [`Self::clearance_at`]
+    /// the start, raised towards what the footprint reaches across any wall
+    /// or obstacle face at the step's nominal heading
+    /// ([`ObjectGeometry::reach`]) by at most [`CLEARANCE_RISE`] per step.
+    /// The first step then asks 5 mm more than the start has: little enough
+    /// to stay feasible (the object may move 3 cm a step), and more than
+    /// nothing, since a plan replanned every step that may stay where it is
+    /// for one step postpones backing off forever. With the start's clearance alone, the
+    /// clearance followed the object down 1 cm per step as it neared the
+    /// bed, and a walker turned 0.94 rad put a corner into it (task 1 on the
+    /// `model` plant with the learned posterior; docs/controller.md).
+    pub fn step_clearances(&self, start: [f64; 3], headings: &[f64]) -> Vec<f64> {
+        let base = self.clearance_at(start);
+        let large = (self.object.radius + REACH_MARGIN).max(base);
+        headings
+            .iter()
+            .enumerate()
+            .map(|(k, &theta)| {
+                let want = (self.reach(theta) + REACH_MARGIN).max(base).min(large);
+                want.min(base + CLEARANCE_RISE * (k + 1) as f64)
+            })
+            .collect()
+    }
+
+    /// The footprint's largest reach at `heading` across the walls' and the
+    /// obstacles' face normals.
+    fn reach(&self, heading: f64) -> f64 {
+        let walls = [[1.0, 0.0], [0.0, 1.0]];
+        let faces = self
+            .scene
+            .obstacles
+            .iter()
+            .filter_map(|o| inflate(o, 0.0).ok())
+            .flat_map(|h| h.normals);
+        walls
+            .into_iter()
+            .chain(faces)
+            .map(|n| self.object.reach(heading, n))
+            .fold(0.0, f64::max)
     }
 
     fn step_config(&self) -> StepConfig {
@@ -214,9 +265,13 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
                 .collect();
             let force = ForceLimits {
                 headings,
-                axial: self.robot.axial_force_max,
-                lateral: self.object.lateral_force_max,
+                axial: self.config.force_fraction * self.robot.axial_force_max,
+                lateral: self.config.force_fraction * self.object.lateral_force_max,
             };
+            let nominal_headings: Vec<f64> = (1..=horizon.steps)
+                .map(|k| states.get(k).map_or(x[2], |s| s[2]))
+                .collect();
+            let step_clearance = self.step_clearances([x[0], x[1], x[2]], &nominal_headings);
             let built = opt_manipulate(&ManipulationProblem {
                 start: *x,
                 goal,
@@ -226,6 +281,7 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
                 force,
                 scene: &self.scene,
                 clearance: self.clearance_at([x[0], x[1], x[2]]),
+                step_clearance: Some(&step_clearance),
             })
             .ok()?;
             let t = Instant::now();

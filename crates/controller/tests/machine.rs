@@ -31,6 +31,12 @@ fn chair() -> ObjectGeometry {
         com: Vec2::zeros(),
         size: 0.5,
         radius: 0.25 * 2f64.sqrt(),
+        footprint: vec![
+            Vec2::new(-0.25, -0.25),
+            Vec2::new(0.25, -0.25),
+            Vec2::new(0.25, 0.25),
+            Vec2::new(-0.25, 0.25),
+        ],
         lateral_force_max: 3.0,
     }
 }

@@ -85,6 +85,7 @@ fn build(
         force,
         scene,
         clearance,
+        step_clearance: None,
     })
     .expect("valid problem")
 }

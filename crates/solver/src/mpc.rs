@@ -234,16 +234,28 @@ fn pose_trajectory(
     horizon: &Horizon,
     weights: &Weights,
     scene: &Scene,
-    clearance: f64,
+    clearance: &[f64],
 ) -> Result<Built, SolverError> {
     horizon.check()?;
     weights.check()?;
-    if !(clearance.is_finite() && clearance >= 0.0) {
+    if clearance.len() != 1 && clearance.len() != horizon.steps {
         return Err(SolverError::Mpc {
             field: "clearance",
-            reason: format!("{clearance} must be finite and ≥ 0"),
+            reason: format!(
+                "{} values: give one, or one per step ({})",
+                clearance.len(),
+                horizon.steps
+            ),
         });
     }
+    if let Some(c) = clearance.iter().find(|c| !(c.is_finite() && **c >= 0.0)) {
+        return Err(SolverError::Mpc {
+            field: "clearance",
+            reason: format!("{c} must be finite and ≥ 0"),
+        });
+    }
+    // Step h ≥ 1 keeps clearance[h − 1] (or the one value).
+    let at = |h: usize| clearance[(h.max(1) - 1).min(clearance.len() - 1)];
     if !x0.iter().all(|v| v.is_finite()) {
         return Err(SolverError::Mpc {
             field: "start",
@@ -257,17 +269,25 @@ fn pose_trajectory(
         });
     }
     let w = &scene.walls;
-    if !(w.x_lo + 2.0 * clearance < w.x_hi && w.y_lo + 2.0 * clearance < w.y_hi) {
+    let widest = clearance.iter().copied().fold(0.0, f64::max);
+    if !(w.x_lo + 2.0 * widest < w.x_hi && w.y_lo + 2.0 * widest < w.y_hi) {
         return Err(SolverError::Mpc {
             field: "scene.walls",
-            reason: format!("{w:?} leave no room for clearance {clearance}"),
+            reason: format!("{w:?} leave no room for clearance {widest}"),
         });
     }
-    let halves: Vec<HalfSpaces> = scene
-        .obstacles
-        .iter()
-        .map(|o| inflate(o, clearance))
-        .collect::<Result<_, _>>()?;
+    // One inflation per distinct clearance, shared by the steps that keep it.
+    let mut inflated: Vec<(f64, Vec<HalfSpaces>)> = Vec::new();
+    for &c in clearance {
+        if !inflated.iter().any(|(v, _)| *v == c) {
+            let halves = scene
+                .obstacles
+                .iter()
+                .map(|o| inflate(o, c))
+                .collect::<Result<_, _>>()?;
+            inflated.push((c, halves));
+        }
+    }
     // The goal heading nearest the start's, so the cost never asks for a full turn.
     let goal = [goal[0], goal[1], x0[2] + wrap_angle(goal[2] - x0[2])];
     let (steps, dt) = (horizon.steps, horizon.dt);
@@ -276,6 +296,7 @@ fn pose_trajectory(
     let mut keys = Vec::new();
     let mut x: Vec<Vec<usize>> = Vec::with_capacity(steps + 1);
     for h in 0..=steps {
+        let clearance = at(h);
         let reach = |k: usize| horizon.rate[k] * dt * h as f64;
         // Inside the walls shrunk by the clearance, but never excluding the
         // start (a start a little too close to a wall may still move away).
@@ -322,6 +343,11 @@ fn pose_trajectory(
             m.add_square(weights.path_position, row[1], Some(prev[1]), 0.0);
             m.add_square(weights.path_heading, row[2], Some(prev[2]), 0.0);
             let bounds = Bounds { x_lo, x_hi, y_lo, y_hi };
+            let halves = inflated
+                .iter()
+                .find(|(v, _)| *v == clearance)
+                .map(|(_, h)| h.as_slice())
+                .unwrap_or_default();
             for (o, half) in halves.iter().enumerate() {
                 keys.extend(add_outside(
                     &mut m,
@@ -374,6 +400,9 @@ pub struct ManipulationProblem<'a, const NX: usize> {
     pub scene: &'a Scene,
     /// Clearance of the object about its origin [m].
     pub clearance: f64,
+    /// A clearance per step h = 1 … H instead, when given (for example one
+    /// that follows the footprint's reach at the nominal headings).
+    pub step_clearance: Option<&'a [f64]>,
 }
 
 /// Builds `opt_manipulate`.
@@ -414,7 +443,7 @@ pub fn opt_manipulate<const NX: usize>(p: &ManipulationProblem<'_, NX>) -> Resul
         &p.horizon,
         &p.weights,
         p.scene,
-        p.clearance,
+        p.step_clearance.unwrap_or(std::slice::from_ref(&p.clearance)),
     )?;
     let m = &mut b.miqp;
     for h in 0..p.horizon.steps {
@@ -458,7 +487,7 @@ pub fn nominal_traj(
     scene: &Scene,
     clearance: f64,
 ) -> Result<Built, SolverError> {
-    pose_trajectory("n", &start, &[], goal, horizon, weights, scene, clearance)
+    pose_trajectory("n", &start, &[], goal, horizon, weights, scene, &[clearance])
 }
 
 /// Model states along planned poses: the poses, and for the inertial models
@@ -522,7 +551,7 @@ pub fn opt_motion(p: &MotionProblem<'_>) -> Result<Built, SolverError> {
         &p.horizon,
         &p.weights,
         p.scene,
-        p.robot.body_radius,
+        &[p.robot.body_radius],
     )?;
     let (vmax, wmax, rmax) = (p.robot.max_speed, p.robot.max_omega(), p.robot.max_radius);
     let half = 0.5 * p.robot.wheel_base;

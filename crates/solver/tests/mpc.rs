@@ -180,6 +180,7 @@ fn manipulation_plan(
             force: force.clone(),
             scene: s,
             clearance: 0.36,
+            step_clearance: None,
         };
         opt_manipulate(&p)
             .expect("valid")
@@ -264,6 +265,7 @@ fn mps_round_trips_exactly() {
         force,
         scene: &s,
         clearance: 0.36,
+        step_clearance: None,
     })
     .expect("valid");
     assert!(
@@ -375,6 +377,7 @@ fn bad_problems_are_errors_not_panics() {
         },
         scene: &s,
         clearance: 0.2,
+        step_clearance: None,
     });
     assert!(err.is_err());
     let _ = PointMassWheel::KIND;
@@ -410,4 +413,56 @@ fn scene_clearance_is_the_largest_inflation_a_point_stays_outside() {
     assert!((s.clearance([2.3, 1.7]) - 0.3).abs() < 1e-12);
     // Inside an obstacle, negative.
     assert!(s.clearance([1.5, 1.2]) < 0.0);
+}
+
+/// A clearance per step is kept step by step (checked by the obstacle's own
+/// separation), and a list of the wrong length is an error naming the field.
+#[test]
+fn step_clearances_are_kept_step_by_step() {
+    let bed = rect("bed", 0.0, 2.1, 1.6, 2.6);
+    let s = scene(vec![bed.clone()]);
+    let start = SVector::<f64, 6>::new(3.0, 1.0, 0.0, 0.0, 0.0, 0.0);
+    let goal = [1.2, 1.1, 1.2];
+    let (_, linear) = manipulation_plan(start, goal, &s, 0);
+    let horizon = Horizon {
+        steps: 15,
+        dt: 0.1,
+        rate: [0.4, 0.4, 0.6],
+        terminal: None,
+    };
+    let force = ForceLimits {
+        headings: vec![std::f64::consts::FRAC_PI_2],
+        axial: 20.0,
+        lateral: 10.0,
+    };
+    let clearances: Vec<f64> = (1..=15).map(|k| 0.3 + 0.01 * k as f64).collect();
+    let mut problem = ManipulationProblem {
+        start,
+        goal,
+        linear: &linear,
+        horizon,
+        weights: WEIGHTS,
+        force,
+        scene: &s,
+        clearance: 0.3,
+        step_clearance: Some(&clearances),
+    };
+    let plan = opt_manipulate(&problem)
+        .expect("valid")
+        .solve(&mut ClarabelNode::default(), &BnbSettings::new(), None)
+        .expect("solves");
+    assert_eq!(plan.status, Status::Optimal);
+    for (h, x) in plan.states.iter().enumerate().skip(1) {
+        let sep = bed.separation([x[0], x[1]]);
+        assert!(
+            sep >= clearances[h - 1] - 1e-6,
+            "step {h}: separation {sep} < {}",
+            clearances[h - 1]
+        );
+    }
+    problem.step_clearance = Some(&clearances[..3]);
+    let Err(err) = opt_manipulate(&problem) else {
+        panic!("three clearances for fifteen steps must be an error");
+    };
+    assert!(err.to_string().contains("clearance"), "{err}");
 }

@@ -60,6 +60,10 @@ pub fn footprint_size(spec: &ObjectSpec) -> f64 {
     extent(0).max(extent(1))
 }
 
+/// The `model` plant's pose noise per step (σ_position [m], σ_heading [rad])
+/// when the posterior draws carry none (the force-error likelihood's do not).
+pub const DEFAULT_POSE_NOISE: [f64; 2] = [0.0025, 0.013];
+
 /// One posterior draw: Φ1 and, when the likelihood learned them, the
 /// one-step noise scales of position [m] and heading [rad].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -322,8 +326,10 @@ pub fn run_trial(cell: &Cell, t: &TrialSpec, trace: Option<&mut dyn FnMut(String
     let plant = match t.plant {
         PlantKind::Model => {
             let truth = cell.truth(t.seed);
-            // The pose noise the regression learned per step, when it learned one.
-            let [position_sd, angle_sd] = truth.sigma.unwrap_or([0.0025, 0.013]);
+            // The pose noise the regression learned per step, when it learned
+            // one; else about what the prediction likelihood learned on the
+            // walker (2.3 mm, 0.011 rad; docs/reproduce.md).
+            let [position_sd, angle_sd] = truth.sigma.unwrap_or(DEFAULT_POSE_NOISE);
             Plant::Model {
                 params: LearnedParams::PointMassWheel(truth.params),
                 noise: ProcessNoise {
@@ -427,6 +433,11 @@ pub fn geometry(spec: &ObjectSpec, robot: &Create2) -> ObjectGeometry {
         com: caster_model::Vec2::new(spec.com[0], spec.com[1]),
         size: footprint_size(spec),
         radius: spec.footprint.iter().map(|p| p[0].hypot(p[1])).fold(0.0, f64::max),
+        footprint: spec
+            .footprint
+            .iter()
+            .map(|p| caster_model::Vec2::new(p[0], p[1]))
+            .collect(),
         lateral_force_max: spec.lateral_force_max.unwrap_or(robot.lateral_force_max),
     }
 }
