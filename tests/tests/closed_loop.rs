@@ -1,12 +1,16 @@
 //! Closed-loop trials on the `model` plant: the walker's task 1 with MPC succeeds in at least 9 of
-//! 10 seeded trials, LQR on the same seeds does no better, and neither depends on the thread count.
+//! 10 seeded trials, with each trial's truth drawn from a posterior learned from the committed data
+//! and the plan made with its mean (the protocol); LQR on the same seeds does no better; and
+//! a trial does not depend on the thread count.
 
 use std::fs;
 use std::path::{Path, PathBuf};
 
 use caster_controller::ControllerConfig;
+use caster_learner::{SamplerConfig, Smoother, force_error_posterior, parse_trajectory, sample};
+use caster_model::{ModelKind, ParamSet, PointMassWheelParams};
 use caster_scenario::{parse_object, parse_robot, parse_room, parse_tasks};
-use caster_trials::{Cell, Method, Outcome, PlantKind, TrialSpec, run_trial};
+use caster_trials::{Cell, Draw, Method, Outcome, PlantKind, TrialSpec, run_trial};
 
 fn dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios")
@@ -28,15 +32,62 @@ fn config() -> ControllerConfig {
         .controller
 }
 
-/// The walker in task 1, planning with its prior means (the learned
-/// posterior is the reproduction's job; `cargo xtask reproduce`).
+/// The walker in task 1, planning with its prior means.
 fn walker_task_1() -> Cell {
+    walker_task_1_with(None)
+}
+
+/// The walker's Φ1 posterior from its committed training data, under the
+/// learner's default likelihood: 2 chains × (300 + 300), seeded.
+fn learned_draws() -> Vec<Draw> {
+    let walker = parse_object(&read("objects/walker.toml"), "objects/walker.toml").unwrap_or_else(|e| panic!("{e}"));
+    let train = Path::new(env!("CARGO_MANIFEST_DIR")).join("../datasets/walker/train");
+    let mut files: Vec<PathBuf> = fs::read_dir(&train)
+        .unwrap_or_else(|e| panic!("{}: {e}", train.display()))
+        .map(|e| e.expect("a directory entry").path())
+        .filter(|p| p.extension().is_some_and(|x| x == "csv"))
+        .collect();
+    files.sort();
+    let data: Vec<_> = files
+        .iter()
+        .map(|f| {
+            let text = fs::read_to_string(f).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+            parse_trajectory(&text, &f.display().to_string(), walker.legs.len()).unwrap_or_else(|e| panic!("{e}"))
+        })
+        .collect();
+    let density = force_error_posterior(ModelKind::PointMassWheel, &walker, &data, Smoother::DEFAULT)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let cfg = SamplerConfig {
+        chains: 2,
+        tune: 300,
+        draws: 300,
+        seed: 5,
+        ..SamplerConfig::default()
+    };
+    let samples = sample(density.as_ref(), &cfg).unwrap_or_else(|e| panic!("{e}"));
+    let names = <PointMassWheelParams as ParamSet<f64, 7>>::NAMES;
+    let cols: Vec<usize> = names
+        .iter()
+        .map(|n| samples.names.iter().position(|s| s == n).expect("a Φ1 column"))
+        .collect();
+    samples
+        .chains
+        .iter()
+        .flat_map(|c| c.draws.iter())
+        .map(|d| Draw {
+            params: PointMassWheelParams::from_array(std::array::from_fn(|j| d[cols[j]])),
+            sigma: None,
+        })
+        .collect()
+}
+
+fn walker_task_1_with(draws: Option<Vec<Draw>>) -> Cell {
     let robot = parse_robot(&read("robot.toml"), "robot.toml").unwrap_or_else(|e| panic!("{e}"));
     let room = parse_room(&read("room.toml"), "room.toml").unwrap_or_else(|e| panic!("{e}"));
     let tasks = parse_tasks(&read("tasks.toml"), "tasks.toml").unwrap_or_else(|e| panic!("{e}"));
     let walker = parse_object(&read("objects/walker.toml"), "objects/walker.toml").unwrap_or_else(|e| panic!("{e}"));
     let task = tasks.iter().find(|t| t.id == 1).expect("task 1");
-    Cell::new(&walker, &robot, &room, task, config(), None).unwrap_or_else(|e| panic!("{e}"))
+    Cell::new(&walker, &robot, &room, task, config(), draws).unwrap_or_else(|e| panic!("{e}"))
 }
 
 fn spec(method: Method, seed: u64) -> TrialSpec {
@@ -72,12 +123,17 @@ fn run(cell: &Cell, method: Method, seeds: &[u64], threads: usize) -> Vec<Outcom
     })
 }
 
+/// The protocol: each trial's truth a posterior draw, planning with
+/// the posterior mean.
 #[test]
 fn walker_task_1_mpc_succeeds_in_nine_of_ten_and_lqr_does_no_better() {
-    let cell = walker_task_1();
+    check_nine_of_ten(&walker_task_1_with(Some(learned_draws())));
+}
+
+fn check_nine_of_ten(cell: &Cell) {
     let seeds: Vec<u64> = (1..=10).collect();
-    let mpc = run(&cell, Method::Mpc, &seeds, 2);
-    let lqr = run(&cell, Method::Lqr, &seeds, 2);
+    let mpc = run(cell, Method::Mpc, &seeds, 2);
+    let lqr = run(cell, Method::Lqr, &seeds, 2);
     let wins = |v: &[Outcome]| v.iter().filter(|o| o.success).count();
     let report = |v: &[Outcome]| {
         v.iter()
