@@ -69,7 +69,9 @@ pub struct ControllerConfig {
     /// Object clearance as a fraction of its larger footprint side.
     pub clearance_fraction: f64,
     /// Whether `check_limits` may send the robot to reposition (the paper's
-    /// LQR baseline does not).
+    /// LQR baseline does not). Off by default since the fourth pass: with a
+    /// learned posterior every release cost more than it saved
+    /// (docs/controller.md).
     pub reposition: bool,
     /// Release only once the object is this still: speed [m/s] and yaw
     /// rate [rad/s]. A released object keeps whatever momentum it had, and
@@ -125,7 +127,7 @@ impl Default for ControllerConfig {
             replan_every: 20,
             replan_tube: 0.1,
             clearance_fraction: 0.5,
-            reposition: true,
+            reposition: false,
             settle_speed: [0.02, 0.05],
             settle_time: 2.0,
             reposition_time: 20.0,

@@ -104,7 +104,11 @@ impl Planner for Scripted {
 fn controller(leg: Option<usize>) -> Controller<Scripted> {
     Controller::new(
         Scripted { leg, opt_calls: 0 },
-        ControllerConfig::default(),
+        // Repositioning is off by default; these tests drive every mode.
+        ControllerConfig {
+            reposition: true,
+            ..ControllerConfig::default()
+        },
         robot(),
         chair(),
         [3.0, 0.0, 0.0],
