@@ -12,6 +12,14 @@ use parry2d_f64::math::{Pose, Vector};
 use parry2d_f64::query;
 use parry2d_f64::shape::Ball;
 
+/// Branch-and-bound settings without a wall-clock limit that binds: these
+/// tests check what is found, and a loaded machine must not change it.
+fn settings() -> BnbSettings {
+    BnbSettings::new()
+        .with_time_limit(std::time::Duration::from_secs(3600))
+        .expect("a positive limit")
+}
+
 fn rect(name: &str, x0: f64, x1: f64, y0: f64, y1: f64) -> Obstacle {
     Obstacle::from_points(name, &[[x0, y0], [x1, y0], [x1, y1], [x0, y1]]).expect("convex")
 }
@@ -64,7 +72,7 @@ fn planned_positions_keep_the_clearance_from_every_obstacle() {
     ] {
         let built = nominal_traj(start, goal, &horizon, &WEIGHTS, &s, clearance).expect("valid");
         let plan = built
-            .solve(&mut ClarabelNode::default(), &BnbSettings::new(), None)
+            .solve(&mut ClarabelNode::default(), &settings(), None)
             .expect("solves");
         assert_eq!(plan.status, Status::Optimal, "{start:?} → {goal:?}");
         for (h, p) in plan.poses().iter().enumerate().skip(1) {
@@ -107,7 +115,7 @@ fn a_walled_in_goal_is_infeasible_and_so_is_a_start_inside_an_obstacle() {
     };
     let built = nominal_traj([0.5, 0.5, 0.0], [2.5, 2.0, 0.0], &horizon, &WEIGHTS, &s, 0.1).expect("valid");
     let plan = built
-        .solve(&mut ClarabelNode::default(), &BnbSettings::new(), None)
+        .solve(&mut ClarabelNode::default(), &settings(), None)
         .expect("no error");
     assert_eq!(plan.status, Status::Infeasible);
     assert!(plan.states.is_empty());
@@ -124,7 +132,7 @@ fn a_walled_in_goal_is_infeasible_and_so_is_a_start_inside_an_obstacle() {
     )
     .expect("valid");
     let plan = inside
-        .solve(&mut ClarabelNode::default(), &BnbSettings::new(), None)
+        .solve(&mut ClarabelNode::default(), &settings(), None)
         .expect("no error");
     assert_eq!(plan.status, Status::Infeasible);
 }
@@ -157,7 +165,7 @@ fn manipulation_plan(
     };
     let nominal = nominal_traj([start[0], start[1], start[2]], goal, &horizon, &WEIGHTS, s, 0.36)
         .expect("valid")
-        .solve(&mut ClarabelNode::default(), &BnbSettings::new(), None)
+        .solve(&mut ClarabelNode::default(), &settings(), None)
         .expect("solves");
     let mut states = nominal_states::<6>(&nominal.poses(), dt);
     states[0] = start;
@@ -184,7 +192,7 @@ fn manipulation_plan(
         };
         opt_manipulate(&p)
             .expect("valid")
-            .solve(&mut ClarabelNode::default(), &BnbSettings::new(), None)
+            .solve(&mut ClarabelNode::default(), &settings(), None)
             .expect("solves")
     };
     let mut plan = solve(&linear);
@@ -325,7 +333,7 @@ fn robot_motion_respects_the_curvature_disjunction() {
     };
     let plan = opt_motion(&p)
         .expect("valid")
-        .solve(&mut ClarabelNode::default(), &BnbSettings::new(), None)
+        .solve(&mut ClarabelNode::default(), &settings(), None)
         .expect("solves");
     assert_eq!(plan.status, Status::Optimal);
     for [v, w] in &plan.inputs {
@@ -449,7 +457,7 @@ fn step_clearances_are_kept_step_by_step() {
     };
     let plan = opt_manipulate(&problem)
         .expect("valid")
-        .solve(&mut ClarabelNode::default(), &BnbSettings::new(), None)
+        .solve(&mut ClarabelNode::default(), &settings(), None)
         .expect("solves");
     assert_eq!(plan.status, Status::Optimal);
     for (h, x) in plan.states.iter().enumerate().skip(1) {
