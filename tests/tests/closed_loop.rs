@@ -1,6 +1,6 @@
 //! Closed-loop trials on the `model` plant: the walker's task 1 with MPC succeeds in at least 9 of
 //! 10 seeded trials, with each trial's truth drawn from a posterior learned from the committed data
-//! and the plan made with its mean (the protocol); LQR on the same seeds does no better; and
+//! and the plan made with its mean (the protocol); LQR on the same seeds succeeds in fewer; and
 //! a trial does not depend on the thread count.
 
 use std::fs;
@@ -126,7 +126,7 @@ fn run(cell: &Cell, method: Method, seeds: &[u64], threads: usize) -> Vec<Outcom
 /// The protocol: each trial's truth a posterior draw, planning with
 /// the posterior mean.
 #[test]
-fn walker_task_1_mpc_succeeds_in_nine_of_ten_and_lqr_does_no_better() {
+fn walker_task_1_mpc_succeeds_in_nine_of_ten_and_lqr_in_fewer() {
     check_nine_of_ten(&walker_task_1_with(Some(learned_draws())));
 }
 
@@ -153,8 +153,8 @@ fn check_nine_of_ten(cell: &Cell) {
         report(&mpc)
     );
     assert!(
-        wins(&lqr) <= wins(&mpc),
-        "LQR {} > MPC {}: {}",
+        wins(&lqr) < wins(&mpc),
+        "LQR {} is not below MPC {}: {}",
         wins(&lqr),
         wins(&mpc),
         report(&lqr)
