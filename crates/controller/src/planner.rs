@@ -197,19 +197,20 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
     pub fn step_clearances(&self, start: [f64; 3], headings: &[f64]) -> Vec<f64> {
         let base = self.clearance_at(start);
         let large = (self.object.radius + REACH_MARGIN).max(base);
+        let faces = self.face_normals();
         headings
             .iter()
             .enumerate()
             .map(|(k, &theta)| {
-                let want = (self.reach(theta) + REACH_MARGIN).max(base).min(large);
+                let reach = faces.iter().map(|n| self.object.reach(theta, *n)).fold(0.0, f64::max);
+                let want = (reach + REACH_MARGIN).max(base).min(large);
                 want.min(base + CLEARANCE_RISE * (k + 1) as f64)
             })
             .collect()
     }
 
-    /// The footprint's largest reach at `heading` across the walls' and the
-    /// obstacles' face normals.
-    fn reach(&self, heading: f64) -> f64 {
+    /// The walls' and the obstacles' face normals, once per plan.
+    fn face_normals(&self) -> Vec<[f64; 2]> {
         let walls = [[1.0, 0.0], [0.0, 1.0]];
         let faces = self
             .scene
@@ -217,11 +218,7 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
             .iter()
             .filter_map(|o| inflate(o, 0.0).ok())
             .flat_map(|h| h.normals);
-        walls
-            .into_iter()
-            .chain(faces)
-            .map(|n| self.object.reach(heading, n))
-            .fold(0.0, f64::max)
+        walls.into_iter().chain(faces).collect()
     }
 
     fn step_config(&self) -> StepConfig {

@@ -669,16 +669,7 @@ impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> Posterior<M, NX, NP>
             lp += -0.5 * ss[g] * inv_var[g] - counts[g] as f64 * z[off + g];
         }
 
-        // Truncated-normal priors (the truncation constant does not depend on
-        // Φ) and the interval transforms' log-Jacobians.
-        for j in 0..NP {
-            let p = &self.priors[j];
-            let d = phi[j] - p.mean;
-            lp += -0.5 * d * d / (p.sd * p.sd);
-            let (dtheta, log_j, dlog_j) = self.bounds[j].jacobian(z[j]);
-            lp += log_j;
-            grad[j] = (g_lanes[j] - d / (p.sd * p.sd)) * dtheta + dlog_j;
-        }
+        lp += prior_terms(&self.priors, &self.bounds, &phi, z, &g_lanes, grad);
         // Innovation gains: uniform on (0, 1), log-odds transformed.
         for j in 0..ngain {
             let (dk, log_j, dlog_j) = GAIN.jacobian(z[NP + j]);
@@ -698,6 +689,42 @@ impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> Posterior<M, NX, NP>
             Err(DensityError::NonFinite)
         }
     }
+}
+
+/// The truncated-normal priors' log density (the truncation constant does not
+/// depend on Φ) and the interval transforms' log-Jacobians at `z`, with their
+/// gradient plus the likelihood's `lanes` (∂/∂Φ) chained through dθ/dz into
+/// `grad[..NP]`. Shared by both likelihoods.
+pub(crate) fn prior_terms<const NP: usize>(
+    priors: &[Prior; NP],
+    bounds: &[Interval; NP],
+    phi: &[f64; NP],
+    z: &[f64],
+    lanes: &[f64],
+    grad: &mut [f64],
+) -> f64 {
+    let mut lp = 0.0;
+    for j in 0..NP {
+        let p = &priors[j];
+        let d = phi[j] - p.mean;
+        lp += -0.5 * d * d / (p.sd * p.sd);
+        let (dtheta, log_j, dlog_j) = bounds[j].jacobian(z[j]);
+        lp += log_j;
+        grad[j] = (lanes[j] - d / (p.sd * p.sd)) * dtheta + dlog_j;
+    }
+    lp
+}
+
+/// A start strictly inside each bound at the prior mean, in the unconstrained
+/// space (a prior mean on a bound, μ = 0 at lower = 0, has no finite logit).
+pub(crate) fn interval_start<const NP: usize>(priors: &[Prior; NP], bounds: &[Interval; NP]) -> Vec<f64> {
+    (0..NP)
+        .map(|j| {
+            let b = bounds[j];
+            let margin = 1e-3 * (b.upper - b.lower);
+            b.inverse(priors[j].mean.clamp(b.lower + margin, b.upper - margin))
+        })
+        .collect()
 }
 
 /// The innovation gains' range: K ∈ (0, 1), uniform prior.
@@ -743,15 +770,7 @@ impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> LogDensity for Poste
     }
 
     fn initial_point(&self) -> Vec<f64> {
-        let mut z: Vec<f64> = (0..NP)
-            .map(|j| {
-                let b = self.bounds[j];
-                // Keep the start strictly inside: a prior mean on a bound
-                // (μ = 0 at lower = 0) has no finite logit.
-                let margin = 1e-3 * (b.upper - b.lower);
-                b.inverse(self.priors[j].mean.clamp(b.lower + margin, b.upper - margin))
-            })
-            .collect();
+        let mut z = interval_start(&self.priors, &self.bounds);
         // Gains start at ½.
         z.extend(std::iter::repeat_n(0.0, self.gains()));
         z.extend(self.initial_sigma.iter().map(|s| s.ln()));

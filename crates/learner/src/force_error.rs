@@ -8,7 +8,7 @@
 //! the force puts the sensor's errors on the side of the equation they are on.
 
 use crate::data::Trajectory;
-use crate::density::{DensityError, Interval, LogDensity, ParamDual};
+use crate::density::{DensityError, Interval, LogDensity, ParamDual, interval_start, prior_terms};
 use crate::dual::GradDual;
 use crate::error::LearnError;
 use caster_model::{Dynamics, ParamSet, Prior, Vec2};
@@ -263,14 +263,7 @@ impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> ForceErrorPosterior<
         let mut lp = sum.value();
         let lanes = sum.lanes();
 
-        for j in 0..NP {
-            let p = &self.priors[j];
-            let d = phi[j] - p.mean;
-            lp += -0.5 * d * d / (p.sd * p.sd);
-            let (dtheta, log_j, dlog_j) = self.bounds[j].jacobian(z[j]);
-            lp += log_j;
-            grad[j] = (lanes[j] - d / (p.sd * p.sd)) * dtheta + dlog_j;
-        }
+        lp += prior_terms(&self.priors, &self.bounds, &phi, z, &lanes, grad);
         // Half-normal priors on σ = e^w, with log-Jacobian w.
         for k in 0..3 {
             let w = z[NP + k];
@@ -329,14 +322,9 @@ impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> LogDensity for Force
     }
 
     fn initial_point(&self) -> Vec<f64> {
-        (0..NP)
-            .map(|j| {
-                let b = self.bounds[j];
-                let margin = 1e-3 * (b.upper - b.lower);
-                b.inverse(self.priors[j].mean.clamp(b.lower + margin, b.upper - margin))
-            })
-            .chain(self.initial_sigma.iter().map(|s| s.ln()))
-            .collect()
+        let mut z = interval_start(&self.priors, &self.bounds);
+        z.extend(self.initial_sigma.iter().map(|s| s.ln()));
+        z
     }
 }
 
