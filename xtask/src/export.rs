@@ -110,10 +110,10 @@ fn closed_loop_problem(
         1,
     )?;
     let mut obs = sim.observe();
-    let mut prev = obs.object_pose;
+    let mut tracker = caster_trials::PoseTracker::new(config.dt);
     let mut seen = 0;
     while sim.time() < 180.0 {
-        let input = caster_trials::control_input(&obs, prev, config.dt);
+        let input = tracker.update(&obs);
         let d = controller.step(&input);
         if d.mode == Mode::Manipulation {
             seen += 1;
@@ -134,7 +134,6 @@ fn closed_loop_problem(
         } else {
             Gripper::Open
         };
-        prev = obs.object_pose;
         obs = sim.step(d.twist, gripper)?;
     }
     bail!(

@@ -122,6 +122,7 @@ pub fn run(scenario_dir: &Path, o: &Options) -> Result<()> {
     let plant = PlantKind::parse(&o.plant)?;
     let mut outcomes = Vec::new();
     let mut plan = Histogram::default();
+    let mut opt = Histogram::default();
     for k in 0..o.trials {
         let seed = o.seed.wrapping_add(k as u64);
         let spec = TrialSpec {
@@ -158,6 +159,7 @@ pub fn run(scenario_dir: &Path, o: &Options) -> Result<()> {
                 .map_or(String::new(), |c| format!(", collision {c}"))
         ));
         plan.merge(&x.plan);
+        opt.merge(&x.opt);
         outcomes.push(x);
     }
     let n = outcomes.len().max(1) as f64;
@@ -170,6 +172,7 @@ pub fn run(scenario_dir: &Path, o: &Options) -> Result<()> {
         "pos_err_mean": mean(&|x| x.pos_err), "ori_err_mean": mean(&|x| x.ori_err), "time_s_mean": mean(&|x| x.time_s),
         "regrasps_mean": mean(&|x| x.regrasps as f64), "repositions_mean": mean(&|x| x.repositions as f64),
         "plan_ms_median": plan.quantile(0.5), "plan_ms_p99": plan.quantile(0.99),
+        "opt_ms_median": opt.quantile(0.5), "opt_ms_p99": opt.quantile(0.99),
     });
     report(&json.to_string());
     Ok(())

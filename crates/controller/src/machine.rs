@@ -6,6 +6,7 @@ use crate::geometry::{ObjectGeometry, steer_gripper, to_world};
 use crate::planner::{Choice, LegCosts};
 use caster_model::{Create2, Twist, Vec2, wrap_angle};
 use caster_solver::Plan;
+use std::time::Instant;
 
 /// What the controller sees each period.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -61,6 +62,10 @@ pub struct Decision {
     pub costs: Vec<LegCosts>,
     /// Whether Algorithm 1 ran this period.
     pub replanned: bool,
+    /// Wall time of Algorithm 1 this period [ms], when it ran: the figure the
+    /// planning-time target is about, apart from the robot-path and
+    /// manipulation solves that may share the period.
+    pub opt_ms: Option<f64>,
 }
 
 /// What Algorithm 2 needs from the planning layer.
@@ -76,6 +81,12 @@ pub trait Planner {
 }
 
 const STOP: Twist = Twist { v: 0.0, omega: 0.0 };
+
+/// The grasp primitive closes the gripper within this distance of the leg's
+/// centre [m]. The grasp pins the leg to the gripper point with 2000 N/m, so
+/// closing at 2 cm (the first choice) snapped the leg in with 40 N and, on a
+/// chair's 3 N lateral limit, opened the grasp before the first plan ran.
+const GRASP_GAP: f64 = 0.005;
 
 /// The high-level controller.
 pub struct Controller<P: Planner> {
@@ -93,6 +104,7 @@ pub struct Controller<P: Planner> {
     grasp_steps: usize,
     settle_steps: usize,
     reposition_steps: usize,
+    opt_ms: Option<f64>,
 }
 
 impl<P: Planner> Controller<P> {
@@ -112,6 +124,7 @@ impl<P: Planner> Controller<P> {
             grasp_steps: 0,
             settle_steps: 0,
             reposition_steps: 0,
+            opt_ms: None,
         }
     }
 
@@ -138,6 +151,7 @@ impl<P: Planner> Controller<P> {
             leg: self.choice.as_ref().map(|c| c.leg),
             costs,
             replanned,
+            opt_ms: self.opt_ms,
         }
     }
 
@@ -169,6 +183,7 @@ impl<P: Planner> Controller<P> {
 
     /// One control period.
     pub fn step(&mut self, input: &ControlInput) -> Decision {
+        self.opt_ms = None;
         if self.at_goal(input.object_pose) {
             // Done once let go; until then the mode it arrived in, holding still.
             let gripper = self.release(input);
@@ -187,7 +202,9 @@ impl<P: Planner> Controller<P> {
         let mut costs = Vec::new();
         let mut replanned = false;
         if change && !busy {
+            let t = Instant::now();
             self.choice = self.planner.opt(input, self.goal, input.grasped);
+            self.opt_ms = Some(t.elapsed().as_secs_f64() * 1e3);
             self.steps_since_opt = 0;
             self.predicted = None;
             replanned = true;
@@ -253,7 +270,7 @@ impl<P: Planner> Controller<P> {
                 self.mode = Mode::StayPut;
                 return self.decision(STOP, GripperCommand::Close, costs, replanned);
             };
-            let Some(next) = plan.states.get(1) else {
+            let Some(next) = plan.states.get(1).cloned() else {
                 self.mode = Mode::StayPut;
                 return self.decision(STOP, GripperCommand::Close, costs, replanned);
             };
@@ -301,7 +318,7 @@ impl<P: Planner> Controller<P> {
             self.mode = Mode::RobotMotion;
             return self.decision(STOP, GripperCommand::Open, costs, replanned);
         }
-        if gap > 0.02 {
+        if gap > GRASP_GAP {
             // Home the gripper point onto the leg at 0.1 m/s.
             let step = (0.1 * self.config.dt).min(gap);
             let twist = steer_gripper(

@@ -15,6 +15,10 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal, StandardNormal};
 use std::collections::{HashSet, VecDeque};
 
+/// Time constant [s] with which an unheld object's velocity decays in the
+/// `model` plant (`Sim::step`).
+pub const MODEL_REST_TIME: f64 = 0.2;
+
 /// What the gripper is told to do this control period.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Gripper {
@@ -294,8 +298,18 @@ impl Sim {
         }
         // Process noise stands for what the model leaves out of being moved;
         // an object nobody holds stays where it is.
-        if let (Plant::Model { noise, .. }, Some(_)) = (self.plant, self.grasped) {
-            self.add_process_noise(noise);
+        if let (Plant::Model { noise, .. }, Some(leg)) = (self.plant, self.grasped) {
+            self.add_process_noise(noise, leg);
+        }
+        // A released object comes to rest. The models were learned with a leg
+        // held, and Φ1's single wheel at the origin puts no friction on a spin
+        // about it: a chair let go while turning would spin on for minutes,
+        // where its other casters stop a real one within a fraction of a second.
+        if let (ObjectState::Model(x), None) = (&mut self.obj, self.grasped) {
+            let keep = (-(self.substeps as f64) * self.h / MODEL_REST_TIME).exp();
+            for k in 3..6 {
+                x[k] *= keep;
+            }
         }
         Ok(self.observe())
     }
@@ -435,8 +449,17 @@ impl Sim {
         self.record();
     }
 
-    fn add_process_noise(&mut self, noise: ProcessNoise) {
+    /// Pose noise acts as a turn about the held leg, not a jump of the
+    /// whole body: the leg is pinned in the gripper, so what the model leaves
+    /// out shows as the object swinging about it. A jump would move the leg
+    /// against the 2000 N/m grasp and strike it with tens of newtons (a
+    /// 0.013 rad jump 0.37 m from the leg is 10 N), a blow no real trajectory
+    /// deals. So σ_p goes unused while a leg is held: a turn of σ_θ already
+    /// moves the origin by σ_θ times its arm (4.8 mm at 0.37 m, more than
+    /// the 2.5 mm default σ_p).
+    fn add_process_noise(&mut self, noise: ProcessNoise, leg: usize) {
         let draws: [f64; 6] = std::array::from_fn(|_| StandardNormal.sample(&mut self.rng));
+        let (pivot, _) = self.leg_kinematics(leg);
         if let ObjectState::Model(x) = &mut self.obj {
             let inertial = !matches!(
                 self.plant,
@@ -453,9 +476,16 @@ impl Sim {
                 noise.velocity_sd,
                 noise.angular_velocity_sd,
             ];
-            let n = if inertial { 6 } else { 3 };
-            for k in 0..n {
-                x[k] += sds[k] * draws[k];
+            let arm = Vec2::new(x[0], x[1]) - pivot;
+            let turn = sds[2] * draws[2];
+            let moved = pivot + rot(turn, arm);
+            x[0] = moved.x;
+            x[1] = moved.y;
+            x[2] += turn;
+            if inertial {
+                for k in 3..6 {
+                    x[k] += sds[k] * draws[k];
+                }
             }
         }
     }

@@ -409,3 +409,79 @@ fn motion_capture_latency_reports_the_pose_of_one_period_ago() {
         previous = sim.truth().robot_pose;
     }
 }
+
+fn model_walker_sim(noise: ProcessNoise) -> (Sim, ObjectSpec) {
+    let robot = robot();
+    let spec = walker();
+    let params = PointMassWheelParams {
+        m: 2.5,
+        inertia: 0.15,
+        x_c: 0.0,
+        y_c: -0.03,
+        mu_x: 50.0,
+        mu_y: 15.0,
+        theta_mu: 0.0,
+    };
+    let plant = Plant::Model {
+        params: LearnedParams::PointMassWheel(params),
+        noise,
+    };
+    let start = behind_leg(&spec, 2, &robot);
+    let sim = Sim::new(&spec, &robot, &open_room(), plant, quiet(), [0.0; 3], start, 5).expect("valid");
+    (sim, spec)
+}
+
+fn held_leg(pose: [f64; 3], leg: [f64; 2]) -> [f64; 2] {
+    let (s, c) = pose[2].sin_cos();
+    [pose[0] + c * leg[0] - s * leg[1], pose[1] + s * leg[0] + c * leg[1]]
+}
+
+#[test]
+fn model_plant_noise_turns_the_object_about_the_held_leg() {
+    let noise = ProcessNoise {
+        position_sd: 0.01,
+        angle_sd: 0.05,
+        velocity_sd: 0.0,
+        angular_velocity_sd: 0.0,
+    };
+    let (mut sim, spec) = model_walker_sim(noise);
+    let leg = spec.legs[2].position;
+    let start = held_leg(sim.truth().object_pose, leg);
+    let mut turned: f64 = 0.0;
+    for _ in 0..10 {
+        let obs = sim.step(Twist { v: 0.0, omega: 0.0 }, Gripper::Close).expect("finite");
+        assert_eq!(obs.grasped, Some(2));
+        let t = sim.truth();
+        let now = held_leg(t.object_pose, leg);
+        let moved = (now[0] - start[0]).hypot(now[1] - start[1]);
+        // Only the grasp spring's give moves it: no force, so well under 1 mm.
+        assert!(moved < 1e-3, "the held leg moved {moved} m");
+        turned = turned.max(t.object_pose[2].abs());
+    }
+    assert!(turned > 0.03, "the noise never turned the object ({turned} rad)");
+}
+
+#[test]
+fn a_released_model_plant_object_comes_to_rest() {
+    let (mut sim, _) = model_walker_sim(ProcessNoise::NONE);
+    sim.step(Twist { v: 0.0, omega: 0.0 }, Gripper::Close).expect("finite");
+    for _ in 0..15 {
+        sim.step(Twist { v: -0.2, omega: 0.6 }, Gripper::Close).expect("finite");
+    }
+    let v0 = sim.truth().object_velocity;
+    assert!(v0[2].abs() > 0.05, "no spin to stop: {v0:?}");
+    let obs = sim.step(Twist { v: 0.0, omega: 0.0 }, Gripper::Open).expect("finite");
+    assert_eq!(obs.grasped, None);
+    for _ in 0..9 {
+        sim.step(Twist { v: 0.0, omega: 0.0 }, Gripper::Open).expect("finite");
+    }
+    // Friction only adds to the decay, so one second is at most e^(-1/τ).
+    let bound = (-1.0 / caster_sim::MODEL_REST_TIME).exp() * 1.05;
+    let v = sim.truth().object_velocity;
+    for k in 0..3 {
+        assert!(
+            v[k].abs() <= v0[k].abs() * bound + 1e-6,
+            "component {k}: {v:?} from {v0:?}"
+        );
+    }
+}

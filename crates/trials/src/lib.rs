@@ -473,19 +473,58 @@ pub fn mpc_controller(
     ))
 }
 
-/// The controller's input from a measurement and the previous measured
-/// object pose: velocities by a backward difference over one period.
-pub fn control_input(obs: &caster_sim::Observation, prev: [f64; 3], dt: f64) -> ControlInput {
-    let v = [
-        (obs.object_pose[0] - prev[0]) / dt,
-        (obs.object_pose[1] - prev[1]) / dt,
-        wrap_angle(obs.object_pose[2] - prev[2]) / dt,
-    ];
-    ControlInput {
-        object_pose: obs.object_pose,
-        object_velocity: v,
-        robot_pose: obs.robot_pose,
-        grasped: obs.grasped,
+/// The loop's state estimate: the measured pose, and velocities from an
+/// α–β filter on it. A one-period backward difference of mocap poses carries
+/// √2 σ/dt of noise (0.18 rad/s at the model plant's 0.013 rad), and the
+/// plan's first step moves the held leg by that velocity times dt: ±5 mm a
+/// step 0.37 m from a chair's leg, which is ±10 N across a 2000 N/m grasp.
+/// The filter cuts the velocity noise about twelvefold and tracks a constant
+/// velocity without lag.
+#[derive(Clone, Debug)]
+pub struct PoseTracker {
+    dt: f64,
+    state: Option<([f64; 3], [f64; 3])>,
+}
+
+impl PoseTracker {
+    /// Gain on the pose residual.
+    pub const ALPHA: f64 = 0.5;
+    /// Gain on the velocity, per period.
+    pub const BETA: f64 = 0.1;
+
+    /// A tracker for measurements `dt` apart, starting at rest.
+    pub fn new(dt: f64) -> Self {
+        Self { dt, state: None }
+    }
+
+    /// Folds in one measurement and returns the controller's input.
+    pub fn update(&mut self, obs: &caster_sim::Observation) -> ControlInput {
+        let z = obs.object_pose;
+        let (pose, vel) = match self.state {
+            None => (z, [0.0; 3]),
+            Some((p, v)) => {
+                let mut pose = [0.0; 3];
+                let mut vel = [0.0; 3];
+                for k in 0..3 {
+                    let predicted = p[k] + v[k] * self.dt;
+                    let r = if k == 2 {
+                        wrap_angle(z[k] - predicted)
+                    } else {
+                        z[k] - predicted
+                    };
+                    pose[k] = predicted + Self::ALPHA * r;
+                    vel[k] = v[k] + Self::BETA * r / self.dt;
+                }
+                (pose, vel)
+            }
+        };
+        self.state = Some((pose, vel));
+        ControlInput {
+            object_pose: z,
+            object_velocity: vel,
+            robot_pose: obs.robot_pose,
+            grasped: obs.grasped,
+        }
     }
 }
 
@@ -494,7 +533,7 @@ struct Run {
     /// Per control step: time, true object pose, true robot pose, mode, held leg.
     history: Vec<Sample>,
     plan_ms: Vec<f64>,
-    /// Planning times of the steps where Algorithm 1 ran.
+    /// Wall time of each Algorithm 1 run (`Decision::opt_ms`), without the rest of its period.
     opt_ms: Vec<f64>,
     regrasps: usize,
     repositions: usize,
@@ -512,7 +551,7 @@ fn run_loop<P: Planner>(
     config: &ControllerConfig,
 ) -> Result<Run, TrialError> {
     let mut obs = sim.observe();
-    let mut prev_pose = obs.object_pose;
+    let mut tracker = PoseTracker::new(config.dt);
     let mut plan_ms = Vec::new();
     let mut opt_ms = Vec::new();
     let (mut regrasps, mut repositions) = (0, 0);
@@ -521,17 +560,21 @@ fn run_loop<P: Planner>(
     let mut collision = None;
     let mut history = Vec::new();
     while sim.time() < time_limit {
-        let input = control_input(&obs, prev_pose, config.dt);
+        let input = tracker.update(&obs);
         let t = Instant::now();
         let d = controller.step(&input);
         let ms = t.elapsed().as_secs_f64() * 1e3;
         plan_ms.push(ms);
-        if d.replanned {
-            opt_ms.push(ms);
+        if let Some(opt) = d.opt_ms {
+            opt_ms.push(opt);
         }
         if let Some(trace) = trace.as_deref_mut() {
+            // The true grasp force in the gripper frame: what the slip check sees.
+            let truth = sim.truth();
+            let (s, c) = truth.robot_pose[2].sin_cos();
+            let f = truth.grasp_force;
             trace(format!(
-                "  t {:.1} mode {:?} leg {:?} grasped {:?} plan {:.1} ms cmd ({:.2}, {:.2}) object ({:.2}, {:.2}, {:.2})",
+                "  t {:.1} mode {:?} leg {:?} grasped {:?} plan {:.1} ms cmd ({:.2}, {:.2}) object ({:.2}, {:.2}, {:.2}) force ({:.1}, {:.1})",
                 sim.time(),
                 d.mode,
                 d.leg,
@@ -541,7 +584,9 @@ fn run_loop<P: Planner>(
                 d.twist.omega,
                 obs.object_pose[0],
                 obs.object_pose[1],
-                obs.object_pose[2]
+                obs.object_pose[2],
+                c * f.x + s * f.y,
+                -s * f.x + c * f.y
             ));
         }
         if d.mode == Mode::Repositioning && last_mode != Mode::Repositioning {
@@ -562,7 +607,6 @@ fn run_loop<P: Planner>(
             GripperCommand::Open => Gripper::Open,
             GripperCommand::Close => Gripper::Close,
         };
-        prev_pose = obs.object_pose;
         let seen = sim.events().len();
         obs = sim.step(d.twist, gripper)?;
         if let Some(trace) = trace.as_deref_mut() {

@@ -1,0 +1,58 @@
+//! The closed loop's pose tracker against the α–β filter's analytic behaviour.
+
+use caster_sim::Observation;
+use caster_trials::PoseTracker;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+fn seen(pose: [f64; 3]) -> Observation {
+    Observation {
+        t: 0.0,
+        object_pose: pose,
+        robot_pose: [0.0; 3],
+        axial_force: 0.0,
+        lateral_force: None,
+        grasped: None,
+    }
+}
+
+#[test]
+fn a_constant_velocity_is_tracked_without_lag_across_the_heading_wrap() {
+    let dt = 0.1;
+    let v = [0.3, -0.2, 0.8];
+    let mut tracker = PoseTracker::new(dt);
+    let mut last = [0.0; 3];
+    for k in 0..100 {
+        let t = k as f64 * dt;
+        // The heading passes π at t ≈ 3.9 s and is reported wrapped.
+        let theta = caster_model::wrap_angle(v[2] * t);
+        last = tracker.update(&seen([v[0] * t, v[1] * t, theta])).object_velocity;
+    }
+    for k in 0..3 {
+        assert!((last[k] - v[k]).abs() < 1e-9, "component {k}: {last:?}");
+    }
+}
+
+#[test]
+fn velocity_noise_matches_the_alpha_beta_steady_state() {
+    // Kalata's steady state: σ_v² = 2β² / (α (4 − 2α − β)) σ² / dt².
+    let (dt, sigma) = (0.1, 0.002);
+    let (a, b) = (PoseTracker::ALPHA, PoseTracker::BETA);
+    let expected = (2.0 * b * b / (a * (4.0 - 2.0 * a - b))).sqrt() * sigma / dt;
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let mut tracker = PoseTracker::new(dt);
+    let mut sum2 = 0.0;
+    let n = 40_000;
+    for k in 0..n + 200 {
+        let z: f64 = StandardNormal.sample(&mut rng);
+        let v = tracker.update(&seen([sigma * z, 0.0, 0.0])).object_velocity[0];
+        if k >= 200 {
+            sum2 += v * v;
+        }
+    }
+    let sd = (sum2 / n as f64).sqrt();
+    assert!((sd / expected - 1.0).abs() < 0.05, "sd {sd} vs {expected}");
+    // Against the one-period difference it replaced, √2 σ / dt.
+    assert!(sd < 0.1 * 2f64.sqrt() * sigma / dt);
+}
