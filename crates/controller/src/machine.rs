@@ -72,6 +72,11 @@ pub struct Decision {
 pub trait Planner {
     /// Algorithm 1 ("opt"): the least-cost leg and its plan, or `None`.
     fn opt(&mut self, input: &ControlInput, goal: [f64; 3], current: Option<usize>) -> Option<Choice>;
+    /// Every leg's costs from the last `opt`, for the diagnostics of a period
+    /// where it found no leg (a chosen leg's `Choice` carries its own).
+    fn last_costs(&self) -> Vec<LegCosts> {
+        Vec::new()
+    }
     /// The manipulation plan for the held leg from the current state.
     fn manipulate(&mut self, input: &ControlInput, goal: [f64; 3], choice: &Choice) -> Option<Plan>;
     /// A command moving the robot towards `target`.
@@ -208,7 +213,10 @@ impl<P: Planner> Controller<P> {
             self.steps_since_opt = 0;
             self.predicted = None;
             replanned = true;
-            costs = self.choice.as_ref().map(|c| c.costs.clone()).unwrap_or_default();
+            costs = match &self.choice {
+                Some(c) => c.costs.clone(),
+                None => self.planner.last_costs(),
+            };
         }
         self.steps_since_opt += 1;
         let Some(choice) = self.choice.clone() else {

@@ -3,7 +3,7 @@
 
 use crate::geometry::{go_to, to_world};
 use crate::machine::{ControlInput, Planner};
-use crate::planner::{Choice, MpcPlanner};
+use crate::planner::{Choice, LegCosts, MpcPlanner};
 use caster_model::{Dynamics, Twist, Vec2};
 use caster_solver::{ClarabelNode, Horizon, Obstacle, Plan, Scene, Weights, nominal_traj};
 use nalgebra::SVector;
@@ -64,6 +64,10 @@ impl<M: Dynamics<6, NP>, const NP: usize> Planner for MpcControl<M, NP> {
 
     fn can_stand(&self, pose: [f64; 3]) -> bool {
         self.planner.can_stand(pose)
+    }
+
+    fn last_costs(&self) -> Vec<LegCosts> {
+        self.planner.costs.clone()
     }
 
     fn manipulate(&mut self, input: &ControlInput, goal: [f64; 3], choice: &Choice) -> Option<Plan> {

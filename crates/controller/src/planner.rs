@@ -126,6 +126,9 @@ pub struct MpcPlanner<M: Dynamics<6, NP>, const NP: usize> {
     pub scene: Scene,
     /// Branch-and-bound settings.
     pub settings: BnbSettings,
+    /// Every graspable leg's costs from the last [`Self::opt`], also when no
+    /// leg had a finite total (empty when even the nominal path failed).
+    pub costs: Vec<LegCosts>,
     /// What the solves since the last reset did.
     pub log: SolveLog,
     /// The last `opt_manipulate` problem built (for export).
@@ -268,23 +271,37 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
             let nominal_headings: Vec<f64> = (1..=horizon.steps)
                 .map(|k| states.get(k).map_or(x[2], |s| s[2]))
                 .collect();
-            let step_clearance = self.step_clearances([x[0], x[1], x[2]], &nominal_headings);
-            let built = opt_manipulate(&ManipulationProblem {
-                start: *x,
-                goal,
-                linear: &linear,
-                horizon,
-                weights,
-                force,
-                scene: &self.scene,
-                clearance: self.clearance_at([x[0], x[1], x[2]]),
-                step_clearance: Some(&step_clearance),
-            })
-            .ok()?;
-            let t = Instant::now();
-            let p = built.solve(&mut ClarabelNode::default(), &self.settings, warm).ok()?;
-            self.log.record(&p, warm.is_some(), t.elapsed());
-            self.last_built = Some(built);
+            // The nominal headings may turn the object where its turned reach
+            // does not fit (the blue chair in task 3's corner, 0.4 m from both
+            // the wall and the bedside table): then plan keeping the reach of
+            // the heading it has, and turn once out of the corner.
+            let held = vec![x[2]; horizon.steps];
+            let mut p = None;
+            for headings in [&nominal_headings, &held] {
+                let step_clearance = self.step_clearances([x[0], x[1], x[2]], headings);
+                let built = opt_manipulate(&ManipulationProblem {
+                    start: *x,
+                    goal,
+                    linear: &linear,
+                    horizon,
+                    weights,
+                    force: force.clone(),
+                    scene: &self.scene,
+                    clearance: self.clearance_at([x[0], x[1], x[2]]),
+                    step_clearance: Some(&step_clearance),
+                })
+                .ok()?;
+                let t = Instant::now();
+                let solved = built.solve(&mut ClarabelNode::default(), &self.settings, warm).ok()?;
+                self.log.record(&solved, warm.is_some(), t.elapsed());
+                self.last_built = Some(built);
+                let infeasible = solved.status == Status::Infeasible;
+                p = Some(solved);
+                if !infeasible {
+                    break;
+                }
+            }
+            let p = p?;
             if p.states.is_empty() {
                 return Some(p);
             }
@@ -366,6 +383,7 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
         robot_pose: [f64; 3],
         current: Option<usize>,
     ) -> Option<Choice> {
+        self.costs.clear();
         // The nominal path does not depend on the leg, so it is solved once.
         let nominal = self.nominal(x, goal)?;
         let s = self.far(x, goal);
@@ -429,6 +447,7 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
             });
             plans.push((leg, relative, plan));
         }
+        self.costs = costs.clone();
         let best = select(&costs)?;
         let (_, relative_heading, plan) = plans.into_iter().find(|(l, _, _)| *l == best)?;
         Some(Choice {

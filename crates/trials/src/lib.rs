@@ -462,6 +462,7 @@ pub fn mpc_controller(
         settings: BnbSettings::new().with_node_limit(300)?,
         log: caster_controller::SolveLog::default(),
         last_built: None,
+        costs: Vec::new(),
     };
     let mpc = MpcControl::new(planner, spec.footprint.clone());
     Ok(Controller::new(
@@ -588,6 +589,14 @@ fn run_loop<P: Planner>(
                 c * f.x + s * f.y,
                 -s * f.x + c * f.y
             ));
+        }
+        if let Some(trace) = trace.as_deref_mut() {
+            for c in &d.costs {
+                trace(format!(
+                    "    leg {} motion {:.2} grasp {:.2} manipulation {:.2} reposition {:.2} ({:?})",
+                    c.leg, c.motion, c.grasp, c.manipulation, c.reposition, c.status
+                ));
+            }
         }
         if d.mode == Mode::Repositioning && last_mode != Mode::Repositioning {
             repositions += 1;
