@@ -361,8 +361,12 @@ impl Sim {
         self.grasp_force = grasp.map_or(Vec2::zeros(), |(_, f)| f);
         // The robot body pressing on the other legs.
         let mut leg_forces: Vec<(usize, Vec2<f64>, Vec2<f64>)> = Vec::new();
+        // Not in the model plant: its models take the one grasp force, so a
+        // leg could push the robot but not be pushed back, a force without a
+        // reaction that pumps energy into the held object (docs/sim.md).
+        let model_plant = matches!(self.obj, ObjectState::Model(_));
         for i in 0..self.object.legs.len() {
-            if Some(i) == self.grasped {
+            if Some(i) == self.grasped || model_plant {
                 continue;
             }
             let (p, v) = self.leg_kinematics(i);

@@ -485,3 +485,38 @@ fn a_released_model_plant_object_comes_to_rest() {
         );
     }
 }
+
+#[test]
+fn in_the_model_plant_the_body_passes_the_legs_it_does_not_hold() {
+    // The drive of `the_body_pressed_against_a_leg_is_pushed_off_its_path`,
+    // on the model plant: a leg that pushed the robot could not be pushed
+    // back (the models take one force), so neither happens.
+    let spec = gray_chair();
+    let params = PointMassWheelParams {
+        m: 3.5,
+        inertia: 0.3,
+        x_c: 0.0,
+        y_c: 0.0,
+        mu_x: 20.0,
+        mu_y: 20.0,
+        theta_mu: 0.0,
+    };
+    let run = |with_chair: bool| {
+        let chair_pose = if with_chair { [0.0, 0.0, 0.0] } else { [3.0, 3.0, 0.0] };
+        let plant = Plant::Model {
+            params: LearnedParams::PointMassWheel(params),
+            noise: ProcessNoise::NONE,
+        };
+        let start = [0.05, 0.6, -std::f64::consts::FRAC_PI_2];
+        let mut sim = Sim::new(&spec, &robot(), &open_room(), plant, quiet(), chair_pose, start, 1).expect("valid");
+        for _ in 0..25 {
+            sim.step(Twist { v: 0.2, omega: 0.0 }, Gripper::Open).expect("finite");
+            assert_eq!(sim.truth().body_force, Vec2::zeros());
+        }
+        (sim.truth().robot_pose, sim.truth().object_pose)
+    };
+    let (free, _) = run(false);
+    let (through, chair) = run(true);
+    assert_eq!(free, through);
+    assert_eq!(chair, [0.0, 0.0, 0.0]);
+}
