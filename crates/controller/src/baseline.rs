@@ -4,7 +4,7 @@
 use crate::lqr::{Tracker, tv_lqr};
 use crate::machine::{ControlInput, Planner};
 use crate::mpc::MpcControl;
-use crate::planner::Choice;
+use crate::planner::{Choice, LegCosts};
 use caster_model::{Dynamics, LinearStep, Twist, Vec2, linearize};
 use caster_solver::{Plan, Presolve, Stats, Status};
 use nalgebra::{SVector, Vector2};
@@ -128,5 +128,13 @@ impl<M: Dynamics<6, NP>, const NP: usize> Planner for LqrControl<M, NP> {
 
     fn can_stand(&self, pose: [f64; 3]) -> bool {
         self.mpc.can_stand(pose)
+    }
+
+    fn last_costs(&self) -> Vec<LegCosts> {
+        self.mpc.last_costs()
+    }
+
+    fn room_clearance(&self, point: [f64; 2]) -> f64 {
+        self.mpc.room_clearance(point)
     }
 }

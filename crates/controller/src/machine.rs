@@ -77,6 +77,11 @@ pub trait Planner {
     fn last_costs(&self) -> Vec<LegCosts> {
         Vec::new()
     }
+    /// How far a point is from the walls and obstacles, in the planner's
+    /// (square-cornered, never over-estimating) sense [m].
+    fn room_clearance(&self, _point: [f64; 2]) -> f64 {
+        f64::INFINITY
+    }
     /// The manipulation plan for the held leg from the current state.
     fn manipulate(&mut self, input: &ControlInput, goal: [f64; 3], choice: &Choice) -> Option<Plan>;
     /// A command moving the robot towards `target`.
@@ -92,6 +97,10 @@ const STOP: Twist = Twist { v: 0.0, omega: 0.0 };
 /// closing at 2 cm (the first choice) snapped the leg in with 40 N and, on a
 /// chair's 3 N lateral limit, opened the grasp before the first plan ran.
 const GRASP_GAP: f64 = 0.005;
+
+/// How close to the room [m] the manipulation guard lets the robot's body
+/// come (`Controller::guard`).
+const BODY_MARGIN: f64 = 0.02;
 
 /// The high-level controller.
 pub struct Controller<P: Planner> {
@@ -288,6 +297,7 @@ impl<P: Planner> Controller<P> {
                 c.plan = plan;
             }
             let twist = steer_gripper(&self.robot, input.robot_pose, target, self.config.dt);
+            let twist = self.guard(input.robot_pose, twist);
             return self.decision(twist, GripperCommand::Close, costs, replanned);
         }
         if input.grasped.is_some() {
@@ -303,6 +313,22 @@ impl<P: Planner> Controller<P> {
         self.mode = Mode::RobotMotion;
         let twist = self.planner.motion(input, pre);
         self.decision(twist, GripperCommand::Open, costs, replanned)
+    }
+
+    /// The manipulation problem plans the object alone, so its plan may
+    /// drive the robot's body into the room (the walker's task 3, turning
+    /// out of the corner, into the bedside table). Stop rather than move the
+    /// body, within `BODY_MARGIN` of the room over the next two periods,
+    /// closer to it than it is.
+    fn guard(&self, pose: [f64; 3], twist: Twist) -> Twist {
+        let ahead = self.robot.step(pose, twist.v, twist.omega, 2.0 * self.config.dt);
+        let room = |p: [f64; 3]| self.planner.room_clearance([p[0], p[1]]);
+        let (now, then) = (room(pose), room(ahead));
+        if then < self.robot.body_radius + BODY_MARGIN && then < now {
+            STOP
+        } else {
+            twist
+        }
     }
 
     /// The predefined grasp: creep straight onto the leg, close, confirm.

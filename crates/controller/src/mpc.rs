@@ -70,6 +70,10 @@ impl<M: Dynamics<6, NP>, const NP: usize> Planner for MpcControl<M, NP> {
         self.planner.costs.clone()
     }
 
+    fn room_clearance(&self, point: [f64; 2]) -> f64 {
+        self.planner.scene.clearance(point)
+    }
+
     fn manipulate(&mut self, input: &ControlInput, goal: [f64; 3], choice: &Choice) -> Option<Plan> {
         let x = state(input);
         // Offset-free MPC: the pose the last plan predicted for now against

@@ -69,6 +69,8 @@ fn costs(leg: usize, total: f64) -> LegCosts {
 struct Scripted {
     leg: Option<usize>,
     opt_calls: usize,
+    /// A wall along x = wall.
+    wall: f64,
 }
 
 impl Planner for Scripted {
@@ -99,11 +101,18 @@ impl Planner for Scripted {
     fn can_stand(&self, _pose: [f64; 3]) -> bool {
         true
     }
+    fn room_clearance(&self, point: [f64; 2]) -> f64 {
+        (self.wall - point[0]).abs()
+    }
 }
 
 fn controller(leg: Option<usize>) -> Controller<Scripted> {
     Controller::new(
-        Scripted { leg, opt_calls: 0 },
+        Scripted {
+            leg,
+            opt_calls: 0,
+            wall: f64::INFINITY,
+        },
         // Repositioning is off by default; these tests drive every mode.
         ControllerConfig {
             reposition: true,
@@ -210,4 +219,27 @@ fn selection_takes_the_least_total_and_changes_leg_only_for_a_saving_above_the_r
     // Infinite costs never win; all infinite is StayPut.
     assert_eq!(select(&[with(0, f64::INFINITY, 0.0), with(1, 4.0, 5.0)]), Some(1));
     assert_eq!(select(&[with(0, f64::INFINITY, 0.0)]), None);
+}
+
+#[test]
+fn manipulation_stops_rather_than_drive_the_body_into_the_room() {
+    // Holding leg 1 from outside, the robot follows the plan's 1 cm a period
+    // towards +x; a wall 2.5 cm past its body is reached within two periods.
+    let object = [0.0, 0.0, 0.0];
+    let g = chair();
+    let pose = g.grasp_pose(object, 1, object[2] + g.approach(1), &robot(), 0.0);
+    let step = |wall: f64| {
+        let mut c = controller(Some(1));
+        c.planner.wall = wall;
+        c.step(&input(object, pose, Some(1)))
+    };
+    let free = step(f64::INFINITY);
+    assert_eq!(free.mode, Mode::Manipulation);
+    assert!(free.twist.v.abs() > 0.01, "{:?}", free.twist);
+    let walled = step(pose[0] + robot().body_radius + 0.025);
+    assert_eq!(walled.mode, Mode::Manipulation);
+    assert_eq!(walled.twist, Twist { v: 0.0, omega: 0.0 });
+    // Already that close, it may still move away.
+    let behind = step(pose[0] - robot().body_radius - 0.01);
+    assert!(behind.twist.v.abs() > 0.01, "{:?}", behind.twist);
 }
