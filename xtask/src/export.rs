@@ -212,5 +212,7 @@ fn nominal_problem(
         scene: &scene,
         clearance,
         step_clearance: None,
+        force_rate: 0.0,
+        previous_force: None,
     })?)
 }

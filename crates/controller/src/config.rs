@@ -42,6 +42,10 @@ pub struct ControllerConfig {
     pub terminal_heading_ratio: Schedule,
     /// Effort weight on ‖u‖².
     pub effort: f64,
+    /// Weight on the force's change per step ‖u_h − u_{h−1}‖², the first
+    /// against the force last applied: keeps successive plans from flipping
+    /// the leg's motion step to step (0 disables it).
+    pub force_rate: f64,
     /// Cost of releasing and re-grasping another leg (high far from the goal).
     pub regrasp_cost: Schedule,
     /// Weight of the robot's straight-line distance to a grasp pose in c_motion [1/m].
@@ -116,6 +120,7 @@ impl Default for ControllerConfig {
             terminal_position: 10.0,
             terminal_heading_ratio: Schedule { near: 1.0, far: 0.05 },
             effort: 1e-4,
+            force_rate: 0.0,
             regrasp_cost: Schedule { near: 2.0, far: 50.0 },
             motion_cost_per_metre: 1.0,
             reposition_cost: 5.0,
@@ -161,6 +166,7 @@ impl ControllerConfig {
         }
         let non_negative = [
             ("effort", self.effort),
+            ("force_rate", self.force_rate),
             ("motion_cost_per_metre", self.motion_cost_per_metre),
             ("reposition_cost", self.reposition_cost),
             ("stuck_margin", self.stuck_margin),

@@ -124,6 +124,7 @@ impl<M: Dynamics<6, NP>, const NP: usize> Planner for MpcControl<M, NP> {
             passes,
             warm.as_ref(),
             &self.disturbance,
+            same_leg.and_then(|p| p.inputs.first().copied()),
         )?;
         if plan.states.is_empty() {
             self.previous = None;

@@ -241,6 +241,7 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
         passes: usize,
         warm: Option<&WarmStart>,
         disturbance: &SVector<f64, 6>,
+        previous_force: Option<[f64; 2]>,
     ) -> Option<Plan> {
         let weights = self.weights(x, goal);
         let horizon = self.horizon();
@@ -289,6 +290,8 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
                     scene: &self.scene,
                     clearance: self.clearance_at([x[0], x[1], x[2]]),
                     step_clearance: Some(&step_clearance),
+                    force_rate: self.config.force_rate,
+                    previous_force,
                 })
                 .ok()?;
                 let t = Instant::now();
@@ -405,6 +408,7 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
                 2,
                 None,
                 &SVector::zeros(),
+                None,
             );
             let (manipulation, status) = match &plan {
                 Some(p) if !p.states.is_empty() => (p.objective, p.status),

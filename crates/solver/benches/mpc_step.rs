@@ -86,6 +86,8 @@ fn build(
         scene,
         clearance,
         step_clearance: None,
+        force_rate: 0.0,
+        previous_force: None,
     })
     .expect("valid problem")
 }

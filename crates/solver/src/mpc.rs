@@ -403,6 +403,11 @@ pub struct ManipulationProblem<'a, const NX: usize> {
     /// A clearance per step h = 1 … H instead, when given (for example one
     /// that follows the footprint's reach at the nominal headings).
     pub step_clearance: Option<&'a [f64]>,
+    /// Weight on ‖u_h − u_{h−1}‖² [1/N²] (0 disables it), with u_{−1} the
+    /// force applied last (`previous_force`), when given.
+    pub force_rate: f64,
+    /// The force the previous plan applied first, world frame [N].
+    pub previous_force: Option<[f64; 2]>,
 }
 
 /// Builds `opt_manipulate`.
@@ -418,6 +423,18 @@ pub fn opt_manipulate<const NX: usize>(p: &ManipulationProblem<'_, NX>) -> Resul
         return Err(SolverError::Mpc {
             field: "force",
             reason: format!("limits {} / {} must be positive", f.axial, f.lateral),
+        });
+    }
+    if !(p.force_rate.is_finite() && p.force_rate >= 0.0) {
+        return Err(SolverError::Mpc {
+            field: "force_rate",
+            reason: format!("{} must be finite and non-negative", p.force_rate),
+        });
+    }
+    if p.previous_force.is_some_and(|u| !u.iter().all(|v| v.is_finite())) {
+        return Err(SolverError::Mpc {
+            field: "previous_force",
+            reason: format!("{:?} must be finite", p.previous_force),
         });
     }
     if f.headings.is_empty() || !f.headings.iter().all(|h| h.is_finite()) {
@@ -461,6 +478,20 @@ pub fn opt_manipulate<const NX: usize>(p: &ManipulationProblem<'_, NX>) -> Resul
         m.add_row(format!("lateral_{h}_lo"), &[(ux, -s), (uy, c)], Sense::Ge, -f.lateral);
         m.add_p(ux, ux, 2.0 * p.weights.effort);
         m.add_p(uy, uy, 2.0 * p.weights.effort);
+        if p.force_rate > 0.0 {
+            match (h, p.previous_force) {
+                (0, Some(prev)) => {
+                    m.add_square(p.force_rate, ux, None, prev[0]);
+                    m.add_square(p.force_rate, uy, None, prev[1]);
+                }
+                (0, None) => {}
+                _ => {
+                    let [px, py] = b.u[h - 1];
+                    m.add_square(p.force_rate, ux, Some(px), 0.0);
+                    m.add_square(p.force_rate, uy, Some(py), 0.0);
+                }
+            }
+        }
         let step = &p.linear[h];
         for r in 0..NX {
             // x_{h+1,r} − Σ A x_h − Σ B u = c

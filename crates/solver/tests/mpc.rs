@@ -189,6 +189,8 @@ fn manipulation_plan(
             scene: s,
             clearance: 0.36,
             step_clearance: None,
+            force_rate: 0.0,
+            previous_force: None,
         };
         opt_manipulate(&p)
             .expect("valid")
@@ -274,6 +276,8 @@ fn mps_round_trips_exactly() {
         scene: &s,
         clearance: 0.36,
         step_clearance: None,
+        force_rate: 0.0,
+        previous_force: None,
     })
     .expect("valid");
     assert!(
@@ -386,6 +390,8 @@ fn bad_problems_are_errors_not_panics() {
         scene: &s,
         clearance: 0.2,
         step_clearance: None,
+        force_rate: 0.0,
+        previous_force: None,
     });
     assert!(err.is_err());
     let _ = PointMassWheel::KIND;
@@ -454,6 +460,8 @@ fn step_clearances_are_kept_step_by_step() {
         scene: &s,
         clearance: 0.3,
         step_clearance: Some(&clearances),
+        force_rate: 0.0,
+        previous_force: None,
     };
     let plan = opt_manipulate(&problem)
         .expect("valid")
@@ -473,4 +481,87 @@ fn step_clearances_are_kept_step_by_step() {
         panic!("three clearances for fifteen steps must be an error");
     };
     assert!(err.to_string().contains("clearance"), "{err}");
+}
+
+/// The force-rate term: total variation of the planned force falls as its
+/// weight rises, a large weight holds every step at the force applied last,
+/// and a negative weight or a non-finite previous force is a named error.
+#[test]
+fn the_force_rate_term_smooths_the_plan_towards_the_last_force() {
+    let s = scene(Vec::new());
+    let start = SVector::<f64, 6>::new(3.0, 1.0, 0.0, 0.0, 0.0, 0.0);
+    let goal = [2.0, 1.5, 0.5];
+    let (_, linear) = manipulation_plan(start, goal, &s, 0);
+    let horizon = Horizon {
+        steps: 15,
+        dt: 0.1,
+        rate: [0.4, 0.4, 0.6],
+        terminal: None,
+    };
+    let force = ForceLimits {
+        headings: vec![std::f64::consts::PI],
+        axial: 20.0,
+        lateral: 10.0,
+    };
+    let previous = [-1.0, 0.5];
+    let solve = |w: f64| {
+        let problem = ManipulationProblem {
+            start,
+            goal,
+            linear: &linear,
+            horizon: horizon.clone(),
+            weights: WEIGHTS,
+            force: force.clone(),
+            scene: &s,
+            clearance: 0.3,
+            step_clearance: None,
+            force_rate: w,
+            previous_force: Some(previous),
+        };
+        let plan = opt_manipulate(&problem)
+            .expect("valid")
+            .solve(&mut ClarabelNode::default(), &settings(), None)
+            .expect("solves");
+        assert_eq!(plan.status, Status::Optimal);
+        plan.inputs
+    };
+    let variation = |u: &[[f64; 2]]| {
+        let mut v = (u[0][0] - previous[0]).hypot(u[0][1] - previous[1]);
+        for h in 1..u.len() {
+            v += (u[h][0] - u[h - 1][0]).hypot(u[h][1] - u[h - 1][1]);
+        }
+        v
+    };
+    let (free, some, stiff) = (solve(0.0), solve(1.0), solve(1e6));
+    assert!(
+        variation(&some) < variation(&free),
+        "{} vs {}",
+        variation(&some),
+        variation(&free)
+    );
+    for u in &stiff {
+        assert!((u[0] - previous[0]).hypot(u[1] - previous[1]) < 1e-3, "{u:?}");
+    }
+    for (w, prev) in [(-1.0, previous), (0.1, [f64::NAN, 0.0])] {
+        let problem = ManipulationProblem {
+            start,
+            goal,
+            linear: &linear,
+            horizon: horizon.clone(),
+            weights: WEIGHTS,
+            force: force.clone(),
+            scene: &s,
+            clearance: 0.3,
+            step_clearance: None,
+            force_rate: w,
+            previous_force: Some(prev),
+        };
+        let Err(err) = opt_manipulate(&problem) else {
+            panic!("weight {w}, previous {prev:?} must be an error");
+        };
+        assert!(
+            err.to_string().contains("force_rate") || err.to_string().contains("previous_force"),
+            "{err}"
+        );
+    }
 }
