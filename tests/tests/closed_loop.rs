@@ -128,7 +128,7 @@ fn run(cell: &Cell, method: Method, seeds: &[u64], threads: usize) -> Vec<Outcom
 /// now does about as well as MPC (49 of 50 against 50 of 50 in the 50-trial
 /// run of docs/controller.md), so the test asks "no better" there and
 /// "fewer" on task 3, the corner, where the plan must change as it goes
-/// (27 of 48 against 47 of 50).
+/// (27 of 50 against 47 of 50).
 #[test]
 fn walker_mpc_succeeds_in_nine_of_ten_on_task_1_and_lqr_in_fewer_on_task_3() {
     let draws = learned_draws();
