@@ -3,34 +3,15 @@
 //! and the plan made with its mean (the protocol); LQR on the same seeds does no better
 //! there and succeeds in fewer on task 3; and a trial does not depend on the thread count.
 
+mod common;
+
 use std::fs;
 use std::path::{Path, PathBuf};
 
-use caster_controller::ControllerConfig;
 use caster_learner::{SamplerConfig, Smoother, force_error_posterior, parse_trajectory, sample};
 use caster_model::{ModelKind, ParamSet, PointMassWheelParams};
-use caster_scenario::{parse_object, parse_robot, parse_room, parse_tasks};
+use caster_scenario::parse_object;
 use caster_trials::{Cell, Draw, Method, Outcome, PlantKind, TrialSpec, run_trial};
-
-fn dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios")
-}
-
-fn read(name: &str) -> String {
-    let path = dir().join(name);
-    fs::read_to_string(&path).unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()))
-}
-
-/// The `[controller]` table of scenarios/controller.toml.
-fn config() -> ControllerConfig {
-    #[derive(serde::Deserialize)]
-    struct File {
-        controller: ControllerConfig,
-    }
-    toml::from_str::<File>(&read("controller.toml"))
-        .unwrap_or_else(|e| panic!("scenarios/controller.toml: {e}"))
-        .controller
-}
 
 /// The walker in task 1, planning with its prior means.
 fn walker_task_1() -> Cell {
@@ -40,7 +21,8 @@ fn walker_task_1() -> Cell {
 /// The walker's Φ1 posterior from its committed training data, under the
 /// learner's default likelihood: 2 chains × (300 + 300), seeded.
 fn learned_draws() -> Vec<Draw> {
-    let walker = parse_object(&read("objects/walker.toml"), "objects/walker.toml").unwrap_or_else(|e| panic!("{e}"));
+    let walker =
+        parse_object(&common::read("objects/walker.toml"), "objects/walker.toml").unwrap_or_else(|e| panic!("{e}"));
     let train = Path::new(env!("CARGO_MANIFEST_DIR")).join("../datasets/walker/train");
     let mut files: Vec<PathBuf> = fs::read_dir(&train)
         .unwrap_or_else(|e| panic!("{}: {e}", train.display()))
@@ -82,12 +64,7 @@ fn learned_draws() -> Vec<Draw> {
 }
 
 fn walker_task_with(id: u32, draws: Option<Vec<Draw>>) -> Cell {
-    let robot = parse_robot(&read("robot.toml"), "robot.toml").unwrap_or_else(|e| panic!("{e}"));
-    let room = parse_room(&read("room.toml"), "room.toml").unwrap_or_else(|e| panic!("{e}"));
-    let tasks = parse_tasks(&read("tasks.toml"), "tasks.toml").unwrap_or_else(|e| panic!("{e}"));
-    let walker = parse_object(&read("objects/walker.toml"), "objects/walker.toml").unwrap_or_else(|e| panic!("{e}"));
-    let task = tasks.iter().find(|t| t.id == id).expect("the task");
-    Cell::new(&walker, &robot, &room, task, config(), draws).unwrap_or_else(|e| panic!("{e}"))
+    common::cell("walker", id, draws)
 }
 
 fn spec(method: Method, seed: u64) -> TrialSpec {

@@ -2,40 +2,13 @@
 //! (task 3) gets a plan, where a clearance floor above the start's own and nominal headings that
 //! turn the chair before it leaves the corner once made every leg infeasible.
 
-use std::fs;
-use std::path::{Path, PathBuf};
+mod common;
 
-use caster_controller::{ControlInput, ControllerConfig, Mode};
-use caster_scenario::{parse_object, parse_robot, parse_room, parse_tasks};
-use caster_trials::{Cell, mpc_controller};
-
-fn dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios")
-}
-
-fn read(name: &str) -> String {
-    let path = dir().join(name);
-    fs::read_to_string(&path).unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()))
-}
-
-fn config() -> ControllerConfig {
-    #[derive(serde::Deserialize)]
-    struct File {
-        controller: ControllerConfig,
-    }
-    toml::from_str::<File>(&read("controller.toml"))
-        .unwrap_or_else(|e| panic!("scenarios/controller.toml: {e}"))
-        .controller
-}
+use caster_controller::{ControlInput, Mode};
+use caster_trials::mpc_controller;
 
 fn first_step(object: &str, task: u32) -> (Mode, Vec<caster_controller::LegCosts>) {
-    let robot = parse_robot(&read("robot.toml"), "robot.toml").unwrap_or_else(|e| panic!("{e}"));
-    let room = parse_room(&read("room.toml"), "room.toml").unwrap_or_else(|e| panic!("{e}"));
-    let tasks = parse_tasks(&read("tasks.toml"), "tasks.toml").unwrap_or_else(|e| panic!("{e}"));
-    let file = format!("objects/{object}.toml");
-    let spec = parse_object(&read(&file), &file).unwrap_or_else(|e| panic!("{e}"));
-    let task = tasks.iter().find(|t| t.id == task).expect("the task");
-    let cell = Cell::new(&spec, &robot, &room, task, config(), None).unwrap_or_else(|e| panic!("{e}"));
+    let cell = common::cell(object, task, None);
     let mut controller = mpc_controller(
         &cell.robot,
         &cell.spec,

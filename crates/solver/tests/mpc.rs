@@ -504,20 +504,21 @@ fn the_force_rate_term_smooths_the_plan_towards_the_last_force() {
         lateral: 10.0,
     };
     let previous = [-1.0, 0.5];
+    let problem = |w: f64, prev: [f64; 2]| ManipulationProblem {
+        start,
+        goal,
+        linear: &linear,
+        horizon,
+        weights: WEIGHTS,
+        force: force.clone(),
+        scene: &s,
+        clearance: 0.3,
+        step_clearance: None,
+        force_rate: w,
+        previous_force: Some(prev),
+    };
     let solve = |w: f64| {
-        let problem = ManipulationProblem {
-            start,
-            goal,
-            linear: &linear,
-            horizon,
-            weights: WEIGHTS,
-            force: force.clone(),
-            scene: &s,
-            clearance: 0.3,
-            step_clearance: None,
-            force_rate: w,
-            previous_force: Some(previous),
-        };
+        let problem = problem(w, previous);
         let plan = opt_manipulate(&problem)
             .expect("valid")
             .solve(&mut ClarabelNode::default(), &settings(), None)
@@ -543,19 +544,7 @@ fn the_force_rate_term_smooths_the_plan_towards_the_last_force() {
         assert!((u[0] - previous[0]).hypot(u[1] - previous[1]) < 1e-3, "{u:?}");
     }
     for (w, prev) in [(-1.0, previous), (0.1, [f64::NAN, 0.0])] {
-        let problem = ManipulationProblem {
-            start,
-            goal,
-            linear: &linear,
-            horizon,
-            weights: WEIGHTS,
-            force: force.clone(),
-            scene: &s,
-            clearance: 0.3,
-            step_clearance: None,
-            force_rate: w,
-            previous_force: Some(prev),
-        };
+        let problem = problem(w, prev);
         let Err(err) = opt_manipulate(&problem) else {
             panic!("weight {w}, previous {prev:?} must be an error");
         };

@@ -1,0 +1,42 @@
+//! What the workspace-level tests share: reading the committed scenarios and building a trial cell.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use caster_controller::ControllerConfig;
+use caster_scenario::{parse_object, parse_robot, parse_room, parse_tasks};
+use caster_trials::{Cell, Draw};
+
+/// The committed `scenarios/` folder.
+pub fn dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios")
+}
+
+/// A file under `scenarios/`, by its path there.
+pub fn read(name: &str) -> String {
+    let path = dir().join(name);
+    fs::read_to_string(&path).unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()))
+}
+
+/// The `[controller]` table of scenarios/controller.toml.
+pub fn config() -> ControllerConfig {
+    #[derive(serde::Deserialize)]
+    struct File {
+        controller: ControllerConfig,
+    }
+    toml::from_str::<File>(&read("controller.toml"))
+        .unwrap_or_else(|e| panic!("scenarios/controller.toml: {e}"))
+        .controller
+}
+
+/// The cell of `object` in task `id`, planning with the mean of `draws` (the
+/// prior means when `None`).
+pub fn cell(object: &str, id: u32, draws: Option<Vec<Draw>>) -> Cell {
+    let robot = parse_robot(&read("robot.toml"), "robot.toml").unwrap_or_else(|e| panic!("{e}"));
+    let room = parse_room(&read("room.toml"), "room.toml").unwrap_or_else(|e| panic!("{e}"));
+    let tasks = parse_tasks(&read("tasks.toml"), "tasks.toml").unwrap_or_else(|e| panic!("{e}"));
+    let file = format!("objects/{object}.toml");
+    let spec = parse_object(&read(&file), &file).unwrap_or_else(|e| panic!("{e}"));
+    let task = tasks.iter().find(|t| t.id == id).expect("the task");
+    Cell::new(&spec, &robot, &room, task, config(), draws).unwrap_or_else(|e| panic!("{e}"))
+}
