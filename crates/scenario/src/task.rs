@@ -13,7 +13,7 @@
 //! object_goal = [1.2, 1.1, 1.5707963267948966]
 //! robot_start = [4.5, 2.0, 3.141592653589793]
 //!
-//! [[tasks.overrides]]          # only where one object would collide
+//! [[tasks.overrides]]          # only where one object would collide or be out of reach
 //! object = "rack"
 //! object_goal = [1.3, 1.1, 1.5707963267948966]
 //! reason = "the rack's 0.9 m length reaches the bed"
@@ -49,7 +49,8 @@ pub struct Task {
 }
 
 /// Poses that replace a task's own for one object, because with that object's
-/// size the task's poses would collide.
+/// size the task's poses would collide, or the robot could not reach any of
+/// its graspable legs there.
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Override {
