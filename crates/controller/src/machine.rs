@@ -287,7 +287,7 @@ impl<P: Planner> Controller<P> {
                 self.mode = Mode::StayPut;
                 return self.decision(STOP, GripperCommand::Close, costs, replanned);
             };
-            let Some(next) = plan.states.get(1).cloned() else {
+            let Some(next) = plan.states.get(1) else {
                 self.mode = Mode::StayPut;
                 return self.decision(STOP, GripperCommand::Close, costs, replanned);
             };

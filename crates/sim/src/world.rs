@@ -472,23 +472,18 @@ impl Sim {
                     ..
                 }
             );
-            let sds = [
-                noise.position_sd,
-                noise.position_sd,
-                noise.angle_sd,
-                noise.velocity_sd,
-                noise.velocity_sd,
-                noise.angular_velocity_sd,
-            ];
+            // Six draws a period whatever is used, so a seed's stream does
+            // not depend on the plant's model family.
+            let velocity_sds = [noise.velocity_sd, noise.velocity_sd, noise.angular_velocity_sd];
             let arm = Vec2::new(x[0], x[1]) - pivot;
-            let turn = sds[2] * draws[2];
+            let turn = noise.angle_sd * draws[2];
             let moved = pivot + rot(turn, arm);
             x[0] = moved.x;
             x[1] = moved.y;
             x[2] += turn;
             if inertial {
                 for k in 3..6 {
-                    x[k] += sds[k] * draws[k];
+                    x[k] += velocity_sds[k - 3] * draws[k];
                 }
             }
         }

@@ -335,32 +335,8 @@ fn same_seed_same_run_bit_for_bit() {
 
 #[test]
 fn model_plant_moves_by_the_learned_model() {
-    let robot = robot();
-    let spec = walker();
-    let params = PointMassWheelParams {
-        m: 2.5,
-        inertia: 0.15,
-        x_c: 0.0,
-        y_c: -0.03,
-        mu_x: 50.0,
-        mu_y: 15.0,
-        theta_mu: 0.0,
-    };
-    let plant = Plant::Model {
-        params: LearnedParams::PointMassWheel(params),
-        noise: ProcessNoise::NONE,
-    };
-    let mut sim = Sim::new(
-        &spec,
-        &robot,
-        &open_room(),
-        plant,
-        quiet(),
-        [0.0, 0.0, 0.0],
-        behind_leg(&spec, 2, &robot),
-        5,
-    )
-    .expect("valid");
+    let (mut sim, spec) = model_walker_sim(ProcessNoise::NONE);
+    let params = walker_model();
     sim.step(Twist { v: 0.0, omega: 0.0 }, Gripper::Close).expect("finite");
     // Pulling is stable; pushing a model-1 object, which has no rotational
     // friction, is not.
@@ -373,9 +349,18 @@ fn model_plant_moves_by_the_learned_model() {
         params: LearnedParams::PointMassWheel(PointMassWheelParams { m: -1.0, ..params }),
         noise: ProcessNoise::NONE,
     };
-    let err = Sim::new(&spec, &robot, &open_room(), bad, quiet(), [0.0; 3], [1.0, 1.0, 0.0], 5)
-        .err()
-        .expect("negative mass");
+    let err = Sim::new(
+        &spec,
+        &robot(),
+        &open_room(),
+        bad,
+        quiet(),
+        [0.0; 3],
+        [1.0, 1.0, 0.0],
+        5,
+    )
+    .err()
+    .expect("negative mass");
     assert!(err.to_string().contains("`m`"), "{err}");
 }
 
@@ -410,10 +395,9 @@ fn motion_capture_latency_reports_the_pose_of_one_period_ago() {
     }
 }
 
-fn model_walker_sim(noise: ProcessNoise) -> (Sim, ObjectSpec) {
-    let robot = robot();
-    let spec = walker();
-    let params = PointMassWheelParams {
+/// Φ1 parameters near the walker's body values.
+fn walker_model() -> PointMassWheelParams {
+    PointMassWheelParams {
         m: 2.5,
         inertia: 0.15,
         x_c: 0.0,
@@ -421,9 +405,15 @@ fn model_walker_sim(noise: ProcessNoise) -> (Sim, ObjectSpec) {
         mu_x: 50.0,
         mu_y: 15.0,
         theta_mu: 0.0,
-    };
+    }
+}
+
+/// The walker on the model plant, the robot's gripper on leg 2.
+fn model_walker_sim(noise: ProcessNoise) -> (Sim, ObjectSpec) {
+    let robot = robot();
+    let spec = walker();
     let plant = Plant::Model {
-        params: LearnedParams::PointMassWheel(params),
+        params: LearnedParams::PointMassWheel(walker_model()),
         noise,
     };
     let start = behind_leg(&spec, 2, &robot);

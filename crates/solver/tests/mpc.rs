@@ -429,6 +429,16 @@ fn scene_clearance_is_the_largest_inflation_a_point_stays_outside() {
     assert!(s.clearance([1.5, 1.2]) < 0.0);
 }
 
+/// The manipulation horizon of the per-step tests: 15 steps of 0.1 s.
+fn fifteen_steps() -> Horizon {
+    Horizon {
+        steps: 15,
+        dt: 0.1,
+        rate: [0.4, 0.4, 0.6],
+        terminal: None,
+    }
+}
+
 /// A clearance per step is kept step by step (checked by the obstacle's own
 /// separation), and a list of the wrong length is an error naming the field.
 #[test]
@@ -438,12 +448,7 @@ fn step_clearances_are_kept_step_by_step() {
     let start = SVector::<f64, 6>::new(3.0, 1.0, 0.0, 0.0, 0.0, 0.0);
     let goal = [1.2, 1.1, 1.2];
     let (_, linear) = manipulation_plan(start, goal, &s, 0);
-    let horizon = Horizon {
-        steps: 15,
-        dt: 0.1,
-        rate: [0.4, 0.4, 0.6],
-        terminal: None,
-    };
+    let horizon = fifteen_steps();
     let force = ForceLimits {
         headings: vec![std::f64::consts::FRAC_PI_2],
         axial: 20.0,
@@ -492,12 +497,7 @@ fn the_force_rate_term_smooths_the_plan_towards_the_last_force() {
     let start = SVector::<f64, 6>::new(3.0, 1.0, 0.0, 0.0, 0.0, 0.0);
     let goal = [2.0, 1.5, 0.5];
     let (_, linear) = manipulation_plan(start, goal, &s, 0);
-    let horizon = Horizon {
-        steps: 15,
-        dt: 0.1,
-        rate: [0.4, 0.4, 0.6],
-        terminal: None,
-    };
+    let horizon = fifteen_steps();
     let force = ForceLimits {
         headings: vec![std::f64::consts::PI],
         axial: 20.0,
