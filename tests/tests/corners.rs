@@ -34,3 +34,18 @@ fn the_blue_chair_in_task_3s_corner_gets_a_plan() {
     assert_eq!(mode, Mode::RobotMotion, "{costs:?}");
     assert!(costs.iter().any(|c| c.total().is_finite()), "{costs:?}");
 }
+
+/// In the corner some legs' grasps put the robot's body in the bedside
+/// table: Algorithm 1 costs them infinite without solving their plans (most
+/// of its time near furniture went there), and solves every other leg.
+#[test]
+fn legs_the_robot_cannot_stand_at_are_not_solved() {
+    let (_, costs) = first_step("blue_chair", 3);
+    assert!(costs.iter().any(|c| c.status.is_none()), "{costs:?}");
+    for c in &costs {
+        assert_eq!(c.status.is_none(), c.motion.is_infinite(), "{c:?}");
+        if c.status.is_none() {
+            assert!(c.manipulation.is_infinite(), "{c:?}");
+        }
+    }
+}

@@ -24,8 +24,9 @@ pub struct LegCosts {
     pub reposition: f64,
     /// c_grasp: zero for the leg held, else the scheduled re-grasp cost.
     pub grasp: f64,
-    /// The solver's status on the manipulation problem.
-    pub status: Status,
+    /// The solver's status on the manipulation problem; `None` when it was
+    /// not solved, because the robot cannot stand at the leg's grasp.
+    pub status: Option<Status>,
 }
 
 impl LegCosts {
@@ -246,7 +247,11 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
         let weights = self.weights(x, goal);
         let horizon = self.horizon();
         let mut plan = None;
+        // Each pass after the first is warm-started by the one before: it is
+        // linearized along that pass's plan, so its binaries are usually right.
+        let mut own_warm: Option<WarmStart> = None;
         for _ in 0..passes.max(1) {
+            let warm = own_warm.as_ref().or(warm);
             states[0] = *x;
             let mut linear: Vec<LinearStep<6>> = linearize::<M, 6, NP>(
                 &states,
@@ -310,6 +315,9 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
             }
             states = p.states.iter().map(|s| SVector::from_column_slice(s)).collect();
             inputs = p.inputs.iter().map(|u| Vec2::new(u[0], u[1])).collect();
+            own_warm = Some(WarmStart {
+                binaries: p.binaries.iter().copied().collect(),
+            });
             plan = Some(p);
         }
         plan
@@ -317,6 +325,13 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
 
     /// The nominal trajectory from `x` to `goal` as model states.
     pub fn nominal(&mut self, x: &SVector<f64, 6>, goal: [f64; 3]) -> Option<Vec<SVector<f64, 6>>> {
+        self.nominal_with_sides(x, goal).map(|(states, _)| states)
+    }
+
+    /// [`Self::nominal`] with the obstacle sides it took, a warm start for
+    /// the manipulation problems linearized along it (their binaries have
+    /// the same meaning: step, obstacle, side).
+    fn nominal_with_sides(&mut self, x: &SVector<f64, 6>, goal: [f64; 3]) -> Option<(Vec<SVector<f64, 6>>, WarmStart)> {
         let horizon = self.horizon();
         let weights = self.weights(x, goal);
         let built = nominal_traj(
@@ -336,7 +351,10 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
         }
         let mut states = nominal_states::<6>(&plan.poses(), horizon.dt);
         states[0] = *x;
-        Some(states)
+        let sides = WarmStart {
+            binaries: plan.binaries.iter().copied().collect(),
+        };
+        Some((states, sides))
     }
 
     /// Simulates the plan with the robot steering its gripper along the
@@ -388,7 +406,7 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
     ) -> Option<Choice> {
         self.costs.clear();
         // The nominal path does not depend on the leg, so it is solved once.
-        let nominal = self.nominal(x, goal)?;
+        let (nominal, sides) = self.nominal_with_sides(x, goal)?;
         let s = self.far(x, goal);
         let mut costs = Vec::new();
         let mut plans = Vec::new();
@@ -397,24 +415,6 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
                 continue;
             }
             let relative = self.object.approach(leg);
-            let inputs = vec![Vec2::zeros(); self.config.horizon];
-            let plan = self.manipulate(
-                x,
-                goal,
-                leg,
-                relative,
-                nominal.clone(),
-                inputs,
-                2,
-                None,
-                &SVector::zeros(),
-                None,
-            );
-            let (manipulation, status) = match &plan {
-                Some(p) if !p.states.is_empty() => (p.objective, p.status),
-                Some(p) => (f64::INFINITY, p.status),
-                None => (f64::INFINITY, Status::NumericalFailure),
-            };
             let grasp_pose = self.object_grasp_pose([x[0], x[1], x[2]], leg, relative);
             let pre_grasp = self.object.grasp_pose(
                 [x[0], x[1], x[2]],
@@ -423,7 +423,8 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
                 &self.robot,
                 self.config.pre_grasp_distance,
             );
-            // A grasp the robot's body cannot stand at is no grasp.
+            // A grasp the robot's body cannot stand at is no grasp, and its
+            // plan is not worth solving (near furniture, most of opt's time).
             let reachable = [grasp_pose, pre_grasp].iter().all(|p| self.can_stand(*p));
             let motion = if current == Some(leg) {
                 0.0
@@ -432,6 +433,29 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
             } else {
                 let d = (robot_pose[0] - grasp_pose[0]).hypot(robot_pose[1] - grasp_pose[1]);
                 self.config.motion_cost_per_metre * d
+            };
+            let plan = if motion.is_finite() {
+                let inputs = vec![Vec2::zeros(); self.config.horizon];
+                self.manipulate(
+                    x,
+                    goal,
+                    leg,
+                    relative,
+                    nominal.clone(),
+                    inputs,
+                    2,
+                    Some(&sides),
+                    &SVector::zeros(),
+                    None,
+                )
+            } else {
+                None
+            };
+            let (manipulation, status) = match &plan {
+                Some(p) if !p.states.is_empty() => (p.objective, Some(p.status)),
+                Some(p) => (f64::INFINITY, Some(p.status)),
+                None if motion.is_finite() => (f64::INFINITY, Some(Status::NumericalFailure)),
+                None => (f64::INFINITY, None),
             };
             let reposition = plan.as_ref().filter(|p| !p.states.is_empty()).map_or(0.0, |p| {
                 self.count_repositions(p, leg, relative) as f64 * self.config.reposition_cost

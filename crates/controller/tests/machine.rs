@@ -60,7 +60,7 @@ fn costs(leg: usize, total: f64) -> LegCosts {
         motion: 0.0,
         reposition: 0.0,
         grasp: 0.0,
-        status: Status::Optimal,
+        status: Some(Status::Optimal),
     }
 }
 
