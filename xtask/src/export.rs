@@ -214,5 +214,6 @@ fn nominal_problem(
         step_clearance: None,
         force_rate: 0.0,
         previous_force: None,
+        soft_clearance: None,
     })?)
 }

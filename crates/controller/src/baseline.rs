@@ -119,6 +119,7 @@ impl<M: Dynamics<6, NP>, const NP: usize> Planner for LqrControl<M, NP> {
             binaries: Vec::new(),
             stats: Stats::default(),
             presolve: Presolve::default(),
+            clearance_slack: 0.0,
         })
     }
 

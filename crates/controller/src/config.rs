@@ -106,6 +106,13 @@ pub struct ControllerConfig {
     /// lateral limit, and a plan that uses all of it slips at the first
     /// error in the model or the force (docs/controller.md).
     pub force_fraction: f64,
+    /// Soft clearances: when a manipulation plan keeping every clearance
+    /// exactly is infeasible, plan again letting each step come up to
+    /// `clearance_slack` nearer the room, at this cost per metre per step
+    /// (0 keeps the clearances hard and leaves such a step without a plan).
+    pub clearance_penalty: f64,
+    /// The most a soft-clearance plan may come nearer than the clearance [m].
+    pub clearance_slack: f64,
 }
 
 impl Default for ControllerConfig {
@@ -140,6 +147,8 @@ impl Default for ControllerConfig {
             disturbance_gain: 0.3,
             measured_force_frame: false,
             force_fraction: 0.6,
+            clearance_penalty: 1000.0,
+            clearance_slack: 0.05,
         }
     }
 }
@@ -167,6 +176,8 @@ impl ControllerConfig {
         let non_negative = [
             ("effort", self.effort),
             ("force_rate", self.force_rate),
+            ("clearance_penalty", self.clearance_penalty),
+            ("clearance_slack", self.clearance_slack),
             ("motion_cost_per_metre", self.motion_cost_per_metre),
             ("reposition_cost", self.reposition_cost),
             ("stuck_margin", self.stuck_margin),

@@ -5,8 +5,8 @@ use crate::config::ControllerConfig;
 use crate::geometry::{ObjectGeometry, steer_gripper, to_world};
 use caster_model::{Create2, Dynamics, LinearStep, StepConfig, Vec2, linearize};
 use caster_solver::{
-    BnbSettings, ClarabelNode, ForceLimits, Horizon, ManipulationProblem, Plan, Scene, Status, WarmStart, Weights,
-    inflate, nominal_states, nominal_traj, opt_manipulate,
+    BnbSettings, ClarabelNode, ForceLimits, Horizon, ManipulationProblem, Plan, Scene, SoftClearance, Status,
+    WarmStart, Weights, inflate, nominal_states, nominal_traj, opt_manipulate,
 };
 use nalgebra::SVector;
 use std::time::{Duration, Instant};
@@ -282,8 +282,17 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
             // the wall and the bedside table): then plan keeping the reach of
             // the heading it has, and turn once out of the corner.
             let held = vec![x[2]; horizon.steps];
+            // And when neither keeps every clearance exactly (noise pushed
+            // the object into its margin), plan with soft clearances: a plan
+            // that backs out of the margin rather than none, which stopped
+            // the robot while the object swung on into the furniture.
+            let soft = (self.config.clearance_penalty > 0.0).then_some(SoftClearance {
+                penalty: self.config.clearance_penalty,
+                max_slack: self.config.clearance_slack,
+            });
+            let attempts = [(&nominal_headings, None), (&held, None), (&nominal_headings, soft)];
             let mut p = None;
-            for headings in [&nominal_headings, &held] {
+            for (headings, soft_clearance) in attempts.into_iter().take(if soft.is_some() { 3 } else { 2 }) {
                 let step_clearance = self.step_clearances([x[0], x[1], x[2]], headings);
                 let built = opt_manipulate(&ManipulationProblem {
                     start: *x,
@@ -297,6 +306,7 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
                     step_clearance: Some(&step_clearance),
                     force_rate: self.config.force_rate,
                     previous_force,
+                    soft_clearance,
                 })
                 .ok()?;
                 let t = Instant::now();

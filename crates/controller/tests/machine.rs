@@ -50,6 +50,7 @@ fn plan(states: Vec<Vec<f64>>) -> Plan {
         binaries: Vec::new(),
         stats: Stats::default(),
         presolve: Presolve::default(),
+        clearance_slack: 0.0,
     }
 }
 

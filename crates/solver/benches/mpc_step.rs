@@ -88,6 +88,7 @@ fn build(
         step_clearance: None,
         force_rate: 0.0,
         previous_force: None,
+        soft_clearance: None,
     })
     .expect("valid problem")
 }

@@ -72,6 +72,39 @@ impl Scene {
     }
 }
 
+/// Clearance kept softly: at every step h ≥ 1 a slack s_h ∈ [0, `max_slack`]
+/// by which the planned origin may come nearer the walls and obstacles than
+/// its clearance, paid `penalty` per metre in the objective. An exact
+/// penalty: with `penalty` above the hard problem's multipliers the plan is
+/// the hard one whenever that is feasible, and when it is not (noise pushed
+/// the object into its margin) there is still a plan, the one that gets out
+/// of the margin soonest, instead of none.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SoftClearance {
+    /// Cost per metre of slack per step.
+    pub penalty: f64,
+    /// The most slack a step may take [m].
+    pub max_slack: f64,
+}
+
+impl SoftClearance {
+    fn check(&self) -> Result<(), SolverError> {
+        if !(self.penalty.is_finite() && self.penalty > 0.0) {
+            return Err(SolverError::Mpc {
+                field: "soft_clearance.penalty",
+                reason: format!("{} must be finite and > 0", self.penalty),
+            });
+        }
+        if !(self.max_slack.is_finite() && self.max_slack >= 0.0) {
+            return Err(SolverError::Mpc {
+                field: "soft_clearance.max_slack",
+                reason: format!("{} must be finite and ≥ 0", self.max_slack),
+            });
+        }
+        Ok(())
+    }
+}
+
 /// Horizon, step and the pose-rate limits ξ̇_max = (ẋ, ẏ, θ̇) of the planned body.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Horizon {
@@ -148,6 +181,8 @@ pub struct Plan {
     pub stats: Stats,
     /// What presolve removed.
     pub presolve: Presolve,
+    /// The most clearance slack any step took [m] (0 for hard clearances).
+    pub clearance_slack: f64,
 }
 
 impl Plan {
@@ -185,6 +220,7 @@ pub struct Built {
     x: Vec<Vec<usize>>,
     u: Vec<[usize; 2]>,
     keys: Vec<(SideKey, usize)>,
+    slack: Vec<usize>,
     /// What presolve removed.
     pub presolve: Presolve,
 }
@@ -204,13 +240,14 @@ impl Built {
                 .collect()
         });
         let sol = bnb::solve(&self.miqp, node, settings, assignment.as_deref())?;
-        let (states, inputs, binaries) = match &sol.x {
+        let (states, inputs, binaries, clearance_slack) = match &sol.x {
             Some(x) => (
                 self.x.iter().map(|row| row.iter().map(|&j| x[j]).collect()).collect(),
                 self.u.iter().map(|&[a, b]| [x[a], x[b]]).collect(),
                 self.keys.iter().map(|(k, j)| (*k, x[*j] > 0.5)).collect(),
+                self.slack.iter().map(|&j| x[j]).fold(0.0, f64::max),
             ),
-            None => (Vec::new(), Vec::new(), Vec::new()),
+            None => (Vec::new(), Vec::new(), Vec::new(), 0.0),
         };
         Ok(Plan {
             status: sol.status,
@@ -220,6 +257,7 @@ impl Built {
             binaries,
             stats: sol.stats,
             presolve: self.presolve,
+            clearance_slack,
         })
     }
 }
@@ -235,9 +273,14 @@ fn pose_trajectory(
     weights: &Weights,
     scene: &Scene,
     clearance: &[f64],
+    soft: Option<SoftClearance>,
 ) -> Result<Built, SolverError> {
     horizon.check()?;
     weights.check()?;
+    if let Some(soft) = &soft {
+        soft.check()?;
+    }
+    let give = soft.map_or(0.0, |s| s.max_slack);
     if clearance.len() != 1 && clearance.len() != horizon.steps {
         return Err(SolverError::Mpc {
             field: "clearance",
@@ -294,16 +337,18 @@ fn pose_trajectory(
     let mut m = Miqp::default();
     let mut presolve = Presolve::default();
     let mut keys = Vec::new();
+    let mut slacks = Vec::new();
     let mut x: Vec<Vec<usize>> = Vec::with_capacity(steps + 1);
     for h in 0..=steps {
         let clearance = at(h);
         let reach = |k: usize| horizon.rate[k] * dt * h as f64;
-        // Inside the walls shrunk by the clearance, but never excluding the
-        // start (a start a little too close to a wall may still move away).
-        let x_lo = (x0[0] - reach(0)).max((w.x_lo + clearance).min(x0[0]));
-        let x_hi = (x0[0] + reach(0)).min((w.x_hi - clearance).max(x0[0]));
-        let y_lo = (x0[1] - reach(1)).max((w.y_lo + clearance).min(x0[1]));
-        let y_hi = (x0[1] + reach(1)).min((w.y_hi - clearance).max(x0[1]));
+        // Inside the walls shrunk by the clearance (less any slack), but
+        // never excluding the start (a start a little too close to a wall
+        // may still move away).
+        let x_lo = (x0[0] - reach(0)).max((w.x_lo + clearance - give).min(x0[0]));
+        let x_hi = (x0[0] + reach(0)).min((w.x_hi - clearance + give).max(x0[0]));
+        let y_lo = (x0[1] - reach(1)).max((w.y_lo + clearance - give).min(x0[1]));
+        let y_hi = (x0[1] + reach(1)).min((w.y_hi - clearance + give).max(x0[1]));
         let mut row = Vec::with_capacity(x0.len());
         if h == 0 {
             for (k, v) in x0.iter().enumerate() {
@@ -342,6 +387,26 @@ fn pose_trajectory(
             m.add_square(weights.path_position, row[0], Some(prev[0]), 0.0);
             m.add_square(weights.path_position, row[1], Some(prev[1]), 0.0);
             m.add_square(weights.path_heading, row[2], Some(prev[2]), 0.0);
+            let slack = soft.map(|soft| {
+                let s = m.add_var(format!("{name}_slack_{h}"), 0.0, soft.max_slack, false);
+                m.q[s] += soft.penalty;
+                slacks.push(s);
+                // The walls' clearance less the slack, as rows where the box
+                // does not already keep it; each never excludes the start
+                // with the whole slack taken.
+                let walls = [
+                    (row[0], 1.0, (w.x_lo + clearance).min(x0[0] + give), x_lo),
+                    (row[0], -1.0, (-(w.x_hi - clearance)).min(-x0[0] + give), -x_hi),
+                    (row[1], 1.0, (w.y_lo + clearance).min(x0[1] + give), y_lo),
+                    (row[1], -1.0, (-(w.y_hi - clearance)).min(-x0[1] + give), -y_hi),
+                ];
+                for (k, (j, sign, rhs, boxed)) in walls.into_iter().enumerate() {
+                    if boxed < rhs {
+                        m.add_row(format!("{name}_wall_{k}_{h}"), &[(j, sign), (s, 1.0)], Sense::Ge, rhs);
+                    }
+                }
+                (s, soft.max_slack)
+            });
             let bounds = Bounds { x_lo, x_hi, y_lo, y_hi };
             let halves = inflated
                 .iter()
@@ -357,6 +422,7 @@ fn pose_trajectory(
                     h,
                     (row[0], row[1]),
                     &bounds,
+                    slack,
                 ));
             }
         }
@@ -377,6 +443,7 @@ fn pose_trajectory(
         x,
         u: Vec::new(),
         keys,
+        slack: slacks,
         presolve,
     })
 }
@@ -408,6 +475,8 @@ pub struct ManipulationProblem<'a, const NX: usize> {
     pub force_rate: f64,
     /// The force the previous plan applied first, world frame [N].
     pub previous_force: Option<[f64; 2]>,
+    /// Keep the clearances softly (`None`: hard, the paper's).
+    pub soft_clearance: Option<SoftClearance>,
 }
 
 /// Builds `opt_manipulate`.
@@ -461,6 +530,7 @@ pub fn opt_manipulate<const NX: usize>(p: &ManipulationProblem<'_, NX>) -> Resul
         &p.weights,
         p.scene,
         p.step_clearance.unwrap_or(std::slice::from_ref(&p.clearance)),
+        p.soft_clearance,
     )?;
     let m = &mut b.miqp;
     for h in 0..p.horizon.steps {
@@ -518,7 +588,7 @@ pub fn nominal_traj(
     scene: &Scene,
     clearance: f64,
 ) -> Result<Built, SolverError> {
-    pose_trajectory("n", &start, &[], goal, horizon, weights, scene, &[clearance])
+    pose_trajectory("n", &start, &[], goal, horizon, weights, scene, &[clearance], None)
 }
 
 /// Model states along planned poses: the poses, and for the inertial models
@@ -583,6 +653,7 @@ pub fn opt_motion(p: &MotionProblem<'_>) -> Result<Built, SolverError> {
         &p.weights,
         p.scene,
         &[p.robot.body_radius],
+        None,
     )?;
     let (vmax, wmax, rmax) = (p.robot.max_speed, p.robot.max_omega(), p.robot.max_radius);
     let half = 0.5 * p.robot.wheel_base;

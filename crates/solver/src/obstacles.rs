@@ -132,8 +132,10 @@ pub struct SideKey {
 }
 
 /// Adds "(px, py) is outside `h`" at one step. The Big-M of each side is the
-/// tightest valid one for the box: M_i = b_i − min_box n_i·p. Returns the
-/// binaries created, with their keys.
+/// tightest valid one for the box: M_i = b_i − min_box n_i·p. With `slack`,
+/// a variable s ∈ [0, max] and its bound, every side may fall short by s:
+/// n_i·p + s ≥ b_i (the M stays valid, since s ≥ 0). Returns the binaries
+/// created, with their keys.
 pub fn add_outside(
     miqp: &mut Miqp,
     presolve: &mut Presolve,
@@ -142,7 +144,15 @@ pub fn add_outside(
     step: usize,
     (px, py): (usize, usize),
     bounds: &Bounds,
+    slack: Option<(usize, f64)>,
 ) -> Vec<(SideKey, usize)> {
+    let give = slack.map_or(0.0, |(_, max)| max);
+    let with_slack = |mut terms: Vec<(usize, f64)>| {
+        if let Some((s, _)) = slack {
+            terms.push((s, 1.0));
+        }
+        terms
+    };
     let ranges: Vec<(f64, f64)> = h.normals.iter().map(|n| bounds.range(*n)).collect();
     if ranges.iter().zip(&h.offsets).any(|((lo, _), b)| lo >= b) {
         presolve.pairs_dropped += 1;
@@ -150,7 +160,7 @@ pub fn add_outside(
     }
     let mut live = Vec::new();
     for (i, ((lo, hi), (n, b))) in ranges.iter().zip(h.normals.iter().zip(&h.offsets)).enumerate() {
-        if hi < b {
+        if hi + give < *b {
             presolve.sides_fixed += 1;
         } else {
             live.push((i, *n, *b, *b - lo));
@@ -171,7 +181,7 @@ pub fn add_outside(
             presolve.pairs_linear += 1;
             miqp.add_row(
                 format!("out_{}_{step}_{i}", h.name),
-                &[(px, n[0]), (py, n[1])],
+                &with_slack(vec![(px, n[0]), (py, n[1])]),
                 Sense::Ge,
                 b,
             );
@@ -185,7 +195,7 @@ pub fn add_outside(
                 // n·p ≥ b − M (1 − v)  ⇔  n·p − M v ≥ b − M
                 miqp.add_row(
                     format!("out_{}_{step}_{i}", h.name),
-                    &[(px, n[0]), (py, n[1]), (v, -m)],
+                    &with_slack(vec![(px, n[0]), (py, n[1]), (v, -m)]),
                     Sense::Ge,
                     b - m,
                 );

@@ -5,7 +5,7 @@ use caster_model::{Create2, Dynamics, PointMassWheel, PointMassWheelParams, Step
 use caster_solver::mps;
 use caster_solver::{
     BnbSettings, Bounds, ClarabelNode, ForceLimits, Horizon, ManipulationProblem, MotionProblem, Obstacle, Scene,
-    Status, Weights, inflate, nominal_states, nominal_traj, opt_manipulate, opt_motion,
+    SoftClearance, Status, Weights, inflate, nominal_states, nominal_traj, opt_manipulate, opt_motion,
 };
 use nalgebra::SVector;
 use parry2d_f64::math::{Pose, Vector};
@@ -191,6 +191,7 @@ fn manipulation_plan(
             step_clearance: None,
             force_rate: 0.0,
             previous_force: None,
+            soft_clearance: None,
         };
         opt_manipulate(&p)
             .expect("valid")
@@ -278,6 +279,7 @@ fn mps_round_trips_exactly() {
         step_clearance: None,
         force_rate: 0.0,
         previous_force: None,
+        soft_clearance: None,
     })
     .expect("valid");
     assert!(
@@ -392,6 +394,7 @@ fn bad_problems_are_errors_not_panics() {
         step_clearance: None,
         force_rate: 0.0,
         previous_force: None,
+        soft_clearance: None,
     });
     assert!(err.is_err());
     let _ = PointMassWheel::KIND;
@@ -467,6 +470,7 @@ fn step_clearances_are_kept_step_by_step() {
         step_clearance: Some(&clearances),
         force_rate: 0.0,
         previous_force: None,
+        soft_clearance: None,
     };
     let plan = opt_manipulate(&problem)
         .expect("valid")
@@ -516,6 +520,7 @@ fn the_force_rate_term_smooths_the_plan_towards_the_last_force() {
         step_clearance: None,
         force_rate: w,
         previous_force: Some(prev),
+        soft_clearance: None,
     };
     let solve = |w: f64| {
         let problem = problem(w, previous);
@@ -552,5 +557,105 @@ fn the_force_rate_term_smooths_the_plan_towards_the_last_force() {
             err.to_string().contains("force_rate") || err.to_string().contains("previous_force"),
             "{err}"
         );
+    }
+}
+
+/// Soft clearances: where the hard problem is feasible the soft one's plan
+/// is the hard one, with no slack; where the clearance asked rises faster
+/// than the object can move, the hard problem is infeasible and the soft one
+/// plans, coming no nearer than the clearance less the slack it reports, and
+/// backing away from the bed; a bad penalty or bound is an error naming it.
+#[test]
+fn soft_clearances_plan_where_hard_ones_are_infeasible_and_change_nothing_elsewhere() {
+    let bed = rect("bed", 0.0, 2.1, 1.6, 2.6);
+    let s = scene(vec![bed.clone()]);
+    let start = SVector::<f64, 6>::new(3.0, 1.0, 0.0, 0.0, 0.0, 0.0);
+    let goal = [1.2, 1.1, 1.2];
+    let (_, linear) = manipulation_plan(start, goal, &s, 0);
+    let force = ForceLimits {
+        headings: vec![std::f64::consts::FRAC_PI_2],
+        axial: 20.0,
+        lateral: 10.0,
+    };
+    let soft = SoftClearance {
+        penalty: 1000.0,
+        max_slack: 0.3,
+    };
+    let solve = |clearances: &[f64], soft_clearance: Option<SoftClearance>| {
+        opt_manipulate(&ManipulationProblem {
+            start,
+            goal,
+            linear: &linear,
+            horizon: fifteen_steps(),
+            weights: WEIGHTS,
+            force: force.clone(),
+            scene: &s,
+            clearance: 0.3,
+            step_clearance: Some(clearances),
+            force_rate: 0.0,
+            previous_force: None,
+            soft_clearance,
+        })
+        .expect("valid")
+        .solve(&mut ClarabelNode::default(), &settings(), None)
+        .expect("solves")
+    };
+    let feasible = vec![0.3; 15];
+    let (hard, relaxed) = (solve(&feasible, None), solve(&feasible, Some(soft)));
+    assert_eq!((hard.status, relaxed.status), (Status::Optimal, Status::Optimal));
+    assert!(relaxed.clearance_slack < 1e-6, "{}", relaxed.clearance_slack);
+    assert!(
+        (hard.objective - relaxed.objective).abs() < 1e-4 * hard.objective.abs().max(1.0),
+        "{} vs {}",
+        hard.objective,
+        relaxed.objective
+    );
+    // The start is 0.6 m below the bed; 0.8 m from step 1 on is 0.2 m more
+    // than the 0.03 m a step the rate limit allows.
+    let start_separation = bed.separation([start[0], start[1]]);
+    let far = vec![start_separation + 0.2; 15];
+    assert_eq!(solve(&far, None).status, Status::Infeasible);
+    let plan = solve(&far, Some(soft));
+    assert!(matches!(plan.status, Status::Optimal), "{:?}", plan.status);
+    assert!(
+        plan.clearance_slack > 0.1 && plan.clearance_slack <= soft.max_slack + 1e-9,
+        "slack {}",
+        plan.clearance_slack
+    );
+    let separations: Vec<f64> = plan.states.iter().map(|x| bed.separation([x[0], x[1]])).collect();
+    for (h, sep) in separations.iter().enumerate().skip(1) {
+        assert!(sep + plan.clearance_slack >= far[h - 1] - 1e-6, "step {h}: {sep}");
+    }
+    // It backs away from the bed over the horizon, as fast as its 10 N of
+    // lateral force moves it (8 cm, measured).
+    assert!(separations[15] > separations[1] + 0.04, "{separations:?}");
+    for bad in [
+        SoftClearance { penalty: 0.0, ..soft },
+        SoftClearance {
+            penalty: f64::NAN,
+            ..soft
+        },
+        SoftClearance {
+            max_slack: -0.1,
+            ..soft
+        },
+    ] {
+        let Err(err) = opt_manipulate(&ManipulationProblem {
+            start,
+            goal,
+            linear: &linear,
+            horizon: fifteen_steps(),
+            weights: WEIGHTS,
+            force: force.clone(),
+            scene: &s,
+            clearance: 0.3,
+            step_clearance: None,
+            force_rate: 0.0,
+            previous_force: None,
+            soft_clearance: Some(bad),
+        }) else {
+            panic!("{bad:?} must be an error");
+        };
+        assert!(err.to_string().contains("soft_clearance"), "{err}");
     }
 }
