@@ -106,6 +106,10 @@ pub(crate) fn cell(
         .iter()
         .find(|t| t.id == task)
         .ok_or_else(|| anyhow!("no task {task} in {}", scenario_dir.join("tasks.toml").display()))?;
+    // The pair must work before any trial runs: a start inside the furniture
+    // or a goal the object cannot stand at is the scenario's error, not a
+    // trial's failure.
+    caster_scenario::validate_task(&loaded.room, &loaded.robot, spec, task)?;
     let config = loaded.controller.for_object(&spec.name)?;
     Ok(Cell::new(spec, &loaded.robot, &loaded.room, task, config, draws)?)
 }

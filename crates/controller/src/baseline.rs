@@ -81,9 +81,17 @@ impl<M: Dynamics<6, NP>, const NP: usize> LqrControl<M, NP> {
 }
 
 impl<M: Dynamics<6, NP>, const NP: usize> Planner for LqrControl<M, NP> {
-    fn opt(&mut self, input: &ControlInput, goal: [f64; 3], current: Option<usize>) -> Option<Choice> {
+    /// The first choice, kept: the baseline never changes leg, so it
+    /// ignores `exclude`.
+    fn opt(
+        &mut self,
+        input: &ControlInput,
+        goal: [f64; 3],
+        current: Option<usize>,
+        _exclude: Option<usize>,
+    ) -> Option<Choice> {
         if self.choice.is_none() {
-            self.choice = self.mpc.opt(input, goal, current);
+            self.choice = self.mpc.opt(input, goal, current, None);
         }
         self.choice.clone()
     }

@@ -113,6 +113,15 @@ pub struct ControllerConfig {
     pub clearance_penalty: f64,
     /// The most a soft-clearance plan may come nearer than the clearance [m].
     pub clearance_slack: f64,
+    /// Branch and bound stops once its incumbent is within this relative
+    /// gap of the best bound, in [0, 1). Plans are replanned every period,
+    /// so proving the last per cent of optimality buys nothing: at 1e-4 a
+    /// walker step near the bed took the whole node limit (300 nodes,
+    /// 0.5 s) to close gaps of 1–8 % (docs/controller.md, sixth pass).
+    pub mip_gap: f64,
+    /// The most branch-and-bound nodes a solve may take. A node limit, not a
+    /// time limit, so that the same seed gives the same run on any machine.
+    pub node_limit: usize,
 }
 
 impl Default for ControllerConfig {
@@ -149,6 +158,8 @@ impl Default for ControllerConfig {
             force_fraction: 0.6,
             clearance_penalty: 1000.0,
             clearance_slack: 0.05,
+            mip_gap: 0.02,
+            node_limit: 300,
         }
     }
 }
@@ -206,8 +217,13 @@ impl ControllerConfig {
                 self.force_fraction
             ));
         }
-        if self.horizon == 0 || self.replan_every == 0 {
-            return Err("controller.horizon and controller.replan_every must be at least 1".into());
+        if self.horizon == 0 || self.replan_every == 0 || self.node_limit == 0 {
+            return Err(
+                "controller.horizon, controller.replan_every and controller.node_limit must be at least 1".into(),
+            );
+        }
+        if !(0.0..1.0).contains(&self.mip_gap) {
+            return Err(format!("controller.mip_gap = {} must be in [0, 1)", self.mip_gap));
         }
         for (name, v) in [
             ("object_rate", &self.object_rate[..]),

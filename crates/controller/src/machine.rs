@@ -70,8 +70,15 @@ pub struct Decision {
 
 /// What Algorithm 2 needs from the planning layer.
 pub trait Planner {
-    /// Algorithm 1 ("opt"): the least-cost leg and its plan, or `None`.
-    fn opt(&mut self, input: &ControlInput, goal: [f64; 3], current: Option<usize>) -> Option<Choice>;
+    /// Algorithm 1 ("opt"): the least-cost leg and its plan, or `None`,
+    /// leaving out the leg `exclude` (one the robot was stuck on).
+    fn opt(
+        &mut self,
+        input: &ControlInput,
+        goal: [f64; 3],
+        current: Option<usize>,
+        exclude: Option<usize>,
+    ) -> Option<Choice>;
     /// Every leg's costs from the last `opt`, for the diagnostics of a period
     /// where it found no leg (a chosen leg's `Choice` carries its own).
     fn last_costs(&self) -> Vec<LegCosts> {
@@ -102,6 +109,10 @@ const GRASP_GAP: f64 = 0.005;
 /// come (`Controller::guard`).
 const BODY_MARGIN: f64 = 0.02;
 
+/// Manipulation periods in a row the guard may stop before Algorithm 1
+/// chooses again without the held leg.
+const BLOCKED_STEPS: usize = 10;
+
 /// The high-level controller.
 pub struct Controller<P: Planner> {
     /// The planning layer.
@@ -119,6 +130,10 @@ pub struct Controller<P: Planner> {
     settle_steps: usize,
     reposition_steps: usize,
     opt_ms: Option<f64>,
+    /// Consecutive manipulation periods the guard stopped.
+    blocked_steps: usize,
+    /// The leg the next Algorithm 1 run leaves out: the robot was stuck on it.
+    exclude: Option<usize>,
 }
 
 impl<P: Planner> Controller<P> {
@@ -138,6 +153,8 @@ impl<P: Planner> Controller<P> {
             grasp_steps: 0,
             settle_steps: 0,
             reposition_steps: 0,
+            blocked_steps: 0,
+            exclude: None,
             opt_ms: None,
         }
     }
@@ -217,7 +234,12 @@ impl<P: Planner> Controller<P> {
         let mut replanned = false;
         if change && !busy {
             let t = Instant::now();
-            self.choice = self.planner.opt(input, self.goal, input.grasped);
+            let exclude = self.exclude.take();
+            self.choice = self.planner.opt(input, self.goal, input.grasped, exclude);
+            if self.choice.is_none() && exclude.is_some() {
+                // No other leg will do: keep trying the one held.
+                self.choice = self.planner.opt(input, self.goal, input.grasped, None);
+            }
             self.opt_ms = Some(t.elapsed().as_secs_f64() * 1e3);
             self.steps_since_opt = 0;
             self.predicted = None;
@@ -282,6 +304,9 @@ impl<P: Planner> Controller<P> {
                 let gripper = self.release(input);
                 return self.decision(STOP, gripper, costs, replanned);
             }
+            if self.mode != Mode::Manipulation {
+                self.blocked_steps = 0;
+            }
             self.mode = Mode::Manipulation;
             let Some(plan) = self.planner.manipulate(input, self.goal, &choice) else {
                 self.mode = Mode::StayPut;
@@ -296,8 +321,23 @@ impl<P: Planner> Controller<P> {
             if let Some(c) = self.choice.as_mut() {
                 c.plan = plan;
             }
-            let twist = steer_gripper(&self.robot, input.robot_pose, target, self.config.dt);
-            let twist = self.guard(input.robot_pose, twist);
+            let wanted = steer_gripper(&self.robot, input.robot_pose, target, self.config.dt);
+            let twist = self.guard(input.robot_pose, wanted);
+            // Stopped by the guard for a second, the robot is stuck on this
+            // leg against the room (the walker parked at the right wall in
+            // task 4, turned 0.2–0.7 rad from its goal heading, held at the
+            // leg nearest the wall): choose afresh without it.
+            let moving = wanted.v.abs() > 1e-6 || wanted.omega.abs() > 1e-6;
+            self.blocked_steps = if twist == STOP && moving {
+                self.blocked_steps + 1
+            } else {
+                0
+            };
+            if self.blocked_steps >= BLOCKED_STEPS {
+                self.blocked_steps = 0;
+                self.exclude = Some(choice.leg);
+                self.steps_since_opt = self.config.replan_every;
+            }
             return self.decision(twist, GripperCommand::Close, costs, replanned);
         }
         if input.grasped.is_some() {

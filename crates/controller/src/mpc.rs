@@ -5,7 +5,7 @@ use crate::geometry::{go_to, to_world};
 use crate::machine::{ControlInput, Planner};
 use crate::planner::{Choice, LegCosts, MpcPlanner};
 use caster_model::{Dynamics, Twist, Vec2};
-use caster_solver::{ClarabelNode, Horizon, Obstacle, Plan, Scene, Weights, nominal_traj};
+use caster_solver::{ClarabelNode, Horizon, Obstacle, Plan, Scene, WarmStart, Weights, nominal_traj};
 use nalgebra::SVector;
 use std::time::Instant;
 
@@ -58,8 +58,15 @@ fn shifted(plan: &Plan) -> (Vec<SVector<f64, 6>>, Vec<Vec2<f64>>) {
 }
 
 impl<M: Dynamics<6, NP>, const NP: usize> Planner for MpcControl<M, NP> {
-    fn opt(&mut self, input: &ControlInput, goal: [f64; 3], current: Option<usize>) -> Option<Choice> {
-        self.planner.opt(&state(input), goal, input.robot_pose, current)
+    fn opt(
+        &mut self,
+        input: &ControlInput,
+        goal: [f64; 3],
+        current: Option<usize>,
+        exclude: Option<usize>,
+    ) -> Option<Choice> {
+        self.planner
+            .opt(&state(input), goal, input.robot_pose, current, exclude)
     }
 
     fn can_stand(&self, pose: [f64; 3]) -> bool {
@@ -93,11 +100,30 @@ impl<M: Dynamics<6, NP>, const NP: usize> Planner for MpcControl<M, NP> {
             }
             None => self.disturbance = SVector::zeros(),
         }
+        let horizon = self.planner.config.horizon;
+        // The first step on a leg starts from Algorithm 1's plan for it, made
+        // from about where the object still stands (the robot has only driven
+        // to the grasp since, and closing it nudges the object by a few
+        // millimetres): linearized along it, warm-started by its sides.
+        let chosen = &choice.plan;
+        let from_choice = same_leg.is_none()
+            && chosen.states.len() == horizon + 1
+            && chosen.states.first().is_some_and(|s0| {
+                (s0[0] - x[0]).hypot(s0[1] - x[1]) < 0.03 && caster_model::wrap_angle(s0[2] - x[2]).abs() < 0.05
+            });
         let (states, inputs, passes, warm) = match same_leg {
-            Some(plan) if plan.states.len() == self.planner.config.horizon + 1 => {
+            Some(plan) if plan.states.len() == horizon + 1 => {
                 let (s, u) = shifted(plan);
                 (s, u, 1, Some(plan.shifted()))
             }
+            None if from_choice => (
+                chosen.states.iter().map(|s| SVector::from_column_slice(s)).collect(),
+                chosen.inputs.iter().map(|u| Vec2::new(u[0], u[1])).collect(),
+                1,
+                Some(WarmStart {
+                    binaries: chosen.binaries.iter().copied().collect(),
+                }),
+            ),
             _ => (
                 self.planner.nominal(&x, goal)?,
                 vec![Vec2::zeros(); self.planner.config.horizon],
@@ -147,9 +173,19 @@ impl<M: Dynamics<6, NP>, const NP: usize> Planner for MpcControl<M, NP> {
         if far < 0.3 {
             return go_to(&robot, input.robot_pose, target);
         }
-        // Replan the path every 10 steps, or when the target moved.
+        // Replan the path when the target moved, the robot left it, or
+        // every 5 s. Nothing else changes while the robot drives (the room
+        // is static and the object released), and replanning every second
+        // was a fifth of a trial's planning time near furniture.
+        let here = input.robot_pose;
         let stale = match &self.path {
-            Some((_, age, goal)) => *age >= 10 || (goal[0] - target[0]).hypot(goal[1] - target[1]) > 0.05,
+            Some((poses, age, goal)) => {
+                let off = poses
+                    .iter()
+                    .map(|p| (p[0] - here[0]).hypot(p[1] - here[1]))
+                    .fold(f64::INFINITY, f64::min);
+                *age >= 50 || off > 0.15 || (goal[0] - target[0]).hypot(goal[1] - target[1]) > 0.05
+            }
             None => true,
         };
         if stale {
@@ -192,7 +228,15 @@ impl<M: Dynamics<6, NP>, const NP: usize> Planner for MpcControl<M, NP> {
                 robot.body_radius + 0.04,
             )
             .ok()
-            .and_then(|b| b.solve(&mut ClarabelNode::default(), &self.planner.settings, None).ok());
+            .and_then(|b| {
+                // A guide for pure pursuit needs no proof of optimality.
+                let settings = self
+                    .planner
+                    .settings
+                    .with_gap(0.05, 1e-9)
+                    .unwrap_or(self.planner.settings);
+                b.solve(&mut ClarabelNode::default(), &settings, None).ok()
+            });
             if let Some(p) = &plan {
                 self.planner.log.record(p, false, t.elapsed());
             }
@@ -201,11 +245,16 @@ impl<M: Dynamics<6, NP>, const NP: usize> Planner for MpcControl<M, NP> {
         match &mut self.path {
             Some((poses, age, _)) => {
                 *age += 1;
-                // Pure pursuit: the first planned pose at least 0.3 m away.
-                let here = input.robot_pose;
-                let w = poses
+                // Pure pursuit: the first planned pose at least 0.3 m away
+                // beyond the one nearest the robot (the path may be seconds
+                // old, its start behind the robot).
+                let dist = |p: &[f64; 3]| (p[0] - here[0]).hypot(p[1] - here[1]);
+                let nearest = (0..poses.len())
+                    .min_by(|&a, &b| dist(&poses[a]).total_cmp(&dist(&poses[b])))
+                    .unwrap_or(0);
+                let w = poses[nearest..]
                     .iter()
-                    .find(|p| (p[0] - here[0]).hypot(p[1] - here[1]) > 0.3)
+                    .find(|p| dist(p) > 0.3)
                     .copied()
                     .unwrap_or(target);
                 go_to(&robot, here, w)

@@ -134,7 +134,30 @@ pub struct MpcPlanner<M: Dynamics<6, NP>, const NP: usize> {
     pub log: SolveLog,
     /// The last `opt_manipulate` problem built (for export).
     pub last_built: Option<caster_solver::Built>,
+    /// Algorithm 1's manipulation plans for the object state they were made from.
+    pub cache: Option<OptCache>,
 }
+
+/// What [`MpcPlanner::opt`] keeps between runs while the object stands still.
+#[derive(Clone, Debug, Default)]
+pub struct OptCache {
+    /// The object state the plans start from.
+    pub x: SVector<f64, 6>,
+    /// Their goal.
+    pub goal: [f64; 3],
+    /// The nominal path and its obstacle sides, once solved.
+    pub nominal: Option<(Vec<SVector<f64, 6>>, WarmStart)>,
+    /// Each leg's manipulation plan, once solved.
+    pub plans: Vec<(usize, Option<Plan>)>,
+}
+
+/// Below this speed [m/s] and yaw rate [rad/s] the object counts as still.
+const STILL_SPEED: f64 = 0.01;
+/// How far [m] and how much turned [rad] a still object may be from the one
+/// Algorithm 1's kept plans start from (a few standard deviations of the
+/// tracker's pose noise).
+const CACHE_POSITION: f64 = 0.01;
+const CACHE_HEADING: f64 = 0.02;
 
 /// The margin a planned step keeps beyond the footprint's reach [m]: the
 /// plant's truth and noise move the object a few millimetres off the plan
@@ -406,24 +429,45 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
             .grasp_pose(object, leg, object[2] + relative_heading, &self.robot, 0.0)
     }
 
-    /// Algorithm 1: every graspable leg's plan and costs, and the cheapest.
+    /// Algorithm 1: every graspable leg's plan and costs (but `exclude`'s),
+    /// and the cheapest.
     pub fn opt(
         &mut self,
         x: &SVector<f64, 6>,
         goal: [f64; 3],
         robot_pose: [f64; 3],
         current: Option<usize>,
+        exclude: Option<usize>,
     ) -> Option<Choice> {
         self.costs.clear();
-        // The nominal path does not depend on the leg, so it is solved once.
-        let (nominal, sides) = self.nominal_with_sides(x, goal)?;
-        let s = self.far(x, goal);
+        // While the object stands still (the robot driving to a grasp) only
+        // the motion costs change, so the manipulation plans are kept: near
+        // furniture they were most of a trial's planning time.
+        let still = |v: &SVector<f64, 6>| v[3].hypot(v[4]) < STILL_SPEED && v[5].abs() < STILL_SPEED;
+        let reuse = self.cache.as_ref().is_some_and(|c| {
+            c.goal == goal
+                && still(x)
+                && still(&c.x)
+                && (c.x[0] - x[0]).hypot(c.x[1] - x[1]) < CACHE_POSITION
+                && caster_model::wrap_angle(c.x[2] - x[2]).abs() < CACHE_HEADING
+        });
+        if !reuse {
+            self.cache = Some(OptCache {
+                x: *x,
+                goal,
+                nominal: None,
+                plans: Vec::new(),
+            });
+        }
+        let cache_x = self.cache.as_ref().map_or(*x, |c| c.x);
+        let s = self.far(&cache_x, goal);
         let mut costs = Vec::new();
         let mut plans = Vec::new();
         for leg in 0..self.object.legs.len() {
-            if !self.object.graspable[leg] {
+            if !self.object.graspable[leg] || exclude == Some(leg) {
                 continue;
             }
+            let x = &cache_x;
             let relative = self.object.approach(leg);
             let grasp_pose = self.object_grasp_pose([x[0], x[1], x[2]], leg, relative);
             let pre_grasp = self.object.grasp_pose(
@@ -445,19 +489,44 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
                 self.config.motion_cost_per_metre * d
             };
             let plan = if motion.is_finite() {
-                let inputs = vec![Vec2::zeros(); self.config.horizon];
-                self.manipulate(
-                    x,
-                    goal,
-                    leg,
-                    relative,
-                    nominal.clone(),
-                    inputs,
-                    2,
-                    Some(&sides),
-                    &SVector::zeros(),
-                    None,
-                )
+                let cached = self
+                    .cache
+                    .as_ref()
+                    .and_then(|c| c.plans.iter().find(|(l, _)| *l == leg))
+                    .map(|(_, p)| p.clone());
+                match cached {
+                    Some(p) => p,
+                    None => {
+                        // The nominal path does not depend on the leg: solved once.
+                        let nominal = match self.cache.as_ref().and_then(|c| c.nominal.clone()) {
+                            Some(n) => n,
+                            None => {
+                                let n = self.nominal_with_sides(x, goal)?;
+                                if let Some(c) = self.cache.as_mut() {
+                                    c.nominal = Some(n.clone());
+                                }
+                                n
+                            }
+                        };
+                        let inputs = vec![Vec2::zeros(); self.config.horizon];
+                        let p = self.manipulate(
+                            x,
+                            goal,
+                            leg,
+                            relative,
+                            nominal.0,
+                            inputs,
+                            2,
+                            Some(&nominal.1),
+                            &SVector::zeros(),
+                            None,
+                        );
+                        if let Some(c) = self.cache.as_mut() {
+                            c.plans.push((leg, p.clone()));
+                        }
+                        p
+                    }
+                }
             } else {
                 None
             };

@@ -72,12 +72,26 @@ struct Scripted {
     opt_calls: usize,
     /// A wall along x = wall.
     wall: f64,
+    /// The leg chosen when `leg` is excluded (none: no other leg will do).
+    other: Option<usize>,
+    /// Every `exclude` Algorithm 1 was given.
+    excludes: Vec<Option<usize>>,
 }
 
 impl Planner for Scripted {
-    fn opt(&mut self, input: &ControlInput, _goal: [f64; 3], _current: Option<usize>) -> Option<Choice> {
+    fn opt(
+        &mut self,
+        input: &ControlInput,
+        _goal: [f64; 3],
+        _current: Option<usize>,
+        exclude: Option<usize>,
+    ) -> Option<Choice> {
         self.opt_calls += 1;
-        let leg = self.leg?;
+        self.excludes.push(exclude);
+        let leg = match self.leg? {
+            l if exclude == Some(l) => self.other?,
+            l => l,
+        };
         let p = input.object_pose;
         Some(Choice {
             leg,
@@ -113,6 +127,8 @@ fn controller(leg: Option<usize>) -> Controller<Scripted> {
             leg,
             opt_calls: 0,
             wall: f64::INFINITY,
+            other: None,
+            excludes: Vec::new(),
         },
         // Repositioning is off by default; these tests drive every mode.
         ControllerConfig {
@@ -243,4 +259,46 @@ fn manipulation_stops_rather_than_drive_the_body_into_the_room() {
     // Already that close, it may still move away.
     let behind = step(pose[0] - robot().body_radius - 0.01);
     assert!(behind.twist.v.abs() > 0.01, "{:?}", behind.twist);
+}
+
+/// Held still by the guard for a second (the robot against the room), the
+/// controller runs Algorithm 1 again without the held leg and turns to the
+/// leg it gives; when no other leg will do, it keeps the one it holds.
+#[test]
+fn stuck_against_the_room_it_chooses_again_without_the_held_leg() {
+    let object = [0.0, 0.0, 0.0];
+    let g = chair();
+    let pose = g.grasp_pose(object, 1, object[2] + g.approach(1), &robot(), 0.0);
+    for other in [Some(2), None] {
+        let mut c = controller(Some(1));
+        c.planner.wall = pose[0] + robot().body_radius + 0.025;
+        c.planner.other = other;
+        let mut decisions = Vec::new();
+        for _ in 0..12 {
+            decisions.push(c.step(&input(object, pose, Some(1))));
+        }
+        // Ten periods stopped, then Algorithm 1 without leg 1.
+        assert!(
+            decisions[..10]
+                .iter()
+                .all(|d| d.mode == Mode::Manipulation && d.twist.v == 0.0)
+        );
+        assert_eq!(
+            c.planner.excludes.iter().filter(|e| **e == Some(1)).count(),
+            1,
+            "{:?}",
+            c.planner.excludes
+        );
+        let last = decisions.last().expect("decisions");
+        match other {
+            Some(l) => {
+                assert_eq!(last.leg, Some(l));
+                assert_ne!(last.mode, Mode::Manipulation);
+            }
+            None => {
+                assert_eq!(last.leg, Some(1));
+                assert_eq!(last.mode, Mode::Manipulation);
+            }
+        }
+    }
 }
