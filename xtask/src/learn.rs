@@ -33,6 +33,25 @@ impl Likelihood {
     }
 }
 
+/// The mass matrix warm-up adapts (`caster_learner::MassMatrix`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum Mass {
+    /// Diagonal (the default).
+    #[default]
+    Diag,
+    /// Diagonal plus a low-rank correction, for strongly correlated parameters.
+    LowRank,
+}
+
+impl From<Mass> for caster_learner::MassMatrix {
+    fn from(m: Mass) -> Self {
+        match m {
+            Mass::Diag => caster_learner::MassMatrix::Diagonal,
+            Mass::LowRank => caster_learner::MassMatrix::LowRank,
+        }
+    }
+}
+
 /// What to learn, from where, and how.
 pub struct LearnArgs {
     /// Object name (`walker`, ...).
@@ -205,7 +224,7 @@ fn warnings(samples: &Samples, s: &[Summary]) -> Vec<String> {
     let div = samples.divergences();
     if div > 0 {
         w.push(format!(
-            "{div} divergent transitions after warm-up; the posterior has regions the step size cannot follow: raise --tune, check the priors"
+            "{div} divergent transitions after warm-up; the posterior has regions the step size cannot follow: raise --target-accept (0.8, 0.9) or --tune, check the priors (a noise scale near zero makes a funnel)"
         ));
     }
     for (c, chain) in samples.chains.iter().enumerate() {
@@ -239,6 +258,10 @@ fn summary_json(args: &LearnArgs, kind: ModelKind, samples: &Samples, s: &[Summa
         "substeps": args.substeps,
         "richardson_levels": caster_learner::DEFAULT_LEVELS,
         "target_accept": args.sampler.target_accept,
+        "mass_matrix": match args.sampler.mass_matrix {
+            caster_learner::MassMatrix::Diagonal => "diag",
+            caster_learner::MassMatrix::LowRank => "low-rank",
+        },
         "leapfrog_steps_tune": samples.chains.iter().map(|c| c.tune_steps).sum::<u64>(),
         "leapfrog_steps_draws": samples.chains.iter().flat_map(|c| c.steps.iter()).sum::<u64>(),
         "wall_s": wall,

@@ -178,6 +178,14 @@ enum Task {
         /// Threads for the chains.
         #[arg(long, default_value_t = 2)]
         threads: usize,
+        /// The mean acceptance statistic warm-up adapts the step size to
+        /// (0 to 1); raise it (0.8, 0.9) when the run warns of divergences.
+        #[arg(long, default_value_t = caster_learner::SamplerConfig::default().target_accept)]
+        target_accept: f64,
+        /// The mass matrix warm-up adapts: `diag` or `low-rank` (for
+        /// parameters that trade against each other).
+        #[arg(long, value_enum, default_value_t = learn::Mass::Diag)]
+        mass_matrix: learn::Mass,
         /// Output root.
         #[arg(long, default_value = "results/learn")]
         out: PathBuf,
@@ -243,6 +251,8 @@ fn main() -> anyhow::Result<()> {
             likelihood,
             substeps,
             threads,
+            target_accept,
+            mass_matrix,
             out,
             dataset,
             object_file,
@@ -254,6 +264,8 @@ fn main() -> anyhow::Result<()> {
                 draws,
                 seed,
                 threads,
+                target_accept,
+                mass_matrix: mass_matrix.into(),
                 ..caster_learner::SamplerConfig::default()
             },
             substeps,

@@ -56,7 +56,7 @@ impl Default for SamplerConfig {
             max_depth: 10,
             threads: 2,
             mass_matrix: MassMatrix::Diagonal,
-            target_accept: 0.65,
+            target_accept: 0.8,
             start_iterations: 200,
         }
     }
@@ -340,6 +340,15 @@ pub fn sample(density: &dyn LogDensity, cfg: &SamplerConfig) -> Result<Samples, 
             "need at least 1 chain and 4 draws, got {} chains of {} draws",
             cfg.chains, cfg.draws
         )));
+    }
+    if !(cfg.target_accept > 0.0 && cfg.target_accept < 1.0) {
+        return Err(LearnError::Settings(format!(
+            "target_accept must lie strictly between 0 and 1, got {}",
+            cfg.target_accept
+        )));
+    }
+    if cfg.max_depth == 0 {
+        return Err(LearnError::Settings("max_depth must be at least 1".into()));
     }
     let threads = cfg.threads.clamp(1, cfg.chains);
     let centre = find_start(density, cfg.start_iterations);

@@ -1,6 +1,6 @@
 //! The log density's exact gradient against central differences, the transforms, and seeded, thread-independent sampling.
 
-use caster_learner::{Interval, SamplerConfig, Trajectory, parse_trajectory, posterior, sample};
+use caster_learner::{Interval, LearnError, SamplerConfig, Trajectory, parse_trajectory, posterior, sample};
 use caster_model::{ModelKind, ObjectSpec};
 
 fn walker() -> ObjectSpec {
@@ -98,9 +98,28 @@ fn same_seed_same_draws_on_any_number_of_threads() {
 fn bad_settings_are_errors_not_panics() {
     let spec = walker();
     let d = posterior(ModelKind::FrictionOnly, &spec, &data(), 1).unwrap();
-    let cfg = SamplerConfig {
-        chains: 0,
-        ..SamplerConfig::default()
-    };
-    assert!(sample(d.as_ref(), &cfg).is_err());
+    let bad = [
+        SamplerConfig {
+            chains: 0,
+            ..SamplerConfig::default()
+        },
+        SamplerConfig {
+            target_accept: 1.0,
+            ..SamplerConfig::default()
+        },
+        SamplerConfig {
+            target_accept: f64::NAN,
+            ..SamplerConfig::default()
+        },
+        SamplerConfig {
+            max_depth: 0,
+            ..SamplerConfig::default()
+        },
+    ];
+    for cfg in bad {
+        assert!(
+            matches!(sample(d.as_ref(), &cfg), Err(LearnError::Settings(_))),
+            "{cfg:?} was accepted"
+        );
+    }
 }
