@@ -1,6 +1,7 @@
-//! Algorithm 1 from starts in a tight corner: the blue chair parked behind the bedside table
-//! (task 3) gets a plan, where a clearance floor above the start's own and nominal headings that
-//! turn the chair before it leaves the corner once made every leg infeasible.
+//! Algorithm 1 from starts close to furniture: the blue chair parked behind the bedside table
+//! (task 3) and the rack beside the armchair (task 2) get a plan, where a clearance floor above
+//! the start's own and nominal headings that turn the chair before it leaves the corner once made
+//! every leg infeasible.
 
 mod common;
 
@@ -31,6 +32,17 @@ fn first_step(object: &str, task: u32) -> (Mode, Vec<caster_controller::LegCosts
 #[test]
 fn the_blue_chair_in_task_3s_corner_gets_a_plan() {
     let (mode, costs) = first_step("blue_chair", 3);
+    assert_eq!(mode, Mode::RobotMotion, "{costs:?}");
+    assert!(costs.iter().any(|c| c.total().is_finite()), "{costs:?}");
+}
+
+/// The rack's task-2 start is 0.30 m from the armchair in the planner's
+/// square-cornered sense, less than half its 0.9 m length: a clearance
+/// floor at half the length made even the nominal path infeasible, and
+/// the robot stayed put for the whole trial.
+#[test]
+fn the_rack_beside_the_armchair_in_task_2_gets_a_plan() {
+    let (mode, costs) = first_step("rack", 2);
     assert_eq!(mode, Mode::RobotMotion, "{costs:?}");
     assert!(costs.iter().any(|c| c.total().is_finite()), "{costs:?}");
 }

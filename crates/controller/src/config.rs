@@ -70,8 +70,6 @@ pub struct ControllerConfig {
     pub replan_every: usize,
     /// "Change": the object left its planned tube by more than this [m].
     pub replan_tube: f64,
-    /// Object clearance as a fraction of its larger footprint side.
-    pub clearance_fraction: f64,
     /// Whether `check_limits` may send the robot to reposition (the paper's
     /// LQR baseline does not). Off by default since the fourth pass: with a
     /// learned posterior every release cost more than it saved
@@ -147,7 +145,6 @@ impl Default for ControllerConfig {
             max_grasp_angle: 1.2,
             replan_every: 20,
             replan_tube: 0.1,
-            clearance_fraction: 0.5,
             reposition: false,
             settle_speed: [0.02, 0.05],
             settle_time: 2.0,
@@ -175,7 +172,6 @@ impl ControllerConfig {
             ("pre_grasp_distance", self.pre_grasp_distance),
             ("max_grasp_angle", self.max_grasp_angle),
             ("replan_tube", self.replan_tube),
-            ("clearance_fraction", self.clearance_fraction),
             ("settle_time", self.settle_time),
             ("reposition_time", self.reposition_time),
         ];

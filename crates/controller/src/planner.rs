@@ -203,11 +203,13 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
     /// but it is too conservative near furniture (it puts the walker's task-2
     /// start inside the inflated armchair). So: the circumradius, or as much
     /// of it as the pose has in the planner's own (square-cornered) sense
-    /// less 1 cm, but never below `clearance_fraction` of the larger side.
+    /// less 1 cm. Never more than the pose has: a floor above it (half the
+    /// larger side, until 2026-12-15) made the rack's task-2 start, 0.30 m
+    /// from the armchair's corner, infeasible before the first step, and the
+    /// robot stayed put for the whole trial; [`Self::step_clearances`]
+    /// raises it again as the object moves away.
     pub fn clearance_at(&self, pose: [f64; 3]) -> f64 {
-        let small = self.config.clearance_fraction * self.object.size;
-        let large = self.object.radius.max(small);
-        (self.scene.clearance([pose[0], pose[1]]) - 0.01).clamp(small, large)
+        (self.scene.clearance([pose[0], pose[1]]) - 0.01).clamp(0.0, self.object.radius)
     }
 
     /// The clearance of each planned step h = 1 … H: [`Self::clearance_at`]
