@@ -16,7 +16,7 @@ use serde_json::{Value, json};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::fs;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// The aggregate of one (phase, object, task, method) cell.
 #[derive(Clone, Debug, Default)]
@@ -291,7 +291,11 @@ fn markdown(
         if o.quick { " --quick" } else { "" },
         sel.trials,
         o.seed,
-        o.out.display()
+        // Relative to the workspace, so a committed copy names no machine's path.
+        o.out
+            .strip_prefix(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(".."))
+            .unwrap_or(&o.out)
+            .display()
     );
 
     // 1. Learning.
