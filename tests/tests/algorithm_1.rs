@@ -6,22 +6,11 @@ mod common;
 
 use caster_controller::MpcPlanner;
 use caster_model::PointMassWheel;
-use caster_trials::{Cell, mpc_controller};
+use caster_trials::Cell;
 use nalgebra::SVector;
 
 fn planner(cell: &Cell) -> MpcPlanner<PointMassWheel, 7> {
-    mpc_controller(
-        &cell.robot,
-        &cell.spec,
-        &cell.geometry,
-        cell.params,
-        &cell.config,
-        &cell.scene,
-        cell.poses.object_goal,
-    )
-    .unwrap_or_else(|e| panic!("{e}"))
-    .planner
-    .planner
+    common::controller(cell).planner.planner
 }
 
 fn still(pose: [f64; 3]) -> SVector<f64, 6> {

@@ -6,20 +6,10 @@
 mod common;
 
 use caster_controller::{ControlInput, Mode};
-use caster_trials::mpc_controller;
 
 fn first_step(object: &str, task: u32) -> (Mode, Vec<caster_controller::LegCosts>) {
     let cell = common::cell(object, task, None);
-    let mut controller = mpc_controller(
-        &cell.robot,
-        &cell.spec,
-        &cell.geometry,
-        cell.params,
-        &cell.config,
-        &cell.scene,
-        cell.poses.object_goal,
-    )
-    .unwrap_or_else(|e| panic!("{e}"));
+    let mut controller = common::controller(&cell);
     let d = controller.step(&ControlInput {
         object_pose: cell.poses.object_start,
         object_velocity: [0.0; 3],

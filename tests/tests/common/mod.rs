@@ -3,9 +3,10 @@
 use std::fs;
 use std::path::{Path, PathBuf};
 
-use caster_controller::ControllerConfig;
+use caster_controller::{Controller, ControllerConfig, MpcControl};
+use caster_model::PointMassWheel;
 use caster_scenario::{parse_object, parse_robot, parse_room, parse_tasks};
-use caster_trials::{Cell, Draw};
+use caster_trials::{Cell, Draw, mpc_controller};
 
 /// The committed `scenarios/` folder.
 pub fn dir() -> PathBuf {
@@ -39,4 +40,20 @@ pub fn cell(object: &str, id: u32, draws: Option<Vec<Draw>>) -> Cell {
     let spec = parse_object(&read(&file), &file).unwrap_or_else(|e| panic!("{e}"));
     let task = tasks.iter().find(|t| t.id == id).expect("the task");
     Cell::new(&spec, &robot, &room, task, config(), draws).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// The MPC controller of `cell`, planning towards its goal.
+// Each test file compiles this module on its own, and not all of them build a controller.
+#[allow(dead_code)]
+pub fn controller(cell: &Cell) -> Controller<MpcControl<PointMassWheel, 7>> {
+    mpc_controller(
+        &cell.robot,
+        &cell.spec,
+        &cell.geometry,
+        cell.params,
+        &cell.config,
+        &cell.scene,
+        cell.poses.object_goal,
+    )
+    .unwrap_or_else(|e| panic!("{e}"))
 }
