@@ -351,6 +351,10 @@ fn workspace_path(path: PathBuf) -> PathBuf {
     if path.is_absolute() {
         return path;
     }
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
-    root.join(path)
+    workspace_root().join(path)
+}
+
+/// The workspace root, where `scenarios/`, `datasets/` and `results/` live.
+fn workspace_root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
 }

@@ -16,7 +16,7 @@ use serde_json::{Value, json};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::fs;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// The aggregate of one (phase, object, task, method) cell.
 #[derive(Clone, Debug, Default)]
@@ -292,10 +292,7 @@ fn markdown(
         sel.trials,
         o.seed,
         // Relative to the workspace, so a committed copy names no machine's path.
-        o.out
-            .strip_prefix(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(".."))
-            .unwrap_or(&o.out)
-            .display()
+        o.out.strip_prefix(crate::workspace_root()).unwrap_or(&o.out).display()
     );
 
     // 1. Learning.

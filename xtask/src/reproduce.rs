@@ -583,7 +583,7 @@ mod tests {
     use super::*;
 
     fn options(out: &Path, jobs: usize) -> Options {
-        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let root = crate::workspace_root();
         Options {
             out: out.to_path_buf(),
             trials: 2,

@@ -12,8 +12,6 @@ pub struct ObjectGeometry {
     pub graspable: Vec<bool>,
     /// Centre of mass in the object frame [m] (for approach directions).
     pub com: Vec2<f64>,
-    /// Larger side of the footprint's bounding box [m].
-    pub size: f64,
     /// Largest distance of a footprint vertex from the object frame's origin [m].
     pub radius: f64,
     /// Footprint vertices in the object frame [m].
@@ -182,7 +180,6 @@ mod tests {
             ],
             graspable: vec![true; 4],
             com: Vec2::zeros(),
-            size: 0.5,
             radius: 0.25 * 2f64.sqrt(),
             footprint: vec![
                 Vec2::new(-0.25, -0.25),

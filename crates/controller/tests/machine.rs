@@ -29,7 +29,6 @@ fn chair() -> ObjectGeometry {
         ],
         graspable: vec![true; 4],
         com: Vec2::zeros(),
-        size: 0.5,
         radius: 0.25 * 2f64.sqrt(),
         footprint: vec![
             Vec2::new(-0.25, -0.25),

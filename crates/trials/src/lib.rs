@@ -431,7 +431,6 @@ pub fn geometry(spec: &ObjectSpec, robot: &Create2) -> ObjectGeometry {
             .collect(),
         graspable: spec.legs.iter().map(|l| l.graspable).collect(),
         com: caster_model::Vec2::new(spec.com[0], spec.com[1]),
-        size: footprint_size(spec),
         radius: spec.footprint.iter().map(|p| p[0].hypot(p[1])).fold(0.0, f64::max),
         footprint: spec
             .footprint
