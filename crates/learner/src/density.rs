@@ -3,6 +3,7 @@
 use crate::data::Trajectory;
 use crate::dual::GradDual;
 use crate::error::LearnError;
+use crate::transform::ParamTransform;
 use caster_model::{
     Dynamics, FrictionOnly, ModelKind, ObjectSpec, ParamSet, PointMassWheel, Prior, Scalar, StepConfig, TwoWheel, Vec2,
     wrap_angle,
@@ -415,7 +416,7 @@ impl NoiseModel {
 pub struct Posterior<M, const NX: usize, const NP: usize> {
     transitions: Vec<Transition<NX>>,
     priors: [Prior; NP],
-    bounds: [Interval; NP],
+    transform: ParamTransform<NP>,
     noise: NoiseModel,
     initial_sigma: Vec<f64>,
     /// Richardson run weights, coarsest first ([`Integrator::weights`]); one run is the plain step.
@@ -434,15 +435,12 @@ impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> Posterior<M, NX, NP>
         if transitions.is_empty() {
             return Err(LearnError::NoData { trajectories: 0 });
         }
-        let bounds = priors.map(|p| Interval {
-            lower: p.lower,
-            upper: p.upper,
-        });
+        let transform = ParamTransform::new(&priors, M::SUMMED_PAIRS);
         let noise = NoiseModel::for_state(NX);
         let mut post = Posterior {
             transitions,
             priors,
-            bounds,
+            transform,
             initial_sigma: noise.scales.clone(),
             noise,
             weights: vec![1.0],
@@ -603,7 +601,7 @@ impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> Posterior<M, NX, NP>
 
     /// Φ, the innovation gains and the noise scales at `z`.
     fn split(&self, z: &[f64]) -> ([f64; NP], Vec<f64>, Vec<f64>) {
-        let phi = std::array::from_fn(|j| self.bounds[j].forward(z[j]));
+        let phi = self.transform.forward(z);
         let ng = self.gains();
         let gains = z[NP..NP + ng].iter().map(|&w| GAIN.forward(w)).collect();
         let sigma = z[NP + ng..].iter().map(|w| w.exp()).collect();
@@ -669,7 +667,7 @@ impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> Posterior<M, NX, NP>
             lp += -0.5 * ss[g] * inv_var[g] - counts[g] as f64 * z[off + g];
         }
 
-        lp += prior_terms(&self.priors, &self.bounds, &phi, z, &g_lanes, grad);
+        lp += prior_terms(&self.priors, &self.transform, &phi, z, &g_lanes, grad);
         // Innovation gains: uniform on (0, 1), log-odds transformed.
         for j in 0..ngain {
             let (dk, log_j, dlog_j) = GAIN.jacobian(z[NP + j]);
@@ -692,39 +690,26 @@ impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> Posterior<M, NX, NP>
 }
 
 /// The truncated-normal priors' log density (the truncation constant does not
-/// depend on Φ) and the interval transforms' log-Jacobians at `z`, with their
-/// gradient plus the likelihood's `lanes` (∂/∂Φ) chained through dθ/dz into
+/// depend on Φ) and the transform's log-Jacobian at `z`, with their gradient
+/// plus the likelihood's `lanes` (∂/∂Φ) chained through ∂Φ/∂z into
 /// `grad[..NP]`. Shared by both likelihoods.
 pub(crate) fn prior_terms<const NP: usize>(
     priors: &[Prior; NP],
-    bounds: &[Interval; NP],
+    transform: &ParamTransform<NP>,
     phi: &[f64; NP],
     z: &[f64],
     lanes: &[f64],
     grad: &mut [f64],
 ) -> f64 {
     let mut lp = 0.0;
+    let mut dphi = [0.0; NP];
     for j in 0..NP {
         let p = &priors[j];
         let d = phi[j] - p.mean;
         lp += -0.5 * d * d / (p.sd * p.sd);
-        let (dtheta, log_j, dlog_j) = bounds[j].jacobian(z[j]);
-        lp += log_j;
-        grad[j] = (lanes[j] - d / (p.sd * p.sd)) * dtheta + dlog_j;
+        dphi[j] = lanes[j] - d / (p.sd * p.sd);
     }
-    lp
-}
-
-/// A start strictly inside each bound at the prior mean, in the unconstrained
-/// space (a prior mean on a bound, μ = 0 at lower = 0, has no finite logit).
-pub(crate) fn interval_start<const NP: usize>(priors: &[Prior; NP], bounds: &[Interval; NP]) -> Vec<f64> {
-    (0..NP)
-        .map(|j| {
-            let b = bounds[j];
-            let margin = 1e-3 * (b.upper - b.lower);
-            b.inverse(priors[j].mean.clamp(b.lower + margin, b.upper - margin))
-        })
-        .collect()
+    lp + transform.chain(z, &dphi, grad)
 }
 
 /// The innovation gains' range: K ∈ (0, 1), uniform prior.
@@ -770,7 +755,7 @@ impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> LogDensity for Poste
     }
 
     fn initial_point(&self) -> Vec<f64> {
-        let mut z = interval_start(&self.priors, &self.bounds);
+        let mut z = self.transform.start(&self.priors);
         // Gains start at ½.
         z.extend(std::iter::repeat_n(0.0, self.gains()));
         z.extend(self.initial_sigma.iter().map(|s| s.ln()));

@@ -8,9 +8,10 @@
 //! the force puts the sensor's errors on the side of the equation they are on.
 
 use crate::data::Trajectory;
-use crate::density::{DensityError, Interval, LogDensity, ParamDual, interval_start, prior_terms};
+use crate::density::{DensityError, LogDensity, ParamDual, prior_terms};
 use crate::dual::GradDual;
 use crate::error::LearnError;
+use crate::transform::ParamTransform;
 use caster_model::{Dynamics, ParamSet, Prior, Vec2};
 use nalgebra::{DMatrix, SVector};
 use std::marker::PhantomData;
@@ -166,7 +167,7 @@ const FORCE_NOISE_SCALES: [f64; 3] = [10.0, 5.0, 10.0];
 pub struct ForceErrorPosterior<M, const NX: usize, const NP: usize> {
     samples: Vec<ForceSample<NX>>,
     priors: [Prior; NP],
-    bounds: [Interval; NP],
+    transform: ParamTransform<NP>,
     initial_sigma: [f64; 3],
     _model: PhantomData<M>,
 }
@@ -178,14 +179,11 @@ impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> ForceErrorPosterior<
         if samples.is_empty() {
             return Err(LearnError::NoData { trajectories: 0 });
         }
-        let bounds = priors.map(|p| Interval {
-            lower: p.lower,
-            upper: p.upper,
-        });
+        let transform = ParamTransform::new(&priors, M::SUMMED_PAIRS);
         let mut post = ForceErrorPosterior {
             samples,
             priors,
-            bounds,
+            transform,
             initial_sigma: [1.0, 0.3, 1.0],
             _model: PhantomData,
         };
@@ -229,7 +227,7 @@ impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> ForceErrorPosterior<
                 expected: dim,
             });
         }
-        let phi: [f64; NP] = std::array::from_fn(|j| self.bounds[j].forward(z[j]));
+        let phi = self.transform.forward(z);
         let seeded = M::Params::<D>::from_array(std::array::from_fn(|j| D::seed(phi[j], j)));
         let log_sigma: [D; 3] = std::array::from_fn(|k| D::seed(z[NP + k], NP + k));
         let inv_f = (log_sigma[0] * -2.0).exp();
@@ -263,7 +261,7 @@ impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> ForceErrorPosterior<
         let mut lp = sum.value();
         let lanes = sum.lanes();
 
-        lp += prior_terms(&self.priors, &self.bounds, &phi, z, &lanes, grad);
+        lp += prior_terms(&self.priors, &self.transform, &phi, z, &lanes, grad);
         // Half-normal priors on σ = e^w, with log-Jacobian w.
         for k in 0..3 {
             let w = z[NP + k];
@@ -315,14 +313,15 @@ impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> LogDensity for Force
     }
 
     fn constrain(&self, z: &[f64]) -> Vec<f64> {
-        (0..NP)
-            .map(|j| self.bounds[j].forward(z[j]))
+        self.transform
+            .forward(z)
+            .into_iter()
             .chain(z[NP..].iter().map(|w| w.exp()))
             .collect()
     }
 
     fn initial_point(&self) -> Vec<f64> {
-        let mut z = interval_start(&self.priors, &self.bounds);
+        let mut z = self.transform.start(&self.priors);
         z.extend(self.initial_sigma.iter().map(|s| s.ln()));
         z
     }

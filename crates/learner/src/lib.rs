@@ -17,6 +17,7 @@ pub mod error;
 pub mod evaluate;
 pub mod force_error;
 pub mod sampler;
+pub mod transform;
 
 pub use data::{COLUMNS, Trajectory, parse_trajectory};
 pub use density::{
@@ -32,6 +33,7 @@ pub use force_error::{
     FORCE_NOISE_NAMES, ForceErrorPosterior, ForceSample, Smoother, force_error_posterior, force_samples,
 };
 pub use sampler::{ChainDraws, MassMatrix, SamplerConfig, Samples, find_start, sample};
+pub use transform::ParamTransform;
 
 /// The command-line name of a model family: `point-mass`, `two-wheel`, `friction-only`.
 pub fn model_cli_name(kind: caster_model::ModelKind) -> &'static str {

@@ -109,6 +109,13 @@ pub trait Dynamics<const NX: usize, const NP: usize>: Copy + Send + Sync + 'stat
     /// Which family this is.
     const KIND: ModelKind;
 
+    /// Pairs of parameter indices that enter the equations only through
+    /// their sum: moving δ from one to the other changes nothing the model
+    /// computes, so no data can tell them apart and only the prior does.
+    /// A sampler can then use the sum and the split as its coordinates
+    /// (the learner does), instead of walking a ridge.
+    const SUMMED_PAIRS: &'static [(usize, usize)] = &[];
+
     /// The continuous-time derivative ẋ = f_c(x, u).
     fn derivative<T: Scalar>(x: &Vector<T, NX>, force: &Vec2<T>, leg: &Vec2<f64>, p: &Self::Params<T>)
     -> Vector<T, NX>;
@@ -440,6 +447,10 @@ impl Dynamics<6, 7> for PointMassWheel {
 impl Dynamics<6, 11> for TwoWheel {
     type Params<T: Scalar> = TwoWheelParams<T>;
     const KIND: ModelKind = ModelKind::TwoWheel;
+    /// μ_x,r and μ_x,l: both wheels sit at y_s with the object's orientation,
+    /// so their axle-direction velocities are equal and only the sum of their
+    /// frictions acts, as force and as torque about any point.
+    const SUMMED_PAIRS: &'static [(usize, usize)] = &[(4, 6)];
 
     fn derivative<T: Scalar>(x: &Vector<T, 6>, force: &Vec2<T>, leg: &Vec2<f64>, p: &Self::Params<T>) -> Vector<T, 6> {
         two_wheel_body(p).derivative(x, force, leg)

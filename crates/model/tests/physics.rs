@@ -373,3 +373,58 @@ fn force_residual_inverts_the_derivative() {
         assert!((a[1] - b[1] + 1.0).abs() < 1e-12);
     }
 }
+
+/// `SUMMED_PAIRS` claims that moving friction from one wheel to the other
+/// changes nothing; checked on the derivative, the step and the inverse
+/// dynamics at random points. The other per-wheel pair (the rolling
+/// frictions μ_y, which act at different lever arms) must change them, so
+/// the claim is no wider than the equations.
+#[test]
+fn two_wheel_axle_frictions_enter_only_through_their_sum() {
+    use caster_model::ParamSet;
+    assert_eq!(<TwoWheel as Dynamics<6, 11>>::SUMMED_PAIRS, &[(4, 6)]);
+    let names = <TwoWheelParams as ParamSet<f64, 11>>::NAMES;
+    assert_eq!((names[4], names[6]), ("mu_x_r", "mu_x_l"));
+    let cfg = StepConfig::PAPER;
+    let moved = |p: &TwoWheelParams, i: usize, j: usize, delta: f64| {
+        let mut a = p.to_array();
+        a[i] += delta;
+        a[j] -= delta;
+        TwoWheelParams::from_array(a)
+    };
+    let mut r = rng(21);
+    let mut rolling_changed = 0;
+    for _ in 0..200 {
+        let p = two_wheel(&mut r);
+        let (x, rate, f, leg) = (state6(&mut r), state6(&mut r), force(&mut r), leg(&mut r));
+        let q = moved(&p, 4, 6, 0.4 * p.mu_x_l);
+        let scale = 1.0 + TwoWheel::derivative(&x, &f, &leg, &p).norm();
+        assert!(
+            (TwoWheel::derivative(&x, &f, &leg, &q) - TwoWheel::derivative(&x, &f, &leg, &p)).norm() <= 1e-12 * scale
+        );
+        assert!(
+            (TwoWheel::step(&x, &f, &leg, &q, &cfg) - TwoWheel::step(&x, &f, &leg, &p, &cfg)).norm() <= 1e-12 * scale
+        );
+        let (a, b) = (
+            TwoWheel::force_residual(&x, &rate, &f, &leg, &p),
+            TwoWheel::force_residual(&x, &rate, &f, &leg, &q),
+        );
+        for k in 0..3 {
+            assert!(
+                (a[k] - b[k]).abs() <= 1e-12 * (1.0 + a[k].abs()),
+                "residual {k}: {} vs {}",
+                a[k],
+                b[k]
+            );
+        }
+        let s = moved(&p, 5, 7, 0.4 * p.mu_y_l);
+        let c = TwoWheel::force_residual(&x, &rate, &f, &leg, &s);
+        if (0..3).any(|k| (a[k] - c[k]).abs() > 1e-6 * (1.0 + a[k].abs())) {
+            rolling_changed += 1;
+        }
+    }
+    assert!(
+        rolling_changed >= 190,
+        "the rolling frictions changed the residual in only {rolling_changed} of 200 points"
+    );
+}
