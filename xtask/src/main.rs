@@ -356,5 +356,7 @@ fn workspace_path(path: PathBuf) -> PathBuf {
 
 /// The workspace root, where `scenarios/`, `datasets/` and `results/` live.
 fn workspace_root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+    let manifest = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    // The parent, not `manifest/..`, so printed paths read `<root>/results`.
+    manifest.parent().map_or_else(|| manifest.join(".."), PathBuf::from)
 }
