@@ -4,12 +4,15 @@ use caster_learner::{
     DEFAULT_SUBSTEPS, LearnError, SamplerConfig, Smoother, Summary, Trajectory, force_error_posterior,
     parse_trajectory, posterior, sample, summarize,
 };
-use caster_model::{ModelKind, ObjectSpec, PointMassWheelParams};
+use caster_model::{ModelKind, ObjectSpec, ParamSet, PointMassWheelParams};
 use caster_sim::dataset::{Protocol, Trial, collect};
 use caster_sim::{LearnedParams, Plant, ProcessNoise, SimConfig};
 use std::sync::OnceLock;
 
 const WALKER: &str = include_str!("../../../scenarios/objects/walker.toml");
+const BLUE_CHAIR: &str = include_str!("../../../scenarios/objects/blue_chair.toml");
+const GRAY_CHAIR: &str = include_str!("../../../scenarios/objects/gray_chair.toml");
+const RACK: &str = include_str!("../../../scenarios/objects/rack.toml");
 const ROBOT: &str = include_str!("../../../scenarios/robot.toml");
 
 /// The walker-like truth the data are made from.
@@ -60,7 +63,7 @@ fn to_csv(trial: &Trial) -> String {
 ///   sample, which no curve through the samples follows;
 /// - a compliant grasp (200 N/m rather than 2000 N/m): the stiff spring rings
 ///   at about 5 Hz, the 10 Hz sampling's Nyquist frequency.
-fn recovery_data(spec: &ObjectSpec, trials: usize) -> Vec<Trajectory> {
+fn recovery_data(spec: &ObjectSpec, truth: PointMassWheelParams, trials: usize) -> Vec<Trajectory> {
     let robot = caster_scenario::parse_robot(ROBOT, "robot.toml").expect("robot file");
     let mut config = SimConfig::default();
     config.force_sensor.lateral = true;
@@ -74,7 +77,7 @@ fn recovery_data(spec: &ObjectSpec, trials: usize) -> Vec<Trajectory> {
         ..Protocol::PAPER
     };
     let plant = Plant::Model {
-        params: LearnedParams::PointMassWheel(TRUTH),
+        params: LearnedParams::PointMassWheel(truth),
         noise: ProcessNoise::NONE,
     };
     let trials = collect(spec, &robot, &config, plant, &protocol, 7).expect("simulated trials");
@@ -92,7 +95,7 @@ fn recovered() -> &'static Result<Vec<Summary>, LearnError> {
     static SUMMARIES: OnceLock<Result<Vec<Summary>, LearnError>> = OnceLock::new();
     SUMMARIES.get_or_init(|| {
         let spec = caster_scenario::parse_object(WALKER, "walker.toml").expect("walker file");
-        let data = recovery_data(&spec, 50);
+        let data = recovery_data(&spec, TRUTH, 50);
         let density = posterior(ModelKind::PointMassWheel, &spec, &data, DEFAULT_SUBSTEPS)?;
         let cfg = SamplerConfig {
             chains: 2,
@@ -113,7 +116,7 @@ fn recovered_force_error() -> &'static Result<Vec<Summary>, LearnError> {
     static SUMMARIES: OnceLock<Result<Vec<Summary>, LearnError>> = OnceLock::new();
     SUMMARIES.get_or_init(|| {
         let spec = caster_scenario::parse_object(WALKER, "walker.toml").expect("walker file");
-        let data = recovery_data(&spec, 50);
+        let data = recovery_data(&spec, TRUTH, 50);
         let density = force_error_posterior(ModelKind::PointMassWheel, &spec, &data, Smoother::DEFAULT)?;
         let cfg = SamplerConfig {
             chains: 2,
@@ -193,4 +196,57 @@ fn point_mass_hdi_covers_six_of_seven_true_values() {
         "the 94% HDI misses {} of 7 true values: {outside:?}",
         outside.len()
     );
+}
+
+/// The other three objects, each with its own geometry (legs, footprint) and
+/// a truth of its plant's mass, inertia and centre of mass and an
+/// anisotropic wheel (distinct μ_x and μ_y, so that the quarter-turn mirror
+/// mode of `docs/learner.md`, "Label switching", is far): the same data
+/// protocol and sampler settings as the walker's, the prediction likelihood.
+#[test]
+fn point_mass_hdi_covers_six_of_seven_true_values_on_every_object() {
+    let cases = [
+        ("blue_chair", BLUE_CHAIR, [5.0, 0.5, 0.0, -0.04, 12.0, 6.0, 0.1]),
+        ("gray_chair", GRAY_CHAIR, [4.0, 0.3, 0.0, -0.03, 10.0, 5.0, -0.05]),
+        ("rack", RACK, [3.5, 0.35, 0.0, 0.0, 60.0, 10.0, 0.0]),
+    ];
+    let mut misses = Vec::new();
+    for (name, toml, truth) in cases {
+        let spec = caster_scenario::parse_object(toml, &format!("{name}.toml")).expect("object file");
+        let data = recovery_data(&spec, PointMassWheelParams::from_array(truth), 50);
+        let density = posterior(ModelKind::PointMassWheel, &spec, &data, DEFAULT_SUBSTEPS).expect("posterior");
+        let cfg = SamplerConfig {
+            chains: 2,
+            tune: 300,
+            draws: 200,
+            seed: 11,
+            ..SamplerConfig::default()
+        };
+        let samples = sample(density.as_ref(), &cfg).expect("samples");
+        let s: Vec<Summary> = (0..7)
+            .map(|j| summarize(&samples.column(j)))
+            .collect::<Result<_, _>>()
+            .expect("summaries");
+        let outside: Vec<String> = s
+            .iter()
+            .zip(truth)
+            .zip(NAMES)
+            .filter(|((s, t), _)| !(s.hdi_3 <= *t && *t <= s.hdi_97))
+            .map(|((s, t), n)| format!("{n}: {t} outside [{:.4}, {:.4}]", s.hdi_3, s.hdi_97))
+            .collect();
+        let far: Vec<String> = [0, 1, 4, 5]
+            .into_iter()
+            .filter(|&j| (s[j].mean - truth[j]).abs() >= 0.10 * truth[j])
+            .map(|j| format!("{}: mean {:.4} against {}", NAMES[j], s[j].mean, truth[j]))
+            .collect();
+        eprintln!(
+            "{name}: means {:?}, {} divergences",
+            s.iter().map(|x| x.mean).collect::<Vec<_>>(),
+            samples.divergences()
+        );
+        if outside.len() > 1 || !far.is_empty() {
+            misses.push(format!("{name}: {outside:?} {far:?}"));
+        }
+    }
+    assert!(misses.is_empty(), "{misses:?}");
 }
