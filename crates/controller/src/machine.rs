@@ -91,6 +91,10 @@ pub trait Planner {
     }
     /// The manipulation plan for the held leg from the current state.
     fn manipulate(&mut self, input: &ControlInput, goal: [f64; 3], choice: &Choice) -> Option<Plan>;
+    /// The last period was not a manipulation step (the robot stayed put,
+    /// drove or grasped): what a planner carries from one manipulation step
+    /// to the next (its last plan, a disturbance estimate) is stale.
+    fn interrupted(&mut self) {}
     /// A command moving the robot towards `target`.
     fn motion(&mut self, input: &ControlInput, target: [f64; 3]) -> Twist;
     /// Whether the robot's body can stand at `pose`, clear of the room.
@@ -134,6 +138,9 @@ pub struct Controller<P: Planner> {
     blocked_steps: usize,
     /// The leg the next Algorithm 1 run leaves out: the robot was stuck on it.
     exclude: Option<usize>,
+    /// Control periods so far, and the last one that ran `manipulate`.
+    steps: u64,
+    manipulated_at: Option<u64>,
 }
 
 impl<P: Planner> Controller<P> {
@@ -156,6 +163,8 @@ impl<P: Planner> Controller<P> {
             blocked_steps: 0,
             exclude: None,
             opt_ms: None,
+            steps: 0,
+            manipulated_at: None,
         }
     }
 
@@ -215,6 +224,7 @@ impl<P: Planner> Controller<P> {
     /// One control period.
     pub fn step(&mut self, input: &ControlInput) -> Decision {
         self.opt_ms = None;
+        self.steps += 1;
         if self.at_goal(input.object_pose) {
             // Done once let go; until then the mode it arrived in, holding still.
             let gripper = self.release(input);
@@ -308,6 +318,14 @@ impl<P: Planner> Controller<P> {
                 self.blocked_steps = 0;
             }
             self.mode = Mode::Manipulation;
+            // After a pause the last plan predicts a pose from before it; as
+            // a warm start and a disturbance measurement it is wrong by all
+            // the object moved meanwhile (the blue chair turned 0.29 rad in
+            // 8 s of StayPut, and the first command after it lost the grasp).
+            if self.manipulated_at != Some(self.steps - 1) {
+                self.planner.interrupted();
+            }
+            self.manipulated_at = Some(self.steps);
             let Some(plan) = self.planner.manipulate(input, self.goal, &choice) else {
                 self.mode = Mode::StayPut;
                 return self.decision(STOP, GripperCommand::Close, costs, replanned);

@@ -81,6 +81,11 @@ impl<M: Dynamics<6, NP>, const NP: usize> Planner for MpcControl<M, NP> {
         self.planner.scene.clearance(point)
     }
 
+    fn interrupted(&mut self) {
+        self.previous = None;
+        self.disturbance = SVector::zeros();
+    }
+
     fn manipulate(&mut self, input: &ControlInput, goal: [f64; 3], choice: &Choice) -> Option<Plan> {
         let x = state(input);
         // Offset-free MPC: the pose the last plan predicted for now against

@@ -75,6 +75,8 @@ struct Scripted {
     other: Option<usize>,
     /// Every `exclude` Algorithm 1 was given.
     excludes: Vec<Option<usize>>,
+    /// How often the machine said a manipulation step follows a pause.
+    interruptions: usize,
 }
 
 impl Planner for Scripted {
@@ -112,6 +114,9 @@ impl Planner for Scripted {
     fn motion(&mut self, _input: &ControlInput, _target: [f64; 3]) -> Twist {
         Twist { v: 0.3, omega: 0.0 }
     }
+    fn interrupted(&mut self) {
+        self.interruptions += 1;
+    }
     fn can_stand(&self, _pose: [f64; 3]) -> bool {
         true
     }
@@ -128,6 +133,7 @@ fn controller(leg: Option<usize>) -> Controller<Scripted> {
             wall: f64::INFINITY,
             other: None,
             excludes: Vec::new(),
+            interruptions: 0,
         },
         // Repositioning is off by default; these tests drive every mode.
         ControllerConfig {
@@ -300,4 +306,29 @@ fn stuck_against_the_room_it_chooses_again_without_the_held_leg() {
             }
         }
     }
+}
+
+/// Manipulation resumed after a pause (here a StayPut while holding the leg)
+/// tells the planner its last plan and disturbance estimate are stale;
+/// consecutive manipulation steps do not.
+#[test]
+fn manipulation_after_a_pause_tells_the_planner_its_last_plan_is_stale() {
+    let mut c = controller(Some(2));
+    let object = [0.0, 0.0, 0.0];
+    let on_leg = chair().grasp_pose(object, 2, chair().approach(2), &robot(), 0.0);
+    for _ in 0..3 {
+        assert_eq!(c.step(&input(object, on_leg, Some(2))).mode, Mode::Manipulation);
+    }
+    assert_eq!(c.planner.interruptions, 1, "only the first step after the grasp");
+    // No plan for a while: the robot holds still with the leg.
+    c.planner.leg = None;
+    let moved = [0.5, 0.0, 0.0];
+    let d = c.step(&input(moved, on_leg, Some(2)));
+    assert_eq!(d.mode, Mode::StayPut);
+    c.step(&input(moved, on_leg, Some(2)));
+    c.planner.leg = Some(2);
+    assert_eq!(c.step(&input(moved, on_leg, Some(2))).mode, Mode::Manipulation);
+    assert_eq!(c.planner.interruptions, 2);
+    assert_eq!(c.step(&input(moved, on_leg, Some(2))).mode, Mode::Manipulation);
+    assert_eq!(c.planner.interruptions, 2);
 }
