@@ -95,9 +95,10 @@ pub struct ControllerConfig {
     /// otherwise leaves near the goal.
     pub disturbance_gain: f64,
     /// Whether the manipulation force box takes the robot's measured heading
-    /// relative to the object (true, the default since the seventh pass) or
-    /// the relative heading of the grasp Algorithm 1 chose (false);
-    /// docs/controller.md has both measured.
+    /// relative to the object (true) or the relative heading of the grasp
+    /// Algorithm 1 chose (false, the default); docs/controller.md has both
+    /// measured: the measured frame is better for the chairs and the rack
+    /// and worse for the walker.
     pub measured_force_frame: bool,
     /// The fraction in (0, 1] of the gripper's axial and lateral force
     /// limits the manipulation plans may use. The grasp slips at the
@@ -151,7 +152,7 @@ impl Default for ControllerConfig {
             reposition_time: 20.0,
             stand_margin: 0.05,
             disturbance_gain: 0.3,
-            measured_force_frame: true,
+            measured_force_frame: false,
             force_fraction: 0.6,
             clearance_penalty: 1000.0,
             clearance_slack: 0.05,
