@@ -100,3 +100,24 @@ fn sampling_through_the_pair_transform_recovers_truncated_normal_priors() {
         assert!((sd - s).abs() < 0.06 * s, "parameter {k}: sd {sd} vs {s}");
     }
 }
+
+/// `ParamTransform::new` drops a pair that is out of range or reuses an
+/// index; every pair a model declares must survive that, or its sampler
+/// would silently walk the ridge again.
+#[test]
+fn every_models_declared_pairs_are_used() {
+    use caster_model::{Dynamics, FrictionOnly, PointMassWheel, TwoWheel};
+    fn kept<M: Dynamics<NX, NP>, const NX: usize, const NP: usize>() -> bool {
+        let priors = [Prior {
+            mean: 1.0,
+            sd: 1.0,
+            lower: 0.0,
+            upper: 2.0,
+        }; NP];
+        ParamTransform::new(&priors, M::SUMMED_PAIRS).pairs() == M::SUMMED_PAIRS
+    }
+    assert!(kept::<PointMassWheel, 6, 7>());
+    assert!(kept::<TwoWheel, 6, 11>());
+    assert!(kept::<FrictionOnly, 3, 6>());
+    assert_eq!(<TwoWheel as Dynamics<6, 11>>::SUMMED_PAIRS.len(), 1);
+}
