@@ -1,7 +1,7 @@
 //! Recovery: NUTS on data made by the simulator's `model` plant from known Φ1 finds them again.
 
 use caster_learner::{
-    DEFAULT_SUBSTEPS, LearnError, SamplerConfig, Smoother, Summary, Trajectory, force_error_posterior,
+    DEFAULT_SUBSTEPS, LearnError, LogDensity, SamplerConfig, Smoother, Summary, Trajectory, force_error_posterior,
     parse_trajectory, posterior, sample, summarize,
 };
 use caster_model::{ModelKind, ObjectSpec, ParamSet, PointMassWheelParams};
@@ -88,46 +88,56 @@ fn recovery_data(spec: &ObjectSpec, truth: PointMassWheelParams, trials: usize) 
         .collect()
 }
 
-/// Samples the recovery posterior once for both tests: 2 chains of 300
-/// warm-up and 200 draws with the learner's defaults (200 warm-up left one
-/// divergence once the recordings stopped at body contact).
+/// The seven Φ1 summaries of `density` sampled by 2 chains of 300 warm-up
+/// and `draws` draws, seed 11, the learner's defaults otherwise, with no
+/// divergence (200 warm-up left one once the recordings stopped at body
+/// contact).
+fn summaries(density: &dyn LogDensity, draws: usize) -> Result<Vec<Summary>, LearnError> {
+    let cfg = SamplerConfig {
+        chains: 2,
+        tune: 300,
+        draws,
+        seed: 11,
+        ..SamplerConfig::default()
+    };
+    let samples = sample(density, &cfg)?;
+    assert_eq!(samples.divergences(), 0);
+    (0..7).map(|j| summarize(&samples.column(j))).collect()
+}
+
+/// The true values outside their 94% HDI, described.
+fn outside_hdi(s: &[Summary], truth: [f64; 7]) -> Vec<String> {
+    s.iter()
+        .zip(truth)
+        .zip(NAMES)
+        .filter(|((s, t), _)| !(s.hdi_3 <= *t && *t <= s.hdi_97))
+        .map(|((s, t), n)| format!("{n}: {t} outside [{:.4}, {:.4}]", s.hdi_3, s.hdi_97))
+        .collect()
+}
+
+/// Samples the walker's recovery posterior once for both tests, 200 draws per chain.
 fn recovered() -> &'static Result<Vec<Summary>, LearnError> {
     static SUMMARIES: OnceLock<Result<Vec<Summary>, LearnError>> = OnceLock::new();
     SUMMARIES.get_or_init(|| {
         let spec = caster_scenario::parse_object(WALKER, "walker.toml").expect("walker file");
         let data = recovery_data(&spec, TRUTH, 50);
-        let density = posterior(ModelKind::PointMassWheel, &spec, &data, DEFAULT_SUBSTEPS)?;
-        let cfg = SamplerConfig {
-            chains: 2,
-            tune: 300,
-            draws: 200,
-            seed: 11,
-            ..SamplerConfig::default()
-        };
-        let samples = sample(density.as_ref(), &cfg)?;
-        assert_eq!(samples.divergences(), 0);
-        (0..7).map(|j| summarize(&samples.column(j))).collect()
+        summaries(
+            posterior(ModelKind::PointMassWheel, &spec, &data, DEFAULT_SUBSTEPS)?.as_ref(),
+            200,
+        )
     })
 }
 
-/// The same data under the force-error likelihood (the learner's default):
-/// 2 chains of 300 warm-up and 300 draws.
+/// The same data under the force-error likelihood (the learner's default), 300 draws per chain.
 fn recovered_force_error() -> &'static Result<Vec<Summary>, LearnError> {
     static SUMMARIES: OnceLock<Result<Vec<Summary>, LearnError>> = OnceLock::new();
     SUMMARIES.get_or_init(|| {
         let spec = caster_scenario::parse_object(WALKER, "walker.toml").expect("walker file");
         let data = recovery_data(&spec, TRUTH, 50);
-        let density = force_error_posterior(ModelKind::PointMassWheel, &spec, &data, Smoother::DEFAULT)?;
-        let cfg = SamplerConfig {
-            chains: 2,
-            tune: 300,
-            draws: 300,
-            seed: 11,
-            ..SamplerConfig::default()
-        };
-        let samples = sample(density.as_ref(), &cfg)?;
-        assert_eq!(samples.divergences(), 0);
-        (0..7).map(|j| summarize(&samples.column(j))).collect()
+        summaries(
+            force_error_posterior(ModelKind::PointMassWheel, &spec, &data, Smoother::DEFAULT)?.as_ref(),
+            300,
+        )
     })
 }
 
@@ -184,13 +194,7 @@ fn point_mass_means_are_recovered_within_ten_percent() {
 #[test]
 fn point_mass_hdi_covers_six_of_seven_true_values() {
     let s = recovered().as_ref().expect("the recovery posterior samples");
-    let outside: Vec<String> = s
-        .iter()
-        .zip(TRUE_VALUES)
-        .zip(NAMES)
-        .filter(|((s, t), _)| !(s.hdi_3 <= *t && *t <= s.hdi_97))
-        .map(|((s, t), n)| format!("{n}: {t} outside [{}, {}]", s.hdi_3, s.hdi_97))
-        .collect();
+    let outside = outside_hdi(s, TRUE_VALUES);
     assert!(
         outside.len() <= 1,
         "the 94% HDI misses {} of 7 true values: {outside:?}",
@@ -215,35 +219,14 @@ fn point_mass_hdi_covers_six_of_seven_true_values_on_every_object() {
         let spec = caster_scenario::parse_object(toml, &format!("{name}.toml")).expect("object file");
         let data = recovery_data(&spec, PointMassWheelParams::from_array(truth), 50);
         let density = posterior(ModelKind::PointMassWheel, &spec, &data, DEFAULT_SUBSTEPS).expect("posterior");
-        let cfg = SamplerConfig {
-            chains: 2,
-            tune: 300,
-            draws: 200,
-            seed: 11,
-            ..SamplerConfig::default()
-        };
-        let samples = sample(density.as_ref(), &cfg).expect("samples");
-        let s: Vec<Summary> = (0..7)
-            .map(|j| summarize(&samples.column(j)))
-            .collect::<Result<_, _>>()
-            .expect("summaries");
-        let outside: Vec<String> = s
-            .iter()
-            .zip(truth)
-            .zip(NAMES)
-            .filter(|((s, t), _)| !(s.hdi_3 <= *t && *t <= s.hdi_97))
-            .map(|((s, t), n)| format!("{n}: {t} outside [{:.4}, {:.4}]", s.hdi_3, s.hdi_97))
-            .collect();
+        let s = summaries(density.as_ref(), 200).expect("the recovery posterior samples");
+        let outside = outside_hdi(&s, truth);
         let far: Vec<String> = [0, 1, 4, 5]
             .into_iter()
             .filter(|&j| (s[j].mean - truth[j]).abs() >= 0.10 * truth[j])
             .map(|j| format!("{}: mean {:.4} against {}", NAMES[j], s[j].mean, truth[j]))
             .collect();
-        eprintln!(
-            "{name}: means {:?}, {} divergences",
-            s.iter().map(|x| x.mean).collect::<Vec<_>>(),
-            samples.divergences()
-        );
+        eprintln!("{name}: means {:?}", s.iter().map(|x| x.mean).collect::<Vec<_>>());
         if outside.len() > 1 || !far.is_empty() {
             misses.push(format!("{name}: {outside:?} {far:?}"));
         }
