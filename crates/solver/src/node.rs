@@ -46,7 +46,8 @@ pub trait NodeSolver {
 /// no warm start).
 #[derive(Clone, Debug, Default)]
 pub struct ClarabelNode {
-    /// Clarabel's settings; `verbose` is forced off.
+    /// Clarabel's settings (`None`: [`ClarabelNode::default_settings`]);
+    /// `verbose` is forced off.
     pub settings: Option<DefaultSettings<f64>>,
 }
 
@@ -88,6 +89,19 @@ impl NodeSolver for ClarabelNode {
 }
 
 impl ClarabelNode {
+    /// Clarabel's defaults without iterative refinement of the KKT solves.
+    /// On the MPC relaxations refinement chased 1e-13 residuals it did not
+    /// need: off, a relaxation took about 30 % less time in the same number
+    /// of interior-point iterations (docs/PERFORMANCE.md). Termination is
+    /// judged on residuals Clarabel computes from the iterate itself, so the
+    /// statuses, and the bounds the search prunes with, mean what they did.
+    pub fn default_settings() -> DefaultSettings<f64> {
+        DefaultSettings {
+            iterative_refinement_enable: false,
+            ..DefaultSettings::default()
+        }
+    }
+
     /// One Clarabel solve; lazy bounds become rows only if `all_bounds`.
     fn solve_rows(&self, problem: &Miqp, lb: &[f64], ub: &[f64], all_bounds: bool) -> NodeSolution {
         let n_all = problem.n_vars();
@@ -181,7 +195,7 @@ impl ClarabelNode {
         let a = csc(m, n, triplets);
         let p = csc(n, n, p_free);
         let cones = [ZeroConeT(eq.len()), NonnegativeConeT(le.len())];
-        let mut settings = self.settings.clone().unwrap_or_default();
+        let mut settings = self.settings.clone().unwrap_or_else(Self::default_settings);
         settings.verbose = false;
         let failed = |why: String| NodeSolution {
             status: NodeStatus::Failed(why),
