@@ -9,6 +9,22 @@ use caster_model::{Dynamics, LinearStep, Twist, Vec2, linearize};
 use caster_solver::{Plan, Presolve, Stats, Status};
 use nalgebra::{SVector, Vector2};
 
+/// Reference steps (5 s at the default period) over which the open-loop
+/// optimizer must have stayed put for [`settled`].
+const SETTLE_STEPS: usize = 50;
+
+/// Whether the last `window` states all lie within 2 mm and 5 mrad of the
+/// newest one, at speeds below 1 mm/s and 5 mrad/s: the object is at rest.
+fn settled(states: &[SVector<f64, 6>], window: usize) -> bool {
+    let Some(last) = states.last() else { return false };
+    states.len() > window
+        && last[3].hypot(last[4]) < 1e-3
+        && last[5].abs() < 5e-3
+        && states[states.len() - 1 - window..].iter().all(|s| {
+            (s[0] - last[0]).hypot(s[1] - last[1]) < 2e-3 && caster_model::wrap_angle(s[2] - last[2]).abs() < 5e-3
+        })
+}
+
 /// LQR tracking of an initial optimal plan.
 pub struct LqrControl<M: Dynamics<6, NP>, const NP: usize> {
     /// The MPC layer, used once for the plan and for robot motion.
@@ -47,7 +63,7 @@ impl<M: Dynamics<6, NP>, const NP: usize> LqrControl<M, NP> {
         );
         let cfg = caster_model::StepConfig::new(dt, 10).ok()?;
         let mut x = x0;
-        let (mut states, mut inputs) = (vec![x], Vec::new());
+        let (mut states, mut inputs) = (vec![x], Vec::<Vector2<f64>>::new());
         for _ in 0..self.max_steps {
             if (x[0] - goal[0]).hypot(x[1] - goal[1]) < tol[0]
                 && caster_model::wrap_angle(x[2] - goal[2]).abs() < tol[1]
@@ -60,8 +76,17 @@ impl<M: Dynamics<6, NP>, const NP: usize> LqrControl<M, NP> {
                 robot_pose: [0.0; 3],
                 grasped: Some(choice.leg),
             };
-            let plan = self.mpc.manipulate(&input, goal, choice)?;
-            let u = Vec2::new(plan.inputs[0][0], plan.inputs[0][1]);
+            // Once the optimizer has come to rest short of the goal, each
+            // further solve starts where the last did and repeats its input,
+            // so the rest of the reference is that input held, not hundreds
+            // more solves (they were a fifth of the reproduction's time).
+            let u = match inputs.last() {
+                Some(&u) if settled(&states, SETTLE_STEPS) => Vec2::new(u[0], u[1]),
+                _ => {
+                    let plan = self.mpc.manipulate(&input, goal, choice)?;
+                    Vec2::new(plan.inputs[0][0], plan.inputs[0][1])
+                }
+            };
             x = M::step(&x, &u, &leg, &params, &cfg);
             states.push(x);
             inputs.push(Vector2::new(u.x, u.y));
@@ -145,5 +170,34 @@ impl<M: Dynamics<6, NP>, const NP: usize> Planner for LqrControl<M, NP> {
 
     fn room_clearance(&self, point: [f64; 2]) -> f64 {
         self.mpc.room_clearance(point)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn at(x: f64, theta: f64, v: f64) -> SVector<f64, 6> {
+        SVector::<f64, 6>::new(x, 1.0, theta, v, 0.0, 0.0)
+    }
+
+    #[test]
+    fn settled_needs_a_full_window_at_rest() {
+        let rest: Vec<_> = (0..=SETTLE_STEPS).map(|_| at(2.0, 0.3, 0.0)).collect();
+        assert!(settled(&rest, SETTLE_STEPS));
+        assert!(!settled(&rest[1..], SETTLE_STEPS), "one state short of the window");
+        // Creeping at 0.5 mm/s moves 2.5 mm over the 5 s window: not at rest.
+        let creep: Vec<_> = (0..=SETTLE_STEPS)
+            .map(|k| at(2.0 + 5e-5 * k as f64, 0.3, 5e-4))
+            .collect();
+        assert!(!settled(&creep, SETTLE_STEPS));
+        // Turning by 10 mrad within the window: not at rest.
+        let mut turned = rest.clone();
+        turned[0] = at(2.0, 0.31, 0.0);
+        assert!(!settled(&turned, SETTLE_STEPS));
+        // Still, but moving now.
+        let mut moving = rest;
+        *moving.last_mut().unwrap() = at(2.0, 0.3, 0.01);
+        assert!(!settled(&moving, SETTLE_STEPS));
     }
 }
