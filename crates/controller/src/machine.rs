@@ -103,6 +103,12 @@ pub trait Planner {
 
 const STOP: Twist = Twist { v: 0.0, omega: 0.0 };
 
+/// Whether two poses are within 1 cm and 0.02 rad: the same for deciding
+/// whether to rerun Algorithm 1 after it found no leg.
+fn near(a: [f64; 3], b: [f64; 3]) -> bool {
+    (a[0] - b[0]).hypot(a[1] - b[1]) < 0.01 && wrap_angle(a[2] - b[2]).abs() < 0.02
+}
+
 /// The grasp primitive closes the gripper within this distance of the leg's
 /// centre [m]. The grasp pins the leg to the gripper point with 2000 N/m, so
 /// closing at 2 cm (the first choice) snapped the leg in with 40 N and, on a
@@ -141,6 +147,8 @@ pub struct Controller<P: Planner> {
     /// Control periods so far, and the last one that ran `manipulate`.
     steps: u64,
     manipulated_at: Option<u64>,
+    /// The object's and robot's poses when Algorithm 1 last found no leg.
+    no_plan_at: Option<([f64; 3], [f64; 3])>,
 }
 
 impl<P: Planner> Controller<P> {
@@ -165,6 +173,7 @@ impl<P: Planner> Controller<P> {
             opt_ms: None,
             steps: 0,
             manipulated_at: None,
+            no_plan_at: None,
         }
     }
 
@@ -239,7 +248,16 @@ impl<P: Planner> Controller<P> {
             (p - Vec2::new(input.object_pose[0], input.object_pose[1])).norm() > self.config.replan_tube
         });
         let busy = matches!(self.mode, Mode::Grasping | Mode::Repositioning);
-        let change = self.choice.is_none() || off_tube || self.steps_since_opt >= self.config.replan_every;
+        // With no plan, Algorithm 1 reruns at once when anything moved, and
+        // otherwise every `replan_every` periods: from the same poses it gives
+        // the same answer, and rerunning it every period was a large part of
+        // a failed trial's time (the blue chair: 10 ms a period for 130 s).
+        let waiting = self.choice.is_none()
+            && self
+                .no_plan_at
+                .is_some_and(|(object, robot)| near(object, input.object_pose) && near(robot, input.robot_pose));
+        let change =
+            (self.choice.is_none() && !waiting) || off_tube || self.steps_since_opt >= self.config.replan_every;
         let mut costs = Vec::new();
         let mut replanned = false;
         if change && !busy {
@@ -251,6 +269,10 @@ impl<P: Planner> Controller<P> {
                 self.choice = self.planner.opt(input, self.goal, input.grasped, None);
             }
             self.opt_ms = Some(t.elapsed().as_secs_f64() * 1e3);
+            self.no_plan_at = match self.choice {
+                None => Some((input.object_pose, input.robot_pose)),
+                Some(_) => None,
+            };
             self.steps_since_opt = 0;
             self.predicted = None;
             replanned = true;

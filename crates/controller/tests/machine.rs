@@ -215,6 +215,26 @@ fn no_plan_means_stay_put_and_the_goal_means_done() {
     assert_eq!((d.mode, d.gripper), (Mode::Done, GripperCommand::Open));
 }
 
+/// With no leg to take, Algorithm 1 reruns every `replan_every` periods
+/// while nothing moves, and at once when the object or the robot has moved.
+#[test]
+fn without_a_plan_algorithm_1_reruns_when_something_moved_or_every_replan_period() {
+    let mut c = controller(None);
+    let every = ControllerConfig::default().replan_every;
+    let still = input([1.0, 0.0, 0.0], [-2.0, -2.0, 0.0], None);
+    let runs: Vec<bool> = (0..2 * every + 1).map(|_| c.step(&still).replanned).collect();
+    let expected: Vec<bool> = (0..2 * every + 1).map(|k| k % every == 0).collect();
+    assert_eq!(runs, expected);
+    assert_eq!(c.planner.opt_calls, 3);
+    // Sensor noise of a few millimetres is not a change; 2 cm is.
+    assert!(!c.step(&input([1.004, 0.003, 0.01], [-2.0, -2.0, 0.0], None)).replanned);
+    assert!(c.step(&input([1.02, 0.0, 0.0], [-2.0, -2.0, 0.0], None)).replanned);
+    // The robot turning by 0.1 rad is one too.
+    assert!(c.step(&input([1.02, 0.0, 0.0], [-2.0, -2.0, 0.1], None)).replanned);
+    assert!(!c.step(&input([1.02, 0.0, 0.0], [-2.0, -2.0, 0.1], None)).replanned);
+    assert_eq!(c.mode(), Mode::StayPut);
+}
+
 #[test]
 fn holding_the_wrong_leg_releases_it_and_replanning_waits_for_a_change() {
     let mut c = controller(Some(1));
@@ -326,7 +346,9 @@ fn manipulation_after_a_pause_tells_the_planner_its_last_plan_is_stale() {
     let d = c.step(&input(moved, on_leg, Some(2)));
     assert_eq!(d.mode, Mode::StayPut);
     c.step(&input(moved, on_leg, Some(2)));
+    // A leg again once the object has moved on (Algorithm 1 reruns on a move).
     c.planner.leg = Some(2);
+    let moved = [0.52, 0.0, 0.0];
     assert_eq!(c.step(&input(moved, on_leg, Some(2))).mode, Mode::Manipulation);
     assert_eq!(c.planner.interruptions, 2);
     assert_eq!(c.step(&input(moved, on_leg, Some(2))).mode, Mode::Manipulation);
