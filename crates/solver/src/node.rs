@@ -91,7 +91,7 @@ impl NodeSolver for ClarabelNode {
 impl ClarabelNode {
     /// Clarabel's defaults without iterative refinement of the KKT solves.
     /// On the MPC relaxations refinement chased 1e-13 residuals it did not
-    /// need: off, a relaxation took about 30 % less time in the same number
+    /// need: off, a relaxation took about a third less time in the same number
     /// of interior-point iterations (docs/PERFORMANCE.md). Termination is
     /// judged on residuals Clarabel computes from the iterate itself, so the
     /// statuses, and the bounds the search prunes with, mean what they did.
