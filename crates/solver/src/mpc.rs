@@ -70,6 +70,16 @@ impl Scene {
             .map(|o| o.separation(p))
             .fold(self.walls.inner_distance(p), f64::min)
     }
+
+    /// The Euclidean distance from `p` to the nearest wall or obstacle
+    /// (negative inside one): at least [`Scene::clearance`], more near an
+    /// obstacle's corner.
+    pub fn distance(&self, p: [f64; 2]) -> f64 {
+        self.obstacles
+            .iter()
+            .map(|o| o.distance(p))
+            .fold(self.walls.inner_distance(p), f64::min)
+    }
 }
 
 /// Clearance kept softly: at every step h ≥ 1 a slack s_h ∈ [0, `max_slack`]

@@ -39,6 +39,25 @@ impl Obstacle {
             .map(|(n, q)| n.x * (p[0] - q.x) + n.y * (p[1] - q.y))
             .fold(f64::NEG_INFINITY, f64::max)
     }
+
+    /// The Euclidean distance from `p` to the polygon, negative inside (then
+    /// the [`separation`](Self::separation), which inside is the distance to
+    /// the nearest side's line, the nearest boundary point).
+    pub fn distance(&self, p: [f64; 2]) -> f64 {
+        let inside = self.separation(p);
+        if inside <= 0.0 {
+            return inside;
+        }
+        let pts = self.shape.points();
+        (0..pts.len())
+            .map(|i| {
+                let (a, b) = (pts[i], pts[(i + 1) % pts.len()]);
+                let (ex, ey) = (b.x - a.x, b.y - a.y);
+                let t = (((p[0] - a.x) * ex + (p[1] - a.y) * ey) / (ex * ex + ey * ey)).clamp(0.0, 1.0);
+                (p[0] - a.x - t * ex).hypot(p[1] - a.y - t * ey)
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
 }
 
 /// The inside of an inflated obstacle: n_i · p ≤ b_i for every side i.

@@ -432,6 +432,38 @@ fn scene_clearance_is_the_largest_inflation_a_point_stays_outside() {
     assert!(s.clearance([1.5, 1.2]) < 0.0);
 }
 
+/// `Obstacle::distance` is parry's point-to-polygon distance outside, and
+/// the (negative) separation inside; `Scene::distance` is the least of it
+/// and the walls'.
+#[test]
+fn obstacle_distance_is_the_euclidean_distance_parry_computes() {
+    let pentagon = Obstacle::from_points(
+        "pentagon",
+        &[[1.0, 1.0], [2.0, 0.8], [2.6, 1.6], [1.9, 2.4], [1.1, 2.0]],
+    )
+    .expect("convex");
+    let s = scene(vec![pentagon.clone()]);
+    let mut outside = 0;
+    for i in 0..40 {
+        for j in 0..32 {
+            let p = [0.05 + 0.09 * f64::from(i), 0.05 + 0.09 * f64::from(j)];
+            let d = pentagon.distance(p);
+            if pentagon.separation(p) > 0.0 {
+                outside += 1;
+                assert!((d - distance_to(&pentagon, p)).abs() < 1e-9, "{p:?}: {d}");
+                assert!(d >= pentagon.separation(p) - 1e-12);
+            } else {
+                assert_eq!(d, pentagon.separation(p));
+            }
+            let walls = p[0].min(5.0 - p[0]).min(p[1]).min(4.0 - p[1]);
+            assert_eq!(s.distance(p), d.min(walls));
+        }
+    }
+    assert!(outside > 1000, "most of the grid is outside: {outside}");
+    // Off a corner the distance exceeds the separation: (2.6, 1.6) + (0.3, 0).
+    assert!(pentagon.distance([2.9, 1.6]) > pentagon.separation([2.9, 1.6]) + 0.01);
+}
+
 /// The manipulation horizon of the per-step tests: 15 steps of 0.1 s.
 fn fifteen_steps() -> Horizon {
     Horizon {
