@@ -171,6 +171,10 @@ impl<M: Dynamics<6, NP>, const NP: usize> Planner for LqrControl<M, NP> {
     fn room_clearance(&self, point: [f64; 2]) -> f64 {
         self.mpc.room_clearance(point)
     }
+
+    fn room_distance(&self, point: [f64; 2]) -> f64 {
+        self.mpc.room_distance(point)
+    }
 }
 
 #[cfg(test)]

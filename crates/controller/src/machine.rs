@@ -89,6 +89,12 @@ pub trait Planner {
     fn room_clearance(&self, _point: [f64; 2]) -> f64 {
         f64::INFINITY
     }
+    /// The Euclidean distance from `point` to the room (walls and
+    /// obstacles); by default the planner's [`Planner::room_clearance`],
+    /// which is never more.
+    fn room_distance(&self, point: [f64; 2]) -> f64 {
+        self.room_clearance(point)
+    }
     /// The manipulation plan for the held leg from the current state.
     fn manipulate(&mut self, input: &ControlInput, goal: [f64; 3], choice: &Choice) -> Option<Plan>;
     /// The last period was not a manipulation step (the robot stayed put,
@@ -119,6 +125,12 @@ const GRASP_GAP: f64 = 0.005;
 /// come (`Controller::guard`).
 const BODY_MARGIN: f64 = 0.02;
 
+/// The guard's margin for the robot's own motion [m]: only contact within
+/// the next two periods is stopped, since the path planner already keeps
+/// 4 cm and the approach into a corner needs the room it leaves (2 cm
+/// stopped the gray chair's robot short of its grasp in task 3).
+const MOTION_MARGIN: f64 = 0.005;
+
 /// Manipulation periods in a row the guard may stop before Algorithm 1
 /// chooses again without the held leg.
 const BLOCKED_STEPS: usize = 10;
@@ -142,6 +154,8 @@ pub struct Controller<P: Planner> {
     opt_ms: Option<f64>,
     /// Consecutive manipulation periods the guard stopped.
     blocked_steps: usize,
+    /// Consecutive robot-motion periods the guard stopped.
+    motion_blocked: usize,
     /// The leg the next Algorithm 1 run leaves out: the robot was stuck on it.
     exclude: Option<usize>,
     /// Control periods so far, and the last one that ran `manipulate`.
@@ -169,6 +183,7 @@ impl<P: Planner> Controller<P> {
             settle_steps: 0,
             reposition_steps: 0,
             blocked_steps: 0,
+            motion_blocked: 0,
             exclude: None,
             opt_ms: None,
             steps: 0,
@@ -311,7 +326,7 @@ impl<P: Planner> Controller<P> {
                 self.mode = Mode::Grasping;
                 self.grasp_steps = 0;
             } else {
-                let twist = self.planner.motion(input, target);
+                let twist = self.guarded_motion(input, target, choice.leg);
                 return self.decision(twist, GripperCommand::Open, costs, replanned);
             }
         }
@@ -391,8 +406,30 @@ impl<P: Planner> Controller<P> {
             return self.grasp_primitive(input, &choice, costs, replanned);
         }
         self.mode = Mode::RobotMotion;
-        let twist = self.planner.motion(input, pre);
+        let twist = self.guarded_motion(input, pre, choice.leg);
         self.decision(twist, GripperCommand::Open, costs, replanned)
+    }
+
+    /// The robot's path command, through the same guard as manipulation:
+    /// after a lost grasp beside furniture the robot starts inside the
+    /// margin its path planner keeps, and pure pursuit from there drove the
+    /// blue chair's robot into the bed in 20 of 50 trials of task 1. Stopped
+    /// by the guard for a second, it asks Algorithm 1 for another leg.
+    fn guarded_motion(&mut self, input: &ControlInput, target: [f64; 3], leg: usize) -> Twist {
+        let wanted = self.planner.motion(input, target);
+        let twist = self.motion_guard(input.robot_pose, wanted);
+        let moving = wanted.v.abs() > 1e-6 || wanted.omega.abs() > 1e-6;
+        self.motion_blocked = if twist == STOP && moving {
+            self.motion_blocked + 1
+        } else {
+            0
+        };
+        if self.motion_blocked >= BLOCKED_STEPS {
+            self.motion_blocked = 0;
+            self.exclude = Some(leg);
+            self.steps_since_opt = self.config.replan_every;
+        }
+        twist
     }
 
     /// The manipulation problem plans the object alone, so its plan may
@@ -401,10 +438,25 @@ impl<P: Planner> Controller<P> {
     /// body, within `BODY_MARGIN` of the room over the next two periods,
     /// closer to it than it is.
     fn guard(&self, pose: [f64; 3], twist: Twist) -> Twist {
-        let ahead = self.robot.step(pose, twist.v, twist.omega, 2.0 * self.config.dt);
         let room = |p: [f64; 3]| self.planner.room_clearance([p[0], p[1]]);
+        self.stop_if_nearing(pose, twist, BODY_MARGIN, room)
+    }
+
+    /// The robot's own motion is guarded by the true distance to the room:
+    /// the planner's clearance is smaller near an obstacle's corner, and
+    /// with it the guard stopped the gray chair's robot on its way into the
+    /// corner of task 3 in 5 of 5 trials.
+    fn motion_guard(&self, pose: [f64; 3], twist: Twist) -> Twist {
+        let room = |p: [f64; 3]| self.planner.room_distance([p[0], p[1]]);
+        self.stop_if_nearing(pose, twist, MOTION_MARGIN, room)
+    }
+
+    /// STOP if `twist` held for two periods ends within `margin` of the room
+    /// and nearer it than now; else `twist`.
+    fn stop_if_nearing(&self, pose: [f64; 3], twist: Twist, margin: f64, room: impl Fn([f64; 3]) -> f64) -> Twist {
+        let ahead = self.robot.step(pose, twist.v, twist.omega, 2.0 * self.config.dt);
         let (now, then) = (room(pose), room(ahead));
-        if then < self.robot.body_radius + BODY_MARGIN && then < now {
+        if then < self.robot.body_radius + margin && then < now {
             STOP
         } else {
             twist

@@ -81,6 +81,10 @@ impl<M: Dynamics<6, NP>, const NP: usize> Planner for MpcControl<M, NP> {
         self.planner.scene.clearance(point)
     }
 
+    fn room_distance(&self, point: [f64; 2]) -> f64 {
+        self.planner.scene.distance(point)
+    }
+
     fn interrupted(&mut self) {
         self.previous = None;
         self.disturbance = SVector::zeros();

@@ -289,6 +289,31 @@ fn manipulation_stops_rather_than_drive_the_body_into_the_room() {
 /// Held still by the guard for a second (the robot against the room), the
 /// controller runs Algorithm 1 again without the held leg and turns to the
 /// leg it gives; when no other leg will do, it keeps the one it holds.
+/// Driving to a grasp, the robot stops rather than touch the room, and
+/// stopped for ten periods it lets Algorithm 1 choose without that leg.
+#[test]
+fn robot_motion_stops_short_of_the_room_and_then_chooses_another_leg() {
+    let mut c = controller(Some(1));
+    c.planner.other = Some(2);
+    // The scripted motion drives at 0.3 m/s along +x: 6 cm in the guard's
+    // two periods, towards a wall 4 cm beyond the body.
+    let robot_pose = [-2.0, -2.0, 0.0];
+    c.planner.wall = robot_pose[0] + robot().body_radius + 0.04;
+    let object = [0.0, 0.0, 0.0];
+    let decisions: Vec<_> = (0..12).map(|_| c.step(&input(object, robot_pose, None))).collect();
+    assert!(
+        decisions[..10]
+            .iter()
+            .all(|d| d.mode == Mode::RobotMotion && d.twist == Twist { v: 0.0, omega: 0.0 })
+    );
+    assert_eq!(c.planner.excludes.iter().filter(|e| **e == Some(1)).count(), 1);
+    assert_eq!(decisions.last().expect("decisions").leg, Some(2));
+    // With the wall 10 cm beyond the body it drives.
+    let mut c = controller(Some(1));
+    c.planner.wall = robot_pose[0] + robot().body_radius + 0.10;
+    assert_eq!(c.step(&input(object, robot_pose, None)).twist.v, 0.3);
+}
+
 #[test]
 fn stuck_against_the_room_it_chooses_again_without_the_held_leg() {
     let object = [0.0, 0.0, 0.0];
