@@ -131,9 +131,21 @@ const BODY_MARGIN: f64 = 0.02;
 /// stopped the gray chair's robot short of its grasp in task 3).
 const MOTION_MARGIN: f64 = 0.005;
 
-/// Manipulation periods in a row the guard may stop before Algorithm 1
-/// chooses again without the held leg.
+/// Periods in a row the guard may stop the robot before Algorithm 1
+/// chooses again without the leg it holds or drives to.
 const BLOCKED_STEPS: usize = 10;
+
+/// Counts in `count` the periods in a row the guard turned a wanted move
+/// into STOP; true, and the count restarted, once there are `BLOCKED_STEPS`.
+fn held_back(count: &mut usize, wanted: Twist, twist: Twist) -> bool {
+    let moving = wanted.v.abs() > 1e-6 || wanted.omega.abs() > 1e-6;
+    *count = if twist == STOP && moving { *count + 1 } else { 0 };
+    let stuck = *count >= BLOCKED_STEPS;
+    if stuck {
+        *count = 0;
+    }
+    stuck
+}
 
 /// The high-level controller.
 pub struct Controller<P: Planner> {
@@ -382,16 +394,8 @@ impl<P: Planner> Controller<P> {
             // leg against the room (the walker parked at the right wall in
             // task 4, turned 0.2–0.7 rad from its goal heading, held at the
             // leg nearest the wall): choose afresh without it.
-            let moving = wanted.v.abs() > 1e-6 || wanted.omega.abs() > 1e-6;
-            self.blocked_steps = if twist == STOP && moving {
-                self.blocked_steps + 1
-            } else {
-                0
-            };
-            if self.blocked_steps >= BLOCKED_STEPS {
-                self.blocked_steps = 0;
-                self.exclude = Some(choice.leg);
-                self.steps_since_opt = self.config.replan_every;
+            if held_back(&mut self.blocked_steps, wanted, twist) {
+                self.choose_without(choice.leg);
             }
             return self.decision(twist, GripperCommand::Close, costs, replanned);
         }
@@ -418,18 +422,16 @@ impl<P: Planner> Controller<P> {
     fn guarded_motion(&mut self, input: &ControlInput, target: [f64; 3], leg: usize) -> Twist {
         let wanted = self.planner.motion(input, target);
         let twist = self.motion_guard(input.robot_pose, wanted);
-        let moving = wanted.v.abs() > 1e-6 || wanted.omega.abs() > 1e-6;
-        self.motion_blocked = if twist == STOP && moving {
-            self.motion_blocked + 1
-        } else {
-            0
-        };
-        if self.motion_blocked >= BLOCKED_STEPS {
-            self.motion_blocked = 0;
-            self.exclude = Some(leg);
-            self.steps_since_opt = self.config.replan_every;
+        if held_back(&mut self.motion_blocked, wanted, twist) {
+            self.choose_without(leg);
         }
         twist
+    }
+
+    /// The next period reruns Algorithm 1, leaving `leg` out.
+    fn choose_without(&mut self, leg: usize) {
+        self.exclude = Some(leg);
+        self.steps_since_opt = self.config.replan_every;
     }
 
     /// The manipulation problem plans the object alone, so its plan may

@@ -286,9 +286,6 @@ fn manipulation_stops_rather_than_drive_the_body_into_the_room() {
     assert!(behind.twist.v.abs() > 0.01, "{:?}", behind.twist);
 }
 
-/// Held still by the guard for a second (the robot against the room), the
-/// controller runs Algorithm 1 again without the held leg and turns to the
-/// leg it gives; when no other leg will do, it keeps the one it holds.
 /// Driving to a grasp, the robot stops rather than touch the room, and
 /// stopped for ten periods it lets Algorithm 1 choose without that leg.
 #[test]
@@ -314,6 +311,9 @@ fn robot_motion_stops_short_of_the_room_and_then_chooses_another_leg() {
     assert_eq!(c.step(&input(object, robot_pose, None)).twist.v, 0.3);
 }
 
+/// Held still by the guard for a second (the robot against the room), the
+/// controller runs Algorithm 1 again without the held leg and turns to the
+/// leg it gives; when no other leg will do, it keeps the one it holds.
 #[test]
 fn stuck_against_the_room_it_chooses_again_without_the_held_leg() {
     let object = [0.0, 0.0, 0.0];
