@@ -4,6 +4,7 @@
 use crate::error::SolverError;
 use crate::miqp::{Miqp, Sense};
 use parry2d_f64::math::Vector;
+use parry2d_f64::query::PointQuery;
 use parry2d_f64::shape::ConvexPolygon;
 
 /// A convex obstacle in the world frame.
@@ -48,15 +49,7 @@ impl Obstacle {
         if inside <= 0.0 {
             return inside;
         }
-        let pts = self.shape.points();
-        (0..pts.len())
-            .map(|i| {
-                let (a, b) = (pts[i], pts[(i + 1) % pts.len()]);
-                let (ex, ey) = (b.x - a.x, b.y - a.y);
-                let t = (((p[0] - a.x) * ex + (p[1] - a.y) * ey) / (ex * ex + ey * ey)).clamp(0.0, 1.0);
-                (p[0] - a.x - t * ex).hypot(p[1] - a.y - t * ey)
-            })
-            .fold(f64::INFINITY, f64::min)
+        self.shape.distance_to_local_point(Vector::new(p[0], p[1]), true)
     }
 }
 

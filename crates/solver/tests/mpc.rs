@@ -432,16 +432,28 @@ fn scene_clearance_is_the_largest_inflation_a_point_stays_outside() {
     assert!(s.clearance([1.5, 1.2]) < 0.0);
 }
 
-/// `Obstacle::distance` is parry's point-to-polygon distance outside, and
-/// the (negative) separation inside; `Scene::distance` is the least of it
-/// and the walls'.
+/// `Obstacle::distance` is the distance to the nearest of 1000 points along
+/// each side outside, and the (negative) separation inside;
+/// `Scene::distance` is the least of it and the walls'.
 #[test]
-fn obstacle_distance_is_the_euclidean_distance_parry_computes() {
-    let pentagon = Obstacle::from_points(
-        "pentagon",
-        &[[1.0, 1.0], [2.0, 0.8], [2.6, 1.6], [1.9, 2.4], [1.1, 2.0]],
-    )
-    .expect("convex");
+fn obstacle_distance_is_the_euclidean_distance_to_the_boundary() {
+    let corners = [[1.0, 1.0], [2.0, 0.8], [2.6, 1.6], [1.9, 2.4], [1.1, 2.0]];
+    let pentagon = Obstacle::from_points("pentagon", &corners).expect("convex");
+    let boundary: Vec<[f64; 2]> = (0..corners.len())
+        .flat_map(|i| {
+            let (a, b) = (corners[i], corners[(i + 1) % corners.len()]);
+            (0..=1000).map(move |k| {
+                let t = f64::from(k) / 1000.0;
+                [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]
+            })
+        })
+        .collect();
+    let brute = |p: [f64; 2]| {
+        boundary
+            .iter()
+            .map(|q| (p[0] - q[0]).hypot(p[1] - q[1]))
+            .fold(f64::INFINITY, f64::min)
+    };
     let s = scene(vec![pentagon.clone()]);
     let mut outside = 0;
     for i in 0..40 {
@@ -450,7 +462,8 @@ fn obstacle_distance_is_the_euclidean_distance_parry_computes() {
             let d = pentagon.distance(p);
             if pentagon.separation(p) > 0.0 {
                 outside += 1;
-                assert!((d - distance_to(&pentagon, p)).abs() < 1e-9, "{p:?}: {d}");
+                // The sampled boundary is within half a sample spacing (0.6 mm).
+                assert!(d <= brute(p) + 1e-12 && brute(p) - d < 6e-4, "{p:?}: {d}");
                 assert!(d >= pentagon.separation(p) - 1e-12);
             } else {
                 assert_eq!(d, pentagon.separation(p));
