@@ -203,6 +203,7 @@ fn nominal_problem(
         lateral: spec.lateral_force_max.unwrap_or(loaded.robot.lateral_force_max),
     };
     Ok(opt_manipulate(&ManipulationProblem {
+        footprint: None,
         start,
         goal: poses.object_goal,
         linear: &linear,

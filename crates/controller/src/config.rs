@@ -118,6 +118,17 @@ pub struct ControllerConfig {
     /// walker step near the bed took the whole node limit (300 nodes,
     /// 0.5 s) to close gaps of 1–8 % (docs/controller.md, sixth pass).
     pub mip_gap: f64,
+    /// Keep the manipulation plans' clearances face by face between the
+    /// footprint, turned to each step's nominal heading, and the room
+    /// (`solver::Footprint`), instead of as one disk about the origin whose
+    /// radius is the worst face's reach. The disk asks a long object for
+    /// its reach across the room's other faces too, so beside furniture it
+    /// is clamped down to what the start has and keeps no margin at all.
+    pub footprint_clearance: bool,
+    /// With `footprint_clearance`, each step keeps its margin for every
+    /// heading within this of its nominal one [rad]: room for the plan to
+    /// turn off the nominal headings, and the object off the plan.
+    pub heading_band: f64,
     /// The most branch-and-bound nodes a solve may take. A node limit, not a
     /// time limit, so that the same seed gives the same run on any machine.
     pub node_limit: usize,
@@ -158,6 +169,8 @@ impl Default for ControllerConfig {
             clearance_slack: 0.05,
             mip_gap: 0.02,
             node_limit: 300,
+            footprint_clearance: true,
+            heading_band: 0.1,
         }
     }
 }
@@ -186,6 +199,7 @@ impl ControllerConfig {
             ("force_rate", self.force_rate),
             ("clearance_penalty", self.clearance_penalty),
             ("clearance_slack", self.clearance_slack),
+            ("heading_band", self.heading_band),
             ("motion_cost_per_metre", self.motion_cost_per_metre),
             ("reposition_cost", self.reposition_cost),
             ("stuck_margin", self.stuck_margin),

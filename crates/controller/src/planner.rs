@@ -5,8 +5,8 @@ use crate::config::ControllerConfig;
 use crate::geometry::{ObjectGeometry, steer_gripper, to_world};
 use caster_model::{Create2, Dynamics, LinearStep, StepConfig, Vec2, linearize};
 use caster_solver::{
-    BnbSettings, ClarabelNode, ForceLimits, Horizon, ManipulationProblem, Plan, Scene, SoftClearance, Status,
-    WarmStart, Weights, inflate, nominal_states, nominal_traj, opt_manipulate,
+    BnbSettings, ClarabelNode, Footprint, ForceLimits, Horizon, ManipulationProblem, Plan, Scene, SoftClearance,
+    Status, WarmStart, Weights, inflate, nominal_states, nominal_traj, opt_manipulate,
 };
 use nalgebra::SVector;
 use std::time::{Duration, Instant};
@@ -238,6 +238,28 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
             .collect()
     }
 
+    /// The footprint's vertices, as the solver takes them.
+    fn footprint(&self) -> Vec<[f64; 2]> {
+        self.object.footprint.iter().map(|v| [v.x, v.y]).collect()
+    }
+
+    /// The margin each planned step h = 1 … H keeps between the footprint
+    /// and every face ([`caster_solver::Footprint`]) over the heading band:
+    /// [`REACH_MARGIN`], or, when the start keeps less, what it keeps less
+    /// 1 cm, rising by [`CLEARANCE_RISE`] a step back to it (the same
+    /// ratchet as [`Self::step_clearances`], for the same reasons). Negative
+    /// when the start's band reaches over a face: the band is a margin, not
+    /// a contact, and the plan has to turn or back out of it.
+    pub fn footprint_margins(&self, start: [f64; 3]) -> Vec<f64> {
+        let has = self
+            .scene
+            .footprint_clearance(start, &self.footprint(), self.config.heading_band);
+        let base = (has - 0.01).min(REACH_MARGIN);
+        (1..=self.config.horizon)
+            .map(|k| (base + CLEARANCE_RISE * k as f64).min(REACH_MARGIN))
+            .collect()
+    }
+
     /// The walls' and the obstacles' face normals, once per plan.
     fn face_normals(&self) -> Vec<[f64; 2]> {
         let walls = [[1.0, 0.0], [0.0, 1.0]];
@@ -317,8 +339,18 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
             });
             let attempts = [(&nominal_headings, None), (&held, None), (&nominal_headings, soft)];
             let mut p = None;
+            let vertices = self.footprint();
             for (headings, soft_clearance) in attempts.into_iter().take(if soft.is_some() { 3 } else { 2 }) {
-                let step_clearance = self.step_clearances([x[0], x[1], x[2]], headings);
+                let (step_clearance, footprint) = if self.config.footprint_clearance {
+                    let footprint = Footprint {
+                        vertices: &vertices,
+                        headings,
+                        band: self.config.heading_band,
+                    };
+                    (self.footprint_margins([x[0], x[1], x[2]]), Some(footprint))
+                } else {
+                    (self.step_clearances([x[0], x[1], x[2]], headings), None)
+                };
                 let built = opt_manipulate(&ManipulationProblem {
                     start: *x,
                     goal,
@@ -332,6 +364,7 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
                     force_rate: self.config.force_rate,
                     previous_force,
                     soft_clearance,
+                    footprint,
                 })
                 .ok()?;
                 let t = Instant::now();

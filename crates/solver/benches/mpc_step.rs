@@ -77,6 +77,7 @@ fn build(
         lateral: 10.0,
     };
     opt_manipulate(&ManipulationProblem {
+        footprint: None,
         start,
         goal,
         linear,

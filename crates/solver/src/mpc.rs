@@ -71,6 +71,35 @@ impl Scene {
             .fold(self.walls.inner_distance(p), f64::min)
     }
 
+    /// The largest margin a footprint (`vertices` in the body frame) at
+    /// `pose` keeps in the sense of [`Footprint`]: the least over the walls
+    /// of the nearest vertex's distance inside, and over the obstacles of
+    /// the best face's margin (max over faces of n·p − b − extent). Positive
+    /// means no vertex is inside the walls' complement and no obstacle face
+    /// has the footprint on its inner side; a separating line exists. At
+    /// most the polygons' true distance. With `band` > 0, the least of it
+    /// over headings within `band` of `pose`'s (at most; the extents are
+    /// maximised face by face).
+    pub fn footprint_clearance(&self, pose: [f64; 3], vertices: &[[f64; 2]], band: f64) -> f64 {
+        let p = [pose[0], pose[1]];
+        let w = &self.walls;
+        let walls = [
+            (p[0] - w.x_lo) - extent(vertices, pose[2], band, [1.0, 0.0]),
+            (w.x_hi - p[0]) - extent(vertices, pose[2], band, [-1.0, 0.0]),
+            (p[1] - w.y_lo) - extent(vertices, pose[2], band, [0.0, 1.0]),
+            (w.y_hi - p[1]) - extent(vertices, pose[2], band, [0.0, -1.0]),
+        ];
+        let obstacles = self.obstacles.iter().map(|o| {
+            o.shape
+                .normals()
+                .iter()
+                .zip(o.shape.points())
+                .map(|(n, q)| n.x * (p[0] - q.x) + n.y * (p[1] - q.y) - extent(vertices, pose[2], band, [n.x, n.y]))
+                .fold(f64::NEG_INFINITY, f64::max)
+        });
+        walls.into_iter().chain(obstacles).fold(f64::INFINITY, f64::min)
+    }
+
     /// The Euclidean distance from `p` to the nearest wall or obstacle
     /// (negative inside one): at least [`Scene::clearance`], more near an
     /// obstacle's corner.
@@ -113,6 +142,86 @@ impl SoftClearance {
         }
         Ok(())
     }
+}
+
+/// The planned body's footprint, for clearances kept face by face: a
+/// step's clearance is then the margin between each wall or obstacle face
+/// and the footprint turned to that step's heading, not a disk about the
+/// origin. The footprint reaches max over vertices c of −n·R(θ)c towards a
+/// face with outward normal n, so keeping the origin that much (plus the
+/// margin) outside the face's line keeps every vertex outside it. A long
+/// object beside a wall then needs only its half-width, not its
+/// circumradius.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Footprint<'a> {
+    /// Vertices in the body frame [m].
+    pub vertices: &'a [[f64; 2]],
+    /// The heading each step h = 1 … H is taken at (one value: every step)
+    /// [rad]; the nominal trajectory's, which the plan follows closely.
+    pub headings: &'a [f64],
+    /// Each step's extent is the most over headings within this of its
+    /// heading [rad, ≥ 0]: a margin for the plan turning off the nominal
+    /// headings, and the true object off the plan.
+    pub band: f64,
+}
+
+impl Footprint<'_> {
+    fn check(&self, steps: usize) -> Result<(), SolverError> {
+        if !(self.band.is_finite() && self.band >= 0.0) {
+            return Err(SolverError::Mpc {
+                field: "footprint.band",
+                reason: format!("{} must be finite and ≥ 0", self.band),
+            });
+        }
+        if self.vertices.is_empty() || !self.vertices.iter().flatten().all(|v| v.is_finite()) {
+            return Err(SolverError::Mpc {
+                field: "footprint.vertices",
+                reason: "need at least one vertex, all finite".into(),
+            });
+        }
+        if !(self.headings.len() == 1 || self.headings.len() == steps) || !self.headings.iter().all(|h| h.is_finite()) {
+            return Err(SolverError::Mpc {
+                field: "footprint.headings",
+                reason: format!(
+                    "{} values: give one finite heading, or one per step ({steps})",
+                    self.headings.len()
+                ),
+            });
+        }
+        Ok(())
+    }
+
+    /// How far the footprint at step `h` ≥ 1 reaches towards a face with
+    /// outward unit normal `n`: max over vertices c and headings θ within
+    /// the band of θ_h of −n·R(θ)c.
+    pub fn extent(&self, h: usize, n: [f64; 2]) -> f64 {
+        let theta = self.headings[(h.max(1) - 1).min(self.headings.len() - 1)];
+        extent(self.vertices, theta, self.band, n)
+    }
+}
+
+/// max over `vertices` c and θ ∈ [theta − band, theta + band] of −n·R(θ)c.
+/// Each vertex's term is A cos θ + B sin θ = r cos(θ − φ): its most is r if
+/// φ lies in the band, else at an end of it.
+pub(crate) fn extent(vertices: &[[f64; 2]], theta: f64, band: f64, n: [f64; 2]) -> f64 {
+    let at = |t: f64, v: &[f64; 2]| {
+        let (s, c) = t.sin_cos();
+        -(n[0] * (c * v[0] - s * v[1]) + n[1] * (s * v[0] + c * v[1]))
+    };
+    vertices
+        .iter()
+        .map(|v| {
+            if band == 0.0 {
+                return at(theta, v);
+            }
+            let (a, b) = (-(n[0] * v[0] + n[1] * v[1]), n[0] * v[1] - n[1] * v[0]);
+            if wrap_angle(b.atan2(a) - theta).abs() <= band {
+                a.hypot(b)
+            } else {
+                at(theta - band, v).max(at(theta + band, v))
+            }
+        })
+        .fold(f64::NEG_INFINITY, f64::max)
 }
 
 /// Horizon, step and the pose-rate limits ξ̇_max = (ẋ, ẏ, θ̇) of the planned body.
@@ -283,9 +392,13 @@ fn pose_trajectory(
     weights: &Weights,
     scene: &Scene,
     clearance: &[f64],
+    footprint: Option<&Footprint>,
     soft: Option<SoftClearance>,
 ) -> Result<Built, SolverError> {
     horizon.check()?;
+    if let Some(f) = footprint {
+        f.check(horizon.steps)?;
+    }
     weights.check()?;
     if let Some(soft) = &soft {
         soft.check()?;
@@ -301,10 +414,15 @@ fn pose_trajectory(
             ),
         });
     }
-    if let Some(c) = clearance.iter().find(|c| !(c.is_finite() && **c >= 0.0)) {
+    // A footprint's margin may be negative: a start already nearer than
+    // the margin may be planned out of it gradually.
+    if let Some(c) = clearance
+        .iter()
+        .find(|c| !(c.is_finite() && (**c >= 0.0 || footprint.is_some())))
+    {
         return Err(SolverError::Mpc {
             field: "clearance",
-            reason: format!("{c} must be finite and ≥ 0"),
+            reason: format!("{c} must be finite and ≥ 0 (any finite value with a footprint)"),
         });
     }
     // Step h ≥ 1 keeps clearance[h − 1] (or the one value).
@@ -322,17 +440,42 @@ fn pose_trajectory(
         });
     }
     let w = &scene.walls;
-    let widest = clearance.iter().copied().fold(0.0, f64::max);
-    if !(w.x_lo + 2.0 * widest < w.x_hi && w.y_lo + 2.0 * widest < w.y_hi) {
-        return Err(SolverError::Mpc {
-            field: "scene.walls",
-            reason: format!("{w:?} leave no room for clearance {widest}"),
-        });
+    // Each step's clearance from the walls at x_lo, x_hi, y_lo and y_hi:
+    // the margin, plus the footprint's extent towards each.
+    let wall_clearance = |h: usize| {
+        let ext = |n: [f64; 2]| footprint.map_or(0.0, |f| f.extent(h, n));
+        let c = at(h);
+        [
+            c + ext([1.0, 0.0]),
+            c + ext([-1.0, 0.0]),
+            c + ext([0.0, 1.0]),
+            c + ext([0.0, -1.0]),
+        ]
+    };
+    for h in 1..=horizon.steps {
+        let c = wall_clearance(h);
+        if !(w.x_lo + c[0] < w.x_hi - c[1] && w.y_lo + c[2] < w.y_hi - c[3]) {
+            return Err(SolverError::Mpc {
+                field: "scene.walls",
+                reason: format!("{w:?} leave no room for step {h}'s clearances {c:?}"),
+            });
+        }
     }
+    // With a footprint, every step's obstacle rows are the bare faces moved
+    // out by the margin and the footprint's extent at that step's heading.
+    let bare: Vec<HalfSpaces> = if footprint.is_some() {
+        scene
+            .obstacles
+            .iter()
+            .map(|o| inflate(o, 0.0))
+            .collect::<Result<_, _>>()?
+    } else {
+        Vec::new()
+    };
     // One inflation per distinct clearance, shared by the steps that keep it.
     let mut inflated: Vec<(f64, Vec<HalfSpaces>)> = Vec::new();
     for &c in clearance {
-        if !inflated.iter().any(|(v, _)| *v == c) {
+        if footprint.is_none() && !inflated.iter().any(|(v, _)| *v == c) {
             let halves = scene
                 .obstacles
                 .iter()
@@ -351,14 +494,15 @@ fn pose_trajectory(
     let mut x: Vec<Vec<usize>> = Vec::with_capacity(steps + 1);
     for h in 0..=steps {
         let clearance = at(h);
+        let wc = wall_clearance(h);
         let reach = |k: usize| horizon.rate[k] * dt * h as f64;
         // Inside the walls shrunk by the clearance (less any slack), but
         // never excluding the start (a start a little too close to a wall
         // may still move away).
-        let x_lo = (x0[0] - reach(0)).max((w.x_lo + clearance - give).min(x0[0]));
-        let x_hi = (x0[0] + reach(0)).min((w.x_hi - clearance + give).max(x0[0]));
-        let y_lo = (x0[1] - reach(1)).max((w.y_lo + clearance - give).min(x0[1]));
-        let y_hi = (x0[1] + reach(1)).min((w.y_hi - clearance + give).max(x0[1]));
+        let x_lo = (x0[0] - reach(0)).max((w.x_lo + wc[0] - give).min(x0[0]));
+        let x_hi = (x0[0] + reach(0)).min((w.x_hi - wc[1] + give).max(x0[0]));
+        let y_lo = (x0[1] - reach(1)).max((w.y_lo + wc[2] - give).min(x0[1]));
+        let y_hi = (x0[1] + reach(1)).min((w.y_hi - wc[3] + give).max(x0[1]));
         let mut row = Vec::with_capacity(x0.len());
         if h == 0 {
             for (k, v) in x0.iter().enumerate() {
@@ -405,10 +549,10 @@ fn pose_trajectory(
                 // does not already keep it; each never excludes the start
                 // with the whole slack taken.
                 let walls = [
-                    (row[0], 1.0, (w.x_lo + clearance).min(x0[0] + give), x_lo),
-                    (row[0], -1.0, (-(w.x_hi - clearance)).min(-x0[0] + give), -x_hi),
-                    (row[1], 1.0, (w.y_lo + clearance).min(x0[1] + give), y_lo),
-                    (row[1], -1.0, (-(w.y_hi - clearance)).min(-x0[1] + give), -y_hi),
+                    (row[0], 1.0, (w.x_lo + wc[0]).min(x0[0] + give), x_lo),
+                    (row[0], -1.0, (-(w.x_hi - wc[1])).min(-x0[0] + give), -x_hi),
+                    (row[1], 1.0, (w.y_lo + wc[2]).min(x0[1] + give), y_lo),
+                    (row[1], -1.0, (-(w.y_hi - wc[3])).min(-x0[1] + give), -y_hi),
                 ];
                 for (k, (j, sign, rhs, boxed)) in walls.into_iter().enumerate() {
                     if boxed < rhs {
@@ -418,11 +562,30 @@ fn pose_trajectory(
                 (s, soft.max_slack)
             });
             let bounds = Bounds { x_lo, x_hi, y_lo, y_hi };
-            let halves = inflated
-                .iter()
-                .find(|(v, _)| *v == clearance)
-                .map(|(_, h)| h.as_slice())
-                .unwrap_or_default();
+            let moved: Vec<HalfSpaces>;
+            let halves = match footprint {
+                Some(f) => {
+                    moved = bare
+                        .iter()
+                        .map(|half| HalfSpaces {
+                            name: half.name.clone(),
+                            normals: half.normals.clone(),
+                            offsets: half
+                                .normals
+                                .iter()
+                                .zip(&half.offsets)
+                                .map(|(n, b)| b + clearance + f.extent(h, *n))
+                                .collect(),
+                        })
+                        .collect();
+                    moved.as_slice()
+                }
+                None => inflated
+                    .iter()
+                    .find(|(v, _)| *v == clearance)
+                    .map(|(_, h)| h.as_slice())
+                    .unwrap_or_default(),
+            };
             for (o, half) in halves.iter().enumerate() {
                 keys.extend(add_outside(
                     &mut m,
@@ -487,6 +650,9 @@ pub struct ManipulationProblem<'a, const NX: usize> {
     pub previous_force: Option<[f64; 2]>,
     /// Keep the clearances softly (`None`: hard, the paper's).
     pub soft_clearance: Option<SoftClearance>,
+    /// The object's footprint: when given, the clearances are margins kept
+    /// face by face between it and the room (`None`: about the origin).
+    pub footprint: Option<Footprint<'a>>,
 }
 
 /// Builds `opt_manipulate`.
@@ -540,6 +706,7 @@ pub fn opt_manipulate<const NX: usize>(p: &ManipulationProblem<'_, NX>) -> Resul
         &p.weights,
         p.scene,
         p.step_clearance.unwrap_or(std::slice::from_ref(&p.clearance)),
+        p.footprint.as_ref(),
         p.soft_clearance,
     )?;
     let m = &mut b.miqp;
@@ -598,7 +765,18 @@ pub fn nominal_traj(
     scene: &Scene,
     clearance: f64,
 ) -> Result<Built, SolverError> {
-    pose_trajectory("n", &start, &[], goal, horizon, weights, scene, &[clearance], None)
+    pose_trajectory(
+        "n",
+        &start,
+        &[],
+        goal,
+        horizon,
+        weights,
+        scene,
+        &[clearance],
+        None,
+        None,
+    )
 }
 
 /// Model states along planned poses: the poses, and for the inertial models
@@ -663,6 +841,7 @@ pub fn opt_motion(p: &MotionProblem<'_>) -> Result<Built, SolverError> {
         &p.weights,
         p.scene,
         &[p.robot.body_radius],
+        None,
         None,
     )?;
     let (vmax, wmax, rmax) = (p.robot.max_speed, p.robot.max_omega(), p.robot.max_radius);

@@ -4,8 +4,8 @@
 use caster_model::{Create2, Dynamics, PointMassWheel, PointMassWheelParams, StepConfig, Vec2, linearize};
 use caster_solver::mps;
 use caster_solver::{
-    BnbSettings, Bounds, ClarabelNode, ForceLimits, Horizon, ManipulationProblem, MotionProblem, Obstacle, Scene,
-    SoftClearance, Status, Weights, inflate, nominal_states, nominal_traj, opt_manipulate, opt_motion,
+    BnbSettings, Bounds, ClarabelNode, Footprint, ForceLimits, Horizon, ManipulationProblem, MotionProblem, Obstacle,
+    Scene, SoftClearance, Status, Weights, inflate, nominal_states, nominal_traj, opt_manipulate, opt_motion,
 };
 use nalgebra::SVector;
 use parry2d_f64::math::{Pose, Vector};
@@ -180,6 +180,7 @@ fn manipulation_plan(
     };
     let solve = |linear: &[caster_model::LinearStep<6>]| {
         let p = ManipulationProblem {
+            footprint: None,
             start,
             goal,
             linear,
@@ -268,6 +269,7 @@ fn mps_round_trips_exactly() {
         terminal: None,
     };
     let built = opt_manipulate(&ManipulationProblem {
+        footprint: None,
         start,
         goal: [1.2, 1.1, 1.57],
         linear: &linear,
@@ -379,6 +381,7 @@ fn bad_problems_are_errors_not_panics() {
     assert!(Obstacle::from_points("line", &[[0.0, 0.0], [1.0, 0.0]]).is_err());
     let start = SVector::<f64, 6>::zeros();
     let err = opt_manipulate(&ManipulationProblem {
+        footprint: None,
         start,
         goal: [1.0, 1.0, 0.0],
         linear: &[],
@@ -504,6 +507,7 @@ fn step_clearances_are_kept_step_by_step() {
     };
     let clearances: Vec<f64> = (1..=15).map(|k| 0.3 + 0.01 * k as f64).collect();
     let mut problem = ManipulationProblem {
+        footprint: None,
         start,
         goal,
         linear: &linear,
@@ -554,6 +558,7 @@ fn the_force_rate_term_smooths_the_plan_towards_the_last_force() {
     };
     let previous = [-1.0, 0.5];
     let problem = |w: f64, prev: [f64; 2]| ManipulationProblem {
+        footprint: None,
         start,
         goal,
         linear: &linear,
@@ -628,6 +633,7 @@ fn soft_clearances_plan_where_hard_ones_are_infeasible_and_change_nothing_elsewh
     };
     let solve = |clearances: &[f64], soft_clearance: Option<SoftClearance>| {
         opt_manipulate(&ManipulationProblem {
+            footprint: None,
             start,
             goal,
             linear: &linear,
@@ -686,6 +692,7 @@ fn soft_clearances_plan_where_hard_ones_are_infeasible_and_change_nothing_elsewh
         },
     ] {
         let Err(err) = opt_manipulate(&ManipulationProblem {
+            footprint: None,
             start,
             goal,
             linear: &linear,
@@ -702,5 +709,176 @@ fn soft_clearances_plan_where_hard_ones_are_infeasible_and_change_nothing_elsewh
             panic!("{bad:?} must be an error");
         };
         assert!(err.to_string().contains("soft_clearance"), "{err}");
+    }
+}
+
+/// A 0.9 × 0.5 m footprint about its centre, like the rack's.
+const RACK: [[f64; 2]; 4] = [[-0.45, -0.25], [0.45, -0.25], [0.45, 0.25], [-0.45, 0.25]];
+
+fn placed(pose: [f64; 3], vertices: &[[f64; 2]]) -> Vec<[f64; 2]> {
+    let (s, c) = pose[2].sin_cos();
+    vertices
+        .iter()
+        .map(|v| [pose[0] + c * v[0] - s * v[1], pose[1] + s * v[0] + c * v[1]])
+        .collect()
+}
+
+/// The exact distance from the footprint at `pose` to the room: the nearest
+/// vertex to a wall, and parry's polygon-to-polygon distance to each obstacle
+/// (0 when they overlap).
+fn footprint_distance(s: &Scene, pose: [f64; 3], vertices: &[[f64; 2]]) -> f64 {
+    let world = placed(pose, vertices);
+    let walls = world
+        .iter()
+        .map(|p| {
+            (p[0] - s.walls.x_lo)
+                .min(s.walls.x_hi - p[0])
+                .min(p[1] - s.walls.y_lo)
+                .min(s.walls.y_hi - p[1])
+        })
+        .fold(f64::INFINITY, f64::min);
+    let polygon = Obstacle::from_points("footprint", &world).expect("convex");
+    s.obstacles
+        .iter()
+        .map(|o| {
+            query::distance(&Pose::IDENTITY, &polygon.shape, &Pose::IDENTITY, &o.shape)
+                .expect("supported")
+                .distance
+        })
+        .fold(walls, f64::min)
+}
+
+#[test]
+fn footprint_clearance_never_exceeds_the_exact_distance_and_is_exact_beside_a_face() {
+    let s = scene(vec![
+        rect("bed", 1.0, 4.0, 0.8, 2.6),
+        Obstacle::from_points("table", &[[0.6, 3.0], [1.4, 2.9], [1.2, 3.6]]).expect("convex"),
+    ]);
+    let mut separated = 0;
+    for i in 0..25 {
+        for j in 0..20 {
+            for k in 0..8 {
+                let pose = [0.1 + 0.2 * f64::from(i), 0.1 + 0.2 * f64::from(j), 0.4 * f64::from(k)];
+                let c = s.footprint_clearance(pose, &RACK, 0.0);
+                let exact = footprint_distance(&s, pose, &RACK);
+                assert!(c <= exact + 1e-9, "{pose:?}: {c} > exact {exact}");
+                if c > 0.0 {
+                    separated += 1;
+                    assert!(exact > 0.0, "{pose:?}: positive clearance {c} but touching");
+                }
+            }
+        }
+    }
+    assert!(separated > 300, "{separated} separated poses");
+    // Squarely below the bed's face and clear of the walls' corners, the
+    // clearance is the gap: 0.8 − (0.5 + 0.25).
+    let c = s.footprint_clearance([2.0, 0.5, 0.0], &RACK, 0.0);
+    assert!((c - 0.05).abs() < 1e-12, "{c}");
+    assert!((footprint_distance(&s, [2.0, 0.5, 0.0], &RACK) - 0.05).abs() < 1e-12);
+}
+
+/// The 0.8 m corridor between the bed and the wall fits the rack lengthwise
+/// (0.5 m wide) but not its 1.03 m circumscribed disk: with its footprint
+/// the plan drives down the corridor keeping the margin at every vertex;
+/// with the disk there is no plan.
+#[test]
+fn a_footprint_plan_keeps_every_vertex_clear_where_the_circumscribed_disk_does_not_fit() {
+    let s = scene(vec![rect("bed", 1.0, 5.0, 0.8, 4.0)]);
+    let start = SVector::<f64, 6>::new(1.6, 0.4, 0.0, 0.0, 0.0, 0.0);
+    let goal = [4.0, 0.4, 0.0];
+    let dt = 0.1;
+    let horizon = Horizon {
+        steps: 15,
+        dt,
+        rate: [0.3, 0.3, 1e-4],
+        terminal: None,
+    };
+    let states = vec![start; 16];
+    let inputs = vec![Vec2::zeros(); horizon.steps];
+    let leg = Vec2::new(0.45, 0.25);
+    let linear =
+        linearize::<PointMassWheel, 6, 7>(&states, &inputs, &leg, &walker(), &StepConfig::PAPER).expect("lengths");
+    let margin = 0.03;
+    let margins = vec![margin; horizon.steps];
+    let plan = |footprint: Option<Footprint>, clearance: f64| {
+        opt_manipulate(&ManipulationProblem {
+            start,
+            goal,
+            linear: &linear,
+            horizon,
+            weights: WEIGHTS,
+            force: ForceLimits {
+                headings: vec![0.0],
+                axial: 20.0,
+                lateral: 10.0,
+            },
+            scene: &s,
+            clearance,
+            step_clearance: footprint.is_some().then_some(margins.as_slice()),
+            force_rate: 0.0,
+            previous_force: None,
+            soft_clearance: None,
+            footprint,
+        })
+        .expect("valid")
+        .solve(&mut ClarabelNode::default(), &settings(), None)
+        .expect("solves")
+    };
+    let radius = 0.45f64.hypot(0.25);
+    assert_eq!(plan(None, radius).status, Status::Infeasible);
+    let with = plan(
+        Some(Footprint {
+            vertices: &RACK,
+            headings: &[0.0],
+            band: 0.0,
+        }),
+        0.0,
+    );
+    assert_eq!(with.status, Status::Optimal);
+    assert!(
+        with.states[15][0] - start[0] > 0.03,
+        "it moves down the corridor: {:?}",
+        with.states[15]
+    );
+    for x in &with.states[1..] {
+        let d = footprint_distance(&s, [x[0], x[1], x[2]], &RACK);
+        // The heading moves at most 1.5e-4 rad, 0.08 mm at the vertices.
+        assert!(d >= margin - 1e-4, "{x:?}: {d}");
+    }
+}
+
+/// The heading band's extents are the most over the band, computed in
+/// closed form: against 401 sampled headings. By the walls alone the band's
+/// clearance is the least over the band; by an obstacle it may be less
+/// (each face takes its own worst heading).
+#[test]
+fn a_heading_band_takes_the_worst_heading_in_it() {
+    let walls = scene(Vec::new());
+    let room = scene(vec![rect("bed", 1.0, 4.0, 0.8, 2.6)]);
+    for (i, pose) in [[0.6, 0.5, 0.3], [2.5, 3.4, -2.0], [4.4, 0.55, 1.4], [2.2, 0.4, 0.05]]
+        .into_iter()
+        .enumerate()
+    {
+        for band in [0.05, 0.2, 0.8] {
+            let sampled = |s: &Scene| {
+                (0..=400)
+                    .map(|k| {
+                        let t = pose[2] - band + 2.0 * band * f64::from(k) / 400.0;
+                        s.footprint_clearance([pose[0], pose[1], t], &RACK, 0.0)
+                    })
+                    .fold(f64::INFINITY, f64::min)
+            };
+            let by_walls = walls.footprint_clearance(pose, &RACK, band);
+            // 401 samples over at most 1.6 rad miss a vertex's peak by
+            // under 0.52 m × (0.002 rad)² / 2.
+            assert!(
+                (by_walls - sampled(&walls)).abs() < 1e-5,
+                "{i} {band}: {by_walls} vs {}",
+                sampled(&walls)
+            );
+            let by_room = room.footprint_clearance(pose, &RACK, band);
+            assert!(by_room <= sampled(&room) + 1e-12, "{i} {band}");
+            assert!(by_room <= room.footprint_clearance(pose, &RACK, 0.0));
+        }
     }
 }
