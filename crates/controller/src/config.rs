@@ -146,7 +146,7 @@ impl Default for ControllerConfig {
             terminal_position: 10.0,
             terminal_heading_ratio: Schedule { near: 1.0, far: 0.05 },
             effort: 1e-4,
-            force_rate: 0.0,
+            force_rate: 0.01,
             regrasp_cost: Schedule { near: 2.0, far: 50.0 },
             motion_cost_per_metre: 1.0,
             reposition_cost: 5.0,
