@@ -340,16 +340,23 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
             let attempts = [(&nominal_headings, None), (&held, None), (&nominal_headings, soft)];
             let mut p = None;
             let vertices = self.footprint();
+            // The footprint's margins depend on the start alone, not on the attempt's headings.
+            let margins = self
+                .config
+                .footprint_clearance
+                .then(|| self.footprint_margins([x[0], x[1], x[2]]));
             for (headings, soft_clearance) in attempts.into_iter().take(if soft.is_some() { 3 } else { 2 }) {
-                let (step_clearance, footprint) = if self.config.footprint_clearance {
+                let disk;
+                let (step_clearance, footprint): (&[f64], _) = if let Some(margins) = &margins {
                     let footprint = Footprint {
                         vertices: &vertices,
                         headings,
                         band: self.config.heading_band,
                     };
-                    (self.footprint_margins([x[0], x[1], x[2]]), Some(footprint))
+                    (margins, Some(footprint))
                 } else {
-                    (self.step_clearances([x[0], x[1], x[2]], headings), None)
+                    disk = self.step_clearances([x[0], x[1], x[2]], headings);
+                    (&disk, None)
                 };
                 let built = opt_manipulate(&ManipulationProblem {
                     start: *x,
@@ -360,7 +367,7 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
                     force: force.clone(),
                     scene: &self.scene,
                     clearance: self.clearance_at([x[0], x[1], x[2]]),
-                    step_clearance: Some(&step_clearance),
+                    step_clearance: Some(step_clearance),
                     force_rate: self.config.force_rate,
                     previous_force,
                     soft_clearance,

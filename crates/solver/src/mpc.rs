@@ -6,7 +6,7 @@ use crate::bnb::{self, BnbSettings, Stats, Status};
 use crate::error::SolverError;
 use crate::miqp::{Miqp, Sense};
 use crate::node::NodeSolver;
-use crate::obstacles::{Bounds, HalfSpaces, Obstacle, Presolve, SideKey, add_outside, inflate};
+use crate::obstacles::{Bounds, HalfSpaces, Obstacle, Presolve, SideKey, WALL_NORMALS, add_outside, inflate};
 use caster_model::{Create2, LinearStep, wrap_angle};
 use nalgebra::{Const, SMatrix, SVector, U1};
 use num_dual::DualSVec64;
@@ -82,22 +82,13 @@ impl Scene {
     /// maximised face by face).
     pub fn footprint_clearance(&self, pose: [f64; 3], vertices: &[[f64; 2]], band: f64) -> f64 {
         let p = [pose[0], pose[1]];
-        let w = &self.walls;
-        let walls = [
-            (p[0] - w.x_lo) - extent(vertices, pose[2], band, [1.0, 0.0]),
-            (w.x_hi - p[0]) - extent(vertices, pose[2], band, [-1.0, 0.0]),
-            (p[1] - w.y_lo) - extent(vertices, pose[2], band, [0.0, 1.0]),
-            (w.y_hi - p[1]) - extent(vertices, pose[2], band, [0.0, -1.0]),
-        ];
-        let obstacles = self.obstacles.iter().map(|o| {
-            o.shape
-                .normals()
-                .iter()
-                .zip(o.shape.points())
-                .map(|(n, q)| n.x * (p[0] - q.x) + n.y * (p[1] - q.y) - extent(vertices, pose[2], band, [n.x, n.y]))
-                .fold(f64::NEG_INFINITY, f64::max)
-        });
-        walls.into_iter().chain(obstacles).fold(f64::INFINITY, f64::min)
+        let margin = |(n, d): ([f64; 2], f64)| d - extent(vertices, pose[2], band, n);
+        let walls = WALL_NORMALS.into_iter().zip(self.walls.face_distances(p)).map(margin);
+        let obstacles = self
+            .obstacles
+            .iter()
+            .map(|o| o.faces(p).map(margin).fold(f64::NEG_INFINITY, f64::max));
+        walls.chain(obstacles).fold(f64::INFINITY, f64::min)
     }
 
     /// The Euclidean distance from `p` to the nearest wall or obstacle
@@ -211,9 +202,6 @@ pub(crate) fn extent(vertices: &[[f64; 2]], theta: f64, band: f64, n: [f64; 2]) 
     vertices
         .iter()
         .map(|v| {
-            if band == 0.0 {
-                return at(theta, v);
-            }
             let (a, b) = (-(n[0] * v[0] + n[1] * v[1]), n[0] * v[1] - n[1] * v[0]);
             if wrap_angle(b.atan2(a) - theta).abs() <= band {
                 a.hypot(b)
@@ -442,18 +430,10 @@ fn pose_trajectory(
     let w = &scene.walls;
     // Each step's clearance from the walls at x_lo, x_hi, y_lo and y_hi:
     // the margin, plus the footprint's extent towards each.
-    let wall_clearance = |h: usize| {
-        let ext = |n: [f64; 2]| footprint.map_or(0.0, |f| f.extent(h, n));
-        let c = at(h);
-        [
-            c + ext([1.0, 0.0]),
-            c + ext([-1.0, 0.0]),
-            c + ext([0.0, 1.0]),
-            c + ext([0.0, -1.0]),
-        ]
-    };
-    for h in 1..=horizon.steps {
-        let c = wall_clearance(h);
+    let wall_clearance: Vec<[f64; 4]> = (0..=horizon.steps)
+        .map(|h| WALL_NORMALS.map(|n| at(h) + footprint.map_or(0.0, |f| f.extent(h, n))))
+        .collect();
+    for (h, c) in wall_clearance.iter().enumerate().skip(1) {
         if !(w.x_lo + c[0] < w.x_hi - c[1] && w.y_lo + c[2] < w.y_hi - c[3]) {
             return Err(SolverError::Mpc {
                 field: "scene.walls",
@@ -462,7 +442,8 @@ fn pose_trajectory(
         }
     }
     // With a footprint, every step's obstacle rows are the bare faces moved
-    // out by the margin and the footprint's extent at that step's heading.
+    // out by the margin and the footprint's extent at that step's heading
+    // (`moved` is rewritten step by step).
     let bare: Vec<HalfSpaces> = if footprint.is_some() {
         scene
             .obstacles
@@ -472,6 +453,7 @@ fn pose_trajectory(
     } else {
         Vec::new()
     };
+    let mut moved = bare.clone();
     // One inflation per distinct clearance, shared by the steps that keep it.
     let mut inflated: Vec<(f64, Vec<HalfSpaces>)> = Vec::new();
     for &c in clearance {
@@ -494,7 +476,7 @@ fn pose_trajectory(
     let mut x: Vec<Vec<usize>> = Vec::with_capacity(steps + 1);
     for h in 0..=steps {
         let clearance = at(h);
-        let wc = wall_clearance(h);
+        let wc = wall_clearance[h];
         let reach = |k: usize| horizon.rate[k] * dt * h as f64;
         // Inside the walls shrunk by the clearance (less any slack), but
         // never excluding the start (a start a little too close to a wall
@@ -562,22 +544,13 @@ fn pose_trajectory(
                 (s, soft.max_slack)
             });
             let bounds = Bounds { x_lo, x_hi, y_lo, y_hi };
-            let moved: Vec<HalfSpaces>;
             let halves = match footprint {
                 Some(f) => {
-                    moved = bare
-                        .iter()
-                        .map(|half| HalfSpaces {
-                            name: half.name.clone(),
-                            normals: half.normals.clone(),
-                            offsets: half
-                                .normals
-                                .iter()
-                                .zip(&half.offsets)
-                                .map(|(n, b)| b + clearance + f.extent(h, *n))
-                                .collect(),
-                        })
-                        .collect();
+                    for (half, bare) in moved.iter_mut().zip(&bare) {
+                        for ((offset, b), n) in half.offsets.iter_mut().zip(&bare.offsets).zip(&bare.normals) {
+                            *offset = b + clearance + f.extent(h, *n);
+                        }
+                    }
                     moved.as_slice()
                 }
                 None => inflated

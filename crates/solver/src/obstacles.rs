@@ -33,12 +33,17 @@ impl Obstacle {
     /// inflated polygon keeps square corners, so near a corner this is smaller.
     /// Negative inside the obstacle.
     pub fn separation(&self, p: [f64; 2]) -> f64 {
+        self.faces(p).map(|(_, d)| d).fold(f64::NEG_INFINITY, f64::max)
+    }
+
+    /// Each side's outward unit normal n_i and how far `p` is outside its
+    /// line, n_i · p − b_i.
+    pub(crate) fn faces(&self, p: [f64; 2]) -> impl Iterator<Item = ([f64; 2], f64)> + '_ {
         self.shape
             .normals()
             .iter()
             .zip(self.shape.points())
-            .map(|(n, q)| n.x * (p[0] - q.x) + n.y * (p[1] - q.y))
-            .fold(f64::NEG_INFINITY, f64::max)
+            .map(move |(n, q)| ([n.x, n.y], n.x * (p[0] - q.x) + n.y * (p[1] - q.y)))
     }
 
     /// The Euclidean distance from `p` to the polygon, negative inside (then
@@ -89,6 +94,10 @@ pub fn inflate(obstacle: &Obstacle, clearance: f64) -> Result<HalfSpaces, Solver
     })
 }
 
+/// The normals of a box's faces x_lo, x_hi, y_lo and y_hi, pointing into
+/// the box: the outward normals of the walls as obstacles.
+pub(crate) const WALL_NORMALS: [[f64; 2]; 4] = [[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]];
+
 /// An axis-aligned box [x_lo, x_hi] × [y_lo, y_hi].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Bounds {
@@ -105,10 +114,12 @@ pub struct Bounds {
 impl Bounds {
     /// How far `p` is inside the box (negative outside it).
     pub fn inner_distance(&self, p: [f64; 2]) -> f64 {
-        (p[0] - self.x_lo)
-            .min(self.x_hi - p[0])
-            .min(p[1] - self.y_lo)
-            .min(self.y_hi - p[1])
+        self.face_distances(p).into_iter().fold(f64::INFINITY, f64::min)
+    }
+
+    /// How far `p` is inside each face, in the order of [`WALL_NORMALS`].
+    pub(crate) fn face_distances(&self, p: [f64; 2]) -> [f64; 4] {
+        [p[0] - self.x_lo, self.x_hi - p[0], p[1] - self.y_lo, self.y_hi - p[1]]
     }
 
     /// min and max of n · p over the box.
