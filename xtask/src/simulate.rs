@@ -150,7 +150,7 @@ pub fn run(scenario_dir: &Path, o: &Options) -> Result<()> {
                 .map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
         }
         report(&format!(
-            "trial {k} seed {seed}: {} in {:.1} s, error {:.3} m / {:.3} rad, mode {}, repositions {}, regrasps {}{}",
+            "trial {k} seed {seed}: {} in {:.1} s, error {:.3} m / {:.3} rad, mode {}, repositions {}, regrasps {}, leg overlap {:.3} m{}{}",
             if x.success { "success" } else { "failure" },
             x.time_s,
             x.pos_err,
@@ -158,6 +158,10 @@ pub fn run(scenario_dir: &Path, o: &Options) -> Result<()> {
             x.last_mode,
             x.repositions,
             x.regrasps,
+            x.leg_overlap,
+            x.leg_overlap_mode
+                .as_ref()
+                .map_or(String::new(), |m| format!(" in {m}")),
             x.collision
                 .as_ref()
                 .map_or(String::new(), |c| format!(", collision {c}"))
@@ -177,6 +181,7 @@ pub fn run(scenario_dir: &Path, o: &Options) -> Result<()> {
         "regrasps_mean": mean(&|x| x.regrasps as f64), "repositions_mean": mean(&|x| x.repositions as f64),
         "plan_ms_median": plan.quantile(0.5), "plan_ms_p99": plan.quantile(0.99),
         "opt_ms_median": opt.quantile(0.5), "opt_ms_p99": opt.quantile(0.99),
+        "leg_overlap_max": outcomes.iter().map(|x| x.leg_overlap).fold(0.0, f64::max),
     });
     report(&json.to_string());
     Ok(())

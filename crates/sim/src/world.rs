@@ -132,6 +132,7 @@ pub struct Sim {
     body_force: Vec2<f64>,
     command: Twist,
     touching: HashSet<(Body, Body)>,
+    leg_overlap: f64,
     events: Vec<Event>,
     history: VecDeque<(f64, [f64; 3], [f64; 3])>,
     rng: ChaCha8Rng,
@@ -200,6 +201,7 @@ impl Sim {
             body_force: Vec2::zeros(),
             command: Twist { v: 0.0, omega: 0.0 },
             touching: HashSet::new(),
+            leg_overlap: 0.0,
             events: Vec::new(),
             history: VecDeque::new(),
             rng: ChaCha8Rng::seed_from_u64(seed),
@@ -217,6 +219,14 @@ impl Sim {
     /// Simulation time [s].
     pub fn time(&self) -> f64 {
         self.t
+    }
+
+    /// The deepest the robot body has been inside a leg it does not hold,
+    /// so far [m]. In the `model` plant nothing stops the body there (the
+    /// learned models take no force but the grasp's), so this says how far
+    /// a trial relied on driving through the object.
+    pub fn leg_overlap(&self) -> f64 {
+        self.leg_overlap
     }
 
     /// Everything that has happened so far.
@@ -501,9 +511,13 @@ impl Sim {
         }
         for i in 0..self.object.legs.len() {
             let (p, _) = self.leg_kinematics(i);
-            if Some(i) != self.grasped
-                && disk_contact(self.bot.position, self.robot.body_radius, p, self.object.legs[i].radius).is_some()
+            if Some(i) == self.grasped {
+                continue;
+            }
+            if let Some((_, depth)) =
+                disk_contact(self.bot.position, self.robot.body_radius, p, self.object.legs[i].radius)
             {
+                self.leg_overlap = self.leg_overlap.max(depth);
                 now.insert((Body::Robot, Body::Leg(i)));
             }
         }

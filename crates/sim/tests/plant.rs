@@ -503,10 +503,14 @@ fn in_the_model_plant_the_body_passes_the_legs_it_does_not_hold() {
             sim.step(Twist { v: 0.2, omega: 0.0 }, Gripper::Open).expect("finite");
             assert_eq!(sim.truth().body_force, Vec2::zeros());
         }
-        (sim.truth().robot_pose, sim.truth().object_pose)
+        (sim.truth().robot_pose, sim.truth().object_pose, sim.leg_overlap())
     };
-    let (free, _) = run(false);
-    let (through, chair) = run(true);
+    let (free, _, none) = run(false);
+    let (through, chair, overlap) = run(true);
     assert_eq!(free, through);
     assert_eq!(chair, [0.0, 0.0, 0.0]);
+    // What it did is measured: the body's centre (radius 0.17) passed
+    // 0.17 m from the leg at x = 0.22 (radius 0.019), 0.019 m inside it.
+    assert_eq!(none, 0.0);
+    assert!((overlap - 0.019).abs() < 1e-3, "overlap {overlap} m");
 }

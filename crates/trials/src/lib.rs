@@ -241,6 +241,13 @@ pub struct Outcome {
     pub warm_starts: usize,
     /// Solves whose first incumbent was the warm start.
     pub warm_start_hits: usize,
+    /// The deepest the robot body went into a leg it did not hold [m]
+    /// (`Sim::leg_overlap`); 0 in trials recorded before it was measured.
+    #[serde(default)]
+    pub leg_overlap: f64,
+    /// The controller's mode when that depth was reached.
+    #[serde(default)]
+    pub leg_overlap_mode: Option<String>,
     /// Per control step: time, true object pose, true robot pose, mode, held leg.
     #[serde(skip)]
     pub history: Vec<Sample>,
@@ -417,6 +424,8 @@ pub fn run_trial(cell: &Cell, t: &TrialSpec, trace: Option<&mut dyn FnMut(String
         nodes: log.nodes,
         warm_starts: log.warm_starts,
         warm_start_hits: log.warm_start_hits,
+        leg_overlap: sim.leg_overlap(),
+        leg_overlap_mode: run.overlap_mode.map(|m| format!("{m:?}")),
         history: run.history,
     })
 }
@@ -542,6 +551,7 @@ struct Run {
     repositions: usize,
     last_mode: Mode,
     collision: Option<String>,
+    overlap_mode: Option<Mode>,
 }
 
 /// Closes the loop between a controller and the simulator until Done, a
@@ -561,6 +571,7 @@ fn run_loop<P: Planner>(
     let mut last_mode = Mode::RobotMotion;
     let mut last_leg = None;
     let mut collision = None;
+    let mut overlap_mode = None;
     let mut history = Vec::new();
     while sim.time() < time_limit {
         let input = tracker.update(&obs);
@@ -577,7 +588,7 @@ fn run_loop<P: Planner>(
             let (s, c) = truth.robot_pose[2].sin_cos();
             let f = truth.grasp_force;
             trace(format!(
-                "  t {:.1} mode {:?} leg {:?} grasped {:?} plan {:.1} ms cmd ({:.2}, {:.2}) object ({:.2}, {:.2}, {:.2}) force ({:.1}, {:.1})",
+                "  t {:.1} mode {:?} leg {:?} grasped {:?} plan {:.1} ms cmd ({:.2}, {:.2}) object ({:.2}, {:.2}, {:.2}) robot ({:.2}, {:.2}, {:.2}) force ({:.1}, {:.1})",
                 sim.time(),
                 d.mode,
                 d.leg,
@@ -588,6 +599,9 @@ fn run_loop<P: Planner>(
                 obs.object_pose[0],
                 obs.object_pose[1],
                 obs.object_pose[2],
+                obs.robot_pose[0],
+                obs.robot_pose[1],
+                obs.robot_pose[2],
                 c * f.x + s * f.y,
                 -s * f.x + c * f.y
             ));
@@ -619,7 +633,11 @@ fn run_loop<P: Planner>(
             GripperCommand::Close => Gripper::Close,
         };
         let seen = sim.events().len();
+        let overlap = sim.leg_overlap();
         obs = sim.step(d.twist, gripper)?;
+        if sim.leg_overlap() > overlap {
+            overlap_mode = Some(d.mode);
+        }
         if let Some(trace) = trace.as_deref_mut() {
             for e in &sim.events()[seen..] {
                 trace(format!("  event at {:.2} s: {:?}", e.t, e.kind));
@@ -646,5 +664,6 @@ fn run_loop<P: Planner>(
         repositions,
         last_mode,
         collision,
+        overlap_mode,
     })
 }
