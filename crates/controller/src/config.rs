@@ -100,6 +100,15 @@ pub struct ControllerConfig {
     /// measured: the measured frame is better for the chairs and the rack
     /// and worse for the walker.
     pub measured_force_frame: bool,
+    /// Whether the robot keeps its body out of the object's legs: its path
+    /// keeps `OBJECT_PATH_MARGIN` more from the footprint and rises to its
+    /// margin from a start inside it, pure pursuit's chords and the motion
+    /// commands keep clear of the legs, and a manipulation step about to
+    /// press the body into a leg repositions instead. Off by default: on
+    /// the `model` plant, where nothing stops the body, the controller
+    /// without it passes through legs, and with it loses more trials than
+    /// it saves (docs/controller.md, tenth pass).
+    pub avoid_legs: bool,
     /// The fraction in (0, 1] of the gripper's axial and lateral force
     /// limits the manipulation plans may use. The grasp slips at the
     /// lateral limit, and a plan that uses all of it slips at the first
@@ -164,6 +173,7 @@ impl Default for ControllerConfig {
             stand_margin: 0.05,
             disturbance_gain: 0.3,
             measured_force_frame: false,
+            avoid_legs: false,
             force_fraction: 0.6,
             clearance_penalty: 1000.0,
             clearance_slack: 0.05,

@@ -10,6 +10,8 @@ pub struct ObjectGeometry {
     pub legs: Vec<Vec2<f64>>,
     /// Whether each leg can be grasped.
     pub graspable: Vec<bool>,
+    /// Each leg's radius [m].
+    pub leg_radius: Vec<f64>,
     /// Centre of mass in the object frame [m] (for approach directions).
     pub com: Vec2<f64>,
     /// Largest distance of a footprint vertex from the object frame's origin [m].
@@ -62,6 +64,16 @@ impl ObjectGeometry {
         let e = Vec2::new(heading.cos(), heading.sin());
         let p = l - e * (robot.gripper_offset + back);
         [p.x, p.y, heading]
+    }
+
+    /// The gap [m] between a robot body of `body_radius` centred at `centre`
+    /// and the nearest leg of the object at `object`, negative when they
+    /// overlap; `except` leaves one leg out.
+    pub fn leg_gap(&self, object: [f64; 3], centre: Vec2<f64>, body_radius: f64, except: Option<usize>) -> f64 {
+        (0..self.legs.len())
+            .filter(|&i| Some(i) != except)
+            .map(|i| (to_world(object, self.legs[i]) - centre).norm() - self.leg_radius[i] - body_radius)
+            .fold(f64::INFINITY, f64::min)
     }
 
     /// Legs in angular order around the centre of mass, so consecutive ones
@@ -179,6 +191,7 @@ mod tests {
                 Vec2::new(0.22, -0.22),
             ],
             graspable: vec![true; 4],
+            leg_radius: vec![0.019; 4],
             com: Vec2::zeros(),
             radius: 0.25 * 2f64.sqrt(),
             footprint: vec![
@@ -226,6 +239,29 @@ mod tests {
         let d = segment_distance(c, Vec2::new(-0.22, -0.22), Vec2::new(0.22, -0.22));
         assert!(d < 0.2, "the body is {d} from the rear edge");
         assert!(g.out_of_limits(object, swung, 2, &r, 0.03, 3.0));
+    }
+
+    #[test]
+    fn leg_gap_is_the_distance_between_body_and_leg_edges() {
+        let (g, r) = (chair(), robot());
+        // From (0, 0.6) the front legs (±0.22, 0.22) are √(0.22² + 0.38²) away.
+        let d = (0.22f64.powi(2) + 0.38f64.powi(2)).sqrt() - 0.019 - 0.17;
+        let gap = g.leg_gap([0.0, 0.0, 0.0], Vec2::new(0.0, 0.6), r.body_radius, None);
+        assert!((gap - d).abs() < 1e-12);
+        // Turned by π/2 the chair's legs are the same set; moved, it moves.
+        let turned = g.leg_gap(
+            [0.0, 0.0, std::f64::consts::FRAC_PI_2],
+            Vec2::new(0.0, 0.6),
+            r.body_radius,
+            None,
+        );
+        assert!((turned - d).abs() < 1e-12);
+        let moved = g.leg_gap([1.0, 0.0, 0.0], Vec2::new(1.0, 0.6), r.body_radius, None);
+        assert!((moved - d).abs() < 1e-12);
+        // Inside a leg it is negative; leaving that leg out, the next one counts.
+        let on = Vec2::new(-0.22, 0.22 + 0.1);
+        assert!((g.leg_gap([0.0; 3], on, r.body_radius, None) - (0.1 - 0.189)).abs() < 1e-12);
+        assert!(g.leg_gap([0.0; 3], on, r.body_radius, Some(0)) > 0.0);
     }
 
     #[test]

@@ -131,6 +131,9 @@ const BODY_MARGIN: f64 = 0.02;
 /// stopped the gray chair's robot short of its grasp in task 3).
 const MOTION_MARGIN: f64 = 0.005;
 
+/// How close to a leg the robot's body may drive [m] (`Controller::around_legs`).
+const LEG_MARGIN: f64 = 0.01;
+
 /// Periods in a row the guard may stop the robot before Algorithm 1
 /// chooses again without the leg it holds or drives to.
 const BLOCKED_STEPS: usize = 10;
@@ -385,11 +388,47 @@ impl<P: Planner> Controller<P> {
             };
             let target = to_world([next[0], next[1], next[2]], self.object.legs[choice.leg]);
             self.predicted = Some(Vec2::new(next[0], next[1]));
+            let later = plan.states.get(2).unwrap_or(next);
+            let later = [later[0], later[1], later[2]];
             if let Some(c) = self.choice.as_mut() {
                 c.plan = plan;
             }
             let wanted = steer_gripper(&self.robot, input.robot_pose, target, self.config.dt);
-            let twist = self.guard(input.robot_pose, wanted);
+            // About to get stuck between two legs: the body, two periods on,
+            // touching a leg it does not hold and nearer it than now. On the model plant nothing stops it there (15 of 80
+            // trials drove it over 2 cm into a leg while manipulating), on
+            // the contact plant the leg shoves it. Re-position: let go, come
+            // back to the best approach to the same leg, grasp again.
+            let body = |pose: [f64; 3], object: [f64; 3]| {
+                self.object.leg_gap(
+                    object,
+                    Vec2::new(pose[0], pose[1]),
+                    self.robot.body_radius,
+                    Some(choice.leg),
+                )
+            };
+            let ahead = self
+                .robot
+                .step(input.robot_pose, wanted.v, wanted.omega, 2.0 * self.config.dt);
+            let (gap_now, gap_then) = (body(input.robot_pose, input.object_pose), body(ahead, later));
+            let into_leg = self.config.avoid_legs && gap_then < 0.0 && gap_then < gap_now;
+            if into_leg {
+                let pre = self.pre_grasp(input, &choice);
+                if self.planner.can_stand(pre) {
+                    self.mode = Mode::Repositioning;
+                    self.reposition_steps = 0;
+                    self.reposition_goal = Some(pre);
+                    let gripper = self.release(input);
+                    return self.decision(STOP, gripper, costs, replanned);
+                }
+            }
+            // With nowhere to stand for it, stop; held back for a second,
+            // another leg is chosen below.
+            let twist = if into_leg {
+                STOP
+            } else {
+                self.guard(input.robot_pose, wanted)
+            };
             // Stopped by the guard for a second, the robot is stuck on this
             // leg against the room (the walker parked at the right wall in
             // task 4, turned 0.2–0.7 rad from its goal heading, held at the
@@ -421,11 +460,65 @@ impl<P: Planner> Controller<P> {
     /// by the guard for a second, it asks Algorithm 1 for another leg.
     fn guarded_motion(&mut self, input: &ControlInput, target: [f64; 3], leg: usize) -> Twist {
         let wanted = self.planner.motion(input, target);
+        let wanted = if self.config.avoid_legs {
+            self.around_legs(input, wanted)
+        } else {
+            wanted
+        };
         let twist = self.motion_guard(input.robot_pose, wanted);
         if held_back(&mut self.motion_blocked, wanted, twist) {
             self.choose_without(leg);
         }
         twist
+    }
+
+    /// The command nearest `wanted` that keeps the robot's body `LEG_MARGIN`
+    /// clear of the object's legs over the next two periods, or, already
+    /// nearer, takes it further away. The path planner keeps the body clear
+    /// of the footprint only at its knots, pure pursuit cuts the corners
+    /// between them, and a robot that has just let go starts inside the
+    /// planner's margin: on the model plant, where nothing stops the body,
+    /// 22 of 80 trials drove it over 2 cm into a leg on the way to a grasp.
+    /// "Nearest" is by where the body would be; if no move qualifies, the
+    /// robot turns in place, which moves the body nowhere.
+    fn around_legs(&self, input: &ControlInput, wanted: Twist) -> Twist {
+        let pose = input.robot_pose;
+        let ahead = |t: Twist| self.robot.step(pose, t.v, t.omega, 2.0 * self.config.dt);
+        let gap = |t: Twist| {
+            let p = ahead(t);
+            self.object
+                .leg_gap(input.object_pose, Vec2::new(p[0], p[1]), self.robot.body_radius, None)
+        };
+        let now = gap(STOP);
+        // Already inside the margin, only a move that gains at least 1 mm.
+        let ok = |g: f64| {
+            if now >= LEG_MARGIN {
+                g >= LEG_MARGIN
+            } else {
+                g > now + 1e-3
+            }
+        };
+        if gap(wanted) >= LEG_MARGIN {
+            return wanted;
+        }
+        let aim = ahead(wanted);
+        let off = |t: Twist| {
+            let p = ahead(t);
+            (p[0] - aim[0]).hypot(p[1] - aim[1])
+        };
+        let mut best: Option<Twist> = None;
+        for v in [-0.3, -0.15, 0.15, 0.3] {
+            for omega in [-1.0, -0.5, 0.0, 0.5, 1.0] {
+                let t = self.robot.clip(Twist { v, omega });
+                if ok(gap(t)) && best.is_none_or(|b| off(t) < off(b)) {
+                    best = Some(t);
+                }
+            }
+        }
+        best.unwrap_or(Twist {
+            v: 0.0,
+            omega: if wanted.omega == 0.0 { 1.0 } else { wanted.omega },
+        })
     }
 
     /// The next period reruns Algorithm 1, leaving `leg` out.

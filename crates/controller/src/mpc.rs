@@ -1,11 +1,11 @@
 //! The MPC planning layer for the modes: Algorithm 1 through [`MpcPlanner`], manipulation replanned
 //! every step along the previous plan, and robot motion by `opt_motion` around the room and the object.
 
-use crate::geometry::{go_to, to_world};
+use crate::geometry::{go_to, segment_distance, to_world};
 use crate::machine::{ControlInput, Planner};
 use crate::planner::{Choice, LegCosts, MpcPlanner};
 use caster_model::{Dynamics, Twist, Vec2};
-use caster_solver::{ClarabelNode, Horizon, Obstacle, Plan, Scene, WarmStart, Weights, nominal_traj};
+use caster_solver::{ClarabelNode, Horizon, Obstacle, Plan, Scene, WarmStart, Weights, nominal_traj_stepped};
 use nalgebra::SVector;
 use std::time::Instant;
 
@@ -34,6 +34,41 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcControl<M, NP> {
             path: None,
         }
     }
+}
+
+/// How much further than its body radius the robot's path keeps from the
+/// room and the object's footprint [m].
+const PATH_MARGIN: f64 = 0.04;
+
+/// How much further than the room the robot's path keeps from the object's
+/// footprint [m]: the object's legs stand near its corners, where the path's
+/// straight steps between knots and pure pursuit's chords cut inside the
+/// margin the knots keep.
+const OBJECT_PATH_MARGIN: f64 = 0.05;
+
+/// How far from the object's legs pure pursuit's chord must keep the
+/// robot's body [m].
+const CHORD_MARGIN: f64 = 0.02;
+
+/// A convex counter-clockwise polygon with every edge moved out by `d`.
+fn grown(vertices: &[[f64; 2]], d: f64) -> Vec<Vec2<f64>> {
+    let n = vertices.len();
+    let v = |k: usize| Vec2::new(vertices[k % n][0], vertices[k % n][1]);
+    if d == 0.0 {
+        return (0..n).map(v).collect();
+    }
+    let normal = |a: Vec2<f64>, b: Vec2<f64>| {
+        let e = (b - a).normalize();
+        Vec2::new(e.y, -e.x)
+    };
+    (0..n)
+        .map(|k| {
+            let (p, c, q) = (v(k + n - 1), v(k), v(k + 1));
+            let (n1, n2) = (normal(p, c), normal(c, q));
+            // Where the two moved edges meet.
+            c + (n1 + n2) * (d / (1.0 + n1.dot(&n2)))
+        })
+        .collect()
 }
 
 fn state(input: &ControlInput) -> SVector<f64, 6> {
@@ -198,11 +233,11 @@ impl<M: Dynamics<6, NP>, const NP: usize> Planner for MpcControl<M, NP> {
             None => true,
         };
         if stale {
-            let world: Vec<[f64; 2]> = self
-                .footprint
+            let avoid = self.planner.config.avoid_legs;
+            let world: Vec<[f64; 2]> = grown(&self.footprint, if avoid { OBJECT_PATH_MARGIN } else { 0.0 })
                 .iter()
                 .map(|p| {
-                    let w = to_world(input.object_pose, Vec2::new(p[0], p[1]));
+                    let w = to_world(input.object_pose, *p);
                     [w.x, w.y]
                 })
                 .collect();
@@ -227,25 +262,32 @@ impl<M: Dynamics<6, NP>, const NP: usize> Planner for MpcControl<M, NP> {
                 terminal_heading: 0.5,
                 effort: 0.0,
             };
+            // A robot that has just let go stands inside the margin kept
+            // from the footprint it held (and may stand so by a wall): the
+            // path leaves from there, its clearance rising to the margin
+            // at 0.1 m a step, where one clearance for every step left it
+            // no path and the fallback drove straight at the target, under
+            // the object (the gray chair's robot, let go beside its rear
+            // legs, drove along them 4 cm from the face).
+            let want = robot.body_radius + PATH_MARGIN;
+            let from = if avoid {
+                (scene.clearance([here[0], here[1]]) - 0.005).max(0.0)
+            } else {
+                want
+            };
+            let clearances: Vec<f64> = (1..=horizon.steps).map(|h| want.min(from + 0.1 * h as f64)).collect();
             let t = Instant::now();
-            let plan = nominal_traj(
-                input.robot_pose,
-                target,
-                &horizon,
-                &weights,
-                &scene,
-                robot.body_radius + 0.04,
-            )
-            .ok()
-            .and_then(|b| {
-                // A guide for pure pursuit needs no proof of optimality.
-                let settings = self
-                    .planner
-                    .settings
-                    .with_gap(0.05, 1e-9)
-                    .unwrap_or(self.planner.settings);
-                b.solve(&mut ClarabelNode::default(), &settings, None).ok()
-            });
+            let plan = nominal_traj_stepped(input.robot_pose, target, &horizon, &weights, &scene, &clearances)
+                .ok()
+                .and_then(|b| {
+                    // A guide for pure pursuit needs no proof of optimality.
+                    let settings = self
+                        .planner
+                        .settings
+                        .with_gap(0.05, 1e-9)
+                        .unwrap_or(self.planner.settings);
+                    b.solve(&mut ClarabelNode::default(), &settings, None).ok()
+                });
             if let Some(p) = &plan {
                 self.planner.log.record(p, false, t.elapsed());
             }
@@ -261,14 +303,71 @@ impl<M: Dynamics<6, NP>, const NP: usize> Planner for MpcControl<M, NP> {
                 let nearest = (0..poses.len())
                     .min_by(|&a, &b| dist(&poses[a]).total_cmp(&dist(&poses[b])))
                     .unwrap_or(0);
-                let w = poses[nearest..]
+                let ahead = poses[nearest..].iter().position(|p| dist(p) > 0.3).map(|k| nearest + k);
+                // The chord to it must pass the object's legs: near the
+                // object's corners a 0.3 m chord cuts inside the knots'
+                // margin, so take the farthest pose before it whose chord
+                // is clear, or the next pose.
+                let object = &self.planner.object;
+                let legs: Vec<(Vec2<f64>, f64)> = (0..object.legs.len())
+                    .map(|i| (to_world(input.object_pose, object.legs[i]), object.leg_radius[i]))
+                    .collect();
+                let from = Vec2::new(here[0], here[1]);
+                let avoid = self.planner.config.avoid_legs;
+                let clear = |p: &[f64; 3]| {
+                    !avoid
+                        || legs.iter().all(|(c, r)| {
+                            segment_distance(*c, from, Vec2::new(p[0], p[1])) - r - robot.body_radius >= CHORD_MARGIN
+                        })
+                };
+                let mut candidates: Vec<[f64; 3]> = match ahead {
+                    Some(k) => poses[nearest + 1..=k].to_vec(),
+                    None => poses[(nearest + 1).min(poses.len())..].to_vec(),
+                };
+                if ahead.is_none() {
+                    candidates.push(target);
+                }
+                let w = candidates
                     .iter()
-                    .find(|p| dist(p) > 0.3)
+                    .rev()
+                    .find(|p| clear(p))
+                    .or(candidates.first())
                     .copied()
                     .unwrap_or(target);
                 go_to(&robot, here, w)
             }
             None => go_to(&robot, input.robot_pose, target),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_grown_rectangle_is_the_rectangle_with_every_side_moved_out() {
+        let g = grown(&[[-0.2, -0.45], [0.2, -0.45], [0.2, 0.45], [-0.2, 0.45]], 0.05);
+        let want = [[-0.25, -0.5], [0.25, -0.5], [0.25, 0.5], [-0.25, 0.5]];
+        for (p, w) in g.iter().zip(want) {
+            assert!(
+                (p.x - w[0]).abs() < 1e-12 && (p.y - w[1]).abs() < 1e-12,
+                "{p:?} vs {w:?}"
+            );
+        }
+        // A triangle's sides move out by d too: each edge's line is d further.
+        let tri = [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]];
+        let g = grown(&tri, 0.1);
+        for k in 0..3 {
+            let (a, b) = (
+                Vec2::new(tri[k][0], tri[k][1]),
+                Vec2::new(tri[(k + 1) % 3][0], tri[(k + 1) % 3][1]),
+            );
+            let e = (b - a).normalize();
+            let n = Vec2::new(e.y, -e.x);
+            for p in [g[k], g[(k + 1) % 3]] {
+                assert!((n.dot(&(p - a)) - 0.1).abs() < 1e-12);
+            }
         }
     }
 }

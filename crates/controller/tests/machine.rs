@@ -28,6 +28,7 @@ fn chair() -> ObjectGeometry {
             Vec2::new(0.22, -0.22),
         ],
         graspable: vec![true; 4],
+        leg_radius: vec![0.019; 4],
         com: Vec2::zeros(),
         radius: 0.25 * 2f64.sqrt(),
         footprint: vec![
@@ -125,16 +126,20 @@ impl Planner for Scripted {
     }
 }
 
+fn scripted(leg: Option<usize>) -> Scripted {
+    Scripted {
+        leg,
+        opt_calls: 0,
+        wall: f64::INFINITY,
+        other: None,
+        excludes: Vec::new(),
+        interruptions: 0,
+    }
+}
+
 fn controller(leg: Option<usize>) -> Controller<Scripted> {
     Controller::new(
-        Scripted {
-            leg,
-            opt_calls: 0,
-            wall: f64::INFINITY,
-            other: None,
-            excludes: Vec::new(),
-            interruptions: 0,
-        },
+        scripted(leg),
         // Repositioning is off by default; these tests drive every mode.
         ControllerConfig {
             reposition: true,
@@ -378,4 +383,40 @@ fn manipulation_after_a_pause_tells_the_planner_its_last_plan_is_stale() {
     assert_eq!(c.planner.interruptions, 2);
     assert_eq!(c.step(&input(moved, on_leg, Some(2))).mode, Mode::Manipulation);
     assert_eq!(c.planner.interruptions, 2);
+}
+
+/// With `avoid_legs`, a robot driven at a leg keeps its body clear of it:
+/// the scripted motion drives straight along +x through the chair's leg at
+/// (−0.22, 0.22); without it the body goes in.
+#[test]
+fn with_avoid_legs_robot_motion_keeps_the_body_out_of_the_legs() {
+    let drive = |avoid_legs: bool| {
+        let mut c = Controller::new(
+            scripted(Some(3)),
+            ControllerConfig {
+                avoid_legs,
+                ..ControllerConfig::default()
+            },
+            robot(),
+            chair(),
+            [3.0, 0.0, 0.0],
+        );
+        let object = [0.0, 0.0, 0.0];
+        let mut pose = [-0.8, 0.24, 0.0];
+        let mut least = f64::INFINITY;
+        for _ in 0..40 {
+            let d = c.step(&input(object, pose, None));
+            assert_eq!(d.mode, Mode::RobotMotion);
+            pose = robot().step(pose, d.twist.v, d.twist.omega, 0.1);
+            let gap = chair().leg_gap(object, Vec2::new(pose[0], pose[1]), robot().body_radius, None);
+            least = least.min(gap);
+        }
+        (least, pose)
+    };
+    assert!(drive(false).0 < -0.1, "the scripted drive goes through the leg");
+    let (least, end) = drive(true);
+    assert!(least >= 0.01 - 1e-9, "the body came within {least} m of a leg");
+    // Getting past is the path's job: a drive that keeps aiming at the leg
+    // whatever the heading, as this one does, is held at it.
+    assert!(end[0] < -0.22 - 0.17, "it ended at {end:?}");
 }

@@ -738,18 +738,22 @@ pub fn nominal_traj(
     scene: &Scene,
     clearance: f64,
 ) -> Result<Built, SolverError> {
-    pose_trajectory(
-        "n",
-        &start,
-        &[],
-        goal,
-        horizon,
-        weights,
-        scene,
-        &[clearance],
-        None,
-        None,
-    )
+    nominal_traj_stepped(start, goal, horizon, weights, scene, &[clearance])
+}
+
+/// [`nominal_traj`] with a clearance per step: `clearances[h − 1]` for step
+/// h ≥ 1 (one per step, or one for all). A start nearer the room than the clearance
+/// wanted can then ramp up to it, where one clearance would make the first
+/// step infeasible.
+pub fn nominal_traj_stepped(
+    start: [f64; 3],
+    goal: [f64; 3],
+    horizon: &Horizon,
+    weights: &Weights,
+    scene: &Scene,
+    clearances: &[f64],
+) -> Result<Built, SolverError> {
+    pose_trajectory("n", &start, &[], goal, horizon, weights, scene, clearances, None, None)
 }
 
 /// Model states along planned poses: the poses, and for the inertial models

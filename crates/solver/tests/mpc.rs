@@ -5,7 +5,8 @@ use caster_model::{Create2, Dynamics, PointMassWheel, PointMassWheelParams, Step
 use caster_solver::mps;
 use caster_solver::{
     BnbSettings, Bounds, ClarabelNode, Footprint, ForceLimits, Horizon, ManipulationProblem, MotionProblem, Obstacle,
-    Scene, SoftClearance, Status, Weights, inflate, nominal_states, nominal_traj, opt_manipulate, opt_motion,
+    Scene, SoftClearance, Status, Weights, inflate, nominal_states, nominal_traj, nominal_traj_stepped, opt_manipulate,
+    opt_motion,
 };
 use nalgebra::SVector;
 use parry2d_f64::math::{Pose, Vector};
@@ -135,6 +136,48 @@ fn a_walled_in_goal_is_infeasible_and_so_is_a_start_inside_an_obstacle() {
         .solve(&mut ClarabelNode::default(), &settings(), None)
         .expect("no error");
     assert_eq!(plan.status, Status::Infeasible);
+}
+
+#[test]
+fn a_start_inside_the_clearance_leaves_along_a_rising_one() {
+    // A robot just let go 5 cm from a table's face, wanting 0.21 m: one
+    // clearance for every step has no first step; rising by 0.1 m a step
+    // from what the start has, the path leaves, and each pose keeps its
+    // step's clearance (parry's distance; square-cornered inflation keeps
+    // at least the Euclidean one).
+    let table = rect("table", 2.0, 2.5, 1.5, 2.5);
+    let s = scene(vec![table.clone()]);
+    let horizon = Horizon {
+        steps: 12,
+        dt: 0.4,
+        rate: [0.35, 0.35, 1.5],
+        terminal: None,
+    };
+    let (start, goal) = ([2.25, 1.45, 0.0], [2.25, 0.6, 0.0]);
+    let want = 0.21;
+    let one = nominal_traj(start, goal, &horizon, &WEIGHTS, &s, want).expect("valid");
+    let plan = one
+        .solve(&mut ClarabelNode::default(), &settings(), None)
+        .expect("no error");
+    assert_eq!(plan.status, Status::Infeasible);
+    let from = s.clearance([start[0], start[1]]) - 0.005;
+    assert!((from - 0.045).abs() < 1e-9, "the start keeps {from}");
+    let ramp: Vec<f64> = (1..=horizon.steps).map(|h| want.min(from + 0.1 * h as f64)).collect();
+    let stepped = nominal_traj_stepped(start, goal, &horizon, &WEIGHTS, &s, &ramp).expect("valid");
+    let plan = stepped
+        .solve(&mut ClarabelNode::default(), &settings(), None)
+        .expect("no error");
+    assert_eq!(plan.status, Status::Optimal);
+    for (h, p) in plan.poses().iter().enumerate().skip(1) {
+        let d = distance_to(&table, [p[0], p[1]]);
+        assert!(
+            d >= ramp[h - 1] - 1e-6,
+            "step {h} is {d} from the table, wanting {}",
+            ramp[h - 1]
+        );
+    }
+    let end = plan.poses()[horizon.steps];
+    assert!((end[0] - goal[0]).hypot(end[1] - goal[1]) < 0.05, "ends at {end:?}");
 }
 
 fn walker() -> PointMassWheelParams {

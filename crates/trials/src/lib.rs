@@ -439,6 +439,7 @@ pub fn geometry(spec: &ObjectSpec, robot: &Create2) -> ObjectGeometry {
             .map(|l| caster_model::Vec2::new(l.position[0], l.position[1]))
             .collect(),
         graspable: spec.legs.iter().map(|l| l.graspable).collect(),
+        leg_radius: spec.legs.iter().map(|l| 0.5 * l.diameter).collect(),
         com: caster_model::Vec2::new(spec.com[0], spec.com[1]),
         radius: spec.footprint.iter().map(|p| p[0].hypot(p[1])).fold(0.0, f64::max),
         footprint: spec
