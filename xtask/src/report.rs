@@ -30,8 +30,17 @@ struct Agg {
     time_success_s: f64,
     regrasps: f64,
     repositions: f64,
+    /// Trials whose robot body went over `LEG_OVERLAP` into a leg, and
+    /// trials recorded before that was measured.
+    leg_overlaps: usize,
+    unmeasured: usize,
     errors: Vec<(f64, f64)>,
 }
+
+/// How deep into a leg it does not hold the robot's body must go for the
+/// report to count the trial [m]: the `model` plant lets it pass
+/// (docs/sim.md), and a real robot would have shoved the object.
+const LEG_OVERLAP: f64 = 0.02;
 
 impl Agg {
     fn add(&mut self, r: &Record) {
@@ -47,7 +56,17 @@ impl Agg {
         }
         self.regrasps += x.regrasps as f64;
         self.repositions += x.repositions as f64;
+        match x.leg_overlap {
+            Some(d) => self.leg_overlaps += usize::from(d > LEG_OVERLAP),
+            None => self.unmeasured += 1,
+        }
         self.errors.push((x.pos_err, x.ori_err));
+    }
+
+    /// Trials with the body over 2 cm into a leg; `None` if any trial of
+    /// the cell was recorded before it was measured.
+    fn leg_overlaps(&self) -> Option<usize> {
+        (self.unmeasured == 0).then_some(self.leg_overlaps)
     }
 
     fn rate(&self) -> f64 {
@@ -67,6 +86,7 @@ impl Agg {
             "time_s_mean_success": if self.successes > 0 { json!(self.time_success_s / self.successes as f64) } else { Value::Null },
             "regrasps_mean": self.regrasps / n,
             "repositions_mean": self.repositions / n,
+            "leg_overlaps": self.leg_overlaps(),
         })
     }
 }
@@ -524,9 +544,9 @@ fn success_table(s: &mut String, phase: Phase, sel: &Selection, aggs: &BTreeMap<
 fn cell_table(s: &mut String, phase: Phase, sel: &Selection, aggs: &BTreeMap<Key, Agg>) {
     let _ = writeln!(
         s,
-        "| object | task | method | trials | success | collisions | pos. error [m] | heading error [rad] | time [s] | re-grasps | repositionings |"
+        "| object | task | method | trials | success | collisions | pos. error [m] | heading error [rad] | time [s] | re-grasps | repositionings | body > 2 cm into a leg |"
     );
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|");
     for object in &sel.objects {
         for &t in &sel.tasks {
             for m in [Method::Mpc, Method::Lqr] {
@@ -534,7 +554,7 @@ fn cell_table(s: &mut String, phase: Phase, sel: &Selection, aggs: &BTreeMap<Key
                     let n = a.trials.max(1) as f64;
                     let _ = writeln!(
                         s,
-                        "| {object} | {t} | {} | {} | {:.0}% | {} | {:.3} | {:.3} | {:.1} | {:.2} | {:.2} |",
+                        "| {object} | {t} | {} | {} | {:.0}% | {} | {:.3} | {:.3} | {:.1} | {:.2} | {:.2} | {} |",
                         m.name(),
                         a.trials,
                         a.rate(),
@@ -543,7 +563,8 @@ fn cell_table(s: &mut String, phase: Phase, sel: &Selection, aggs: &BTreeMap<Key
                         a.ori_err / n,
                         a.time_s / n,
                         a.regrasps / n,
-                        a.repositions / n
+                        a.repositions / n,
+                        a.leg_overlaps().map_or("—".to_string(), |k| k.to_string())
                     );
                 }
             }

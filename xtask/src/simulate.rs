@@ -158,7 +158,7 @@ pub fn run(scenario_dir: &Path, o: &Options) -> Result<()> {
             x.last_mode,
             x.repositions,
             x.regrasps,
-            x.leg_overlap,
+            x.leg_overlap.unwrap_or(f64::NAN),
             x.leg_overlap_mode
                 .as_ref()
                 .map_or(String::new(), |m| format!(" in {m}")),
@@ -181,7 +181,7 @@ pub fn run(scenario_dir: &Path, o: &Options) -> Result<()> {
         "regrasps_mean": mean(&|x| x.regrasps as f64), "repositions_mean": mean(&|x| x.repositions as f64),
         "plan_ms_median": plan.quantile(0.5), "plan_ms_p99": plan.quantile(0.99),
         "opt_ms_median": opt.quantile(0.5), "opt_ms_p99": opt.quantile(0.99),
-        "leg_overlap_max": outcomes.iter().map(|x| x.leg_overlap).fold(0.0, f64::max),
+        "leg_overlap_max": outcomes.iter().filter_map(|x| x.leg_overlap).fold(0.0, f64::max),
     });
     report(&json.to_string());
     Ok(())

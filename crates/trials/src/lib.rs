@@ -242,9 +242,9 @@ pub struct Outcome {
     /// Solves whose first incumbent was the warm start.
     pub warm_start_hits: usize,
     /// The deepest the robot body went into a leg it did not hold [m]
-    /// (`Sim::leg_overlap`); 0 in trials recorded before it was measured.
+    /// (`Sim::leg_overlap`); `None` in trials recorded before it was measured.
     #[serde(default)]
-    pub leg_overlap: f64,
+    pub leg_overlap: Option<f64>,
     /// The controller's mode when that depth was reached.
     #[serde(default)]
     pub leg_overlap_mode: Option<String>,
@@ -424,7 +424,7 @@ pub fn run_trial(cell: &Cell, t: &TrialSpec, trace: Option<&mut dyn FnMut(String
         nodes: log.nodes,
         warm_starts: log.warm_starts,
         warm_start_hits: log.warm_start_hits,
-        leg_overlap: sim.leg_overlap(),
+        leg_overlap: Some(sim.leg_overlap()),
         leg_overlap_mode: run.overlap_mode.map(|m| format!("{m:?}")),
         history: run.history,
     })
