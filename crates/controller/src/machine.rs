@@ -395,23 +395,22 @@ impl<P: Planner> Controller<P> {
             }
             let wanted = steer_gripper(&self.robot, input.robot_pose, target, self.config.dt);
             // About to get stuck between two legs: the body, two periods on,
-            // touching a leg it does not hold and nearer it than now. On the model plant nothing stops it there (15 of 80
-            // trials drove it over 2 cm into a leg while manipulating), on
-            // the contact plant the leg shoves it. Re-position: let go, come
-            // back to the best approach to the same leg, grasp again.
-            let body = |pose: [f64; 3], object: [f64; 3]| {
-                self.object.leg_gap(
-                    object,
-                    Vec2::new(pose[0], pose[1]),
-                    self.robot.body_radius,
-                    Some(choice.leg),
-                )
+            // touching a leg it does not hold, and nearer it than now. On
+            // the model plant nothing stops it there (15 of 80 trials drove
+            // it over 2 cm into a leg while manipulating); on the contact
+            // plant the leg shoves it. Re-position: let go, come back to the
+            // best approach to the same leg, grasp again.
+            let into_leg = self.config.avoid_legs && {
+                let gap = |pose: [f64; 3], object: [f64; 3]| {
+                    let centre = Vec2::new(pose[0], pose[1]);
+                    self.object
+                        .leg_gap(object, centre, self.robot.body_radius, Some(choice.leg))
+                };
+                let dt = 2.0 * self.config.dt;
+                let ahead = self.robot.step(input.robot_pose, wanted.v, wanted.omega, dt);
+                let (now, then) = (gap(input.robot_pose, input.object_pose), gap(ahead, later));
+                then < 0.0 && then < now
             };
-            let ahead = self
-                .robot
-                .step(input.robot_pose, wanted.v, wanted.omega, 2.0 * self.config.dt);
-            let (gap_now, gap_then) = (body(input.robot_pose, input.object_pose), body(ahead, later));
-            let into_leg = self.config.avoid_legs && gap_then < 0.0 && gap_then < gap_now;
             if into_leg {
                 let pre = self.pre_grasp(input, &choice);
                 if self.planner.can_stand(pre) {
