@@ -70,9 +70,22 @@ impl ObjectGeometry {
     /// and the nearest leg of the object at `object`, negative when they
     /// overlap; `except` leaves one leg out.
     pub fn leg_gap(&self, object: [f64; 3], centre: Vec2<f64>, body_radius: f64, except: Option<usize>) -> f64 {
+        self.sweep_gap(object, centre, centre, body_radius, except)
+    }
+
+    /// [`leg_gap`](Self::leg_gap) for the body swept along the segment
+    /// from `a` to `b`: the least over the segment.
+    pub fn sweep_gap(
+        &self,
+        object: [f64; 3],
+        a: Vec2<f64>,
+        b: Vec2<f64>,
+        body_radius: f64,
+        except: Option<usize>,
+    ) -> f64 {
         (0..self.legs.len())
             .filter(|&i| Some(i) != except)
-            .map(|i| (to_world(object, self.legs[i]) - centre).norm() - self.leg_radius[i] - body_radius)
+            .map(|i| segment_distance(to_world(object, self.legs[i]), a, b) - self.leg_radius[i] - body_radius)
             .fold(f64::INFINITY, f64::min)
     }
 
@@ -242,7 +255,7 @@ mod tests {
     }
 
     #[test]
-    fn leg_gap_is_the_distance_between_body_and_leg_edges() {
+    fn leg_gap_is_the_distance_between_body_and_leg_edges_and_sweep_gap_its_least_along_a_segment() {
         let (g, r) = (chair(), robot());
         // From (0, 0.6) the front legs (±0.22, 0.22) are √(0.22² + 0.38²) away.
         let d = (0.22f64.powi(2) + 0.38f64.powi(2)).sqrt() - 0.019 - 0.17;
@@ -262,6 +275,11 @@ mod tests {
         let on = Vec2::new(-0.22, 0.22 + 0.1);
         assert!((g.leg_gap([0.0; 3], on, r.body_radius, None) - (0.1 - 0.189)).abs() < 1e-12);
         assert!(g.leg_gap([0.0; 3], on, r.body_radius, Some(0)) > 0.0);
+        // Swept 0.3 m above the front legs, from beyond one to beyond the other.
+        let (a, b) = (Vec2::new(-0.6, 0.52), Vec2::new(0.6, 0.52));
+        let swept = g.sweep_gap([0.0; 3], a, b, r.body_radius, None);
+        assert!((swept - (0.3 - 0.189)).abs() < 1e-12);
+        assert!(swept < g.leg_gap([0.0; 3], a, r.body_radius, None));
     }
 
     #[test]

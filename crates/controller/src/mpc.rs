@@ -1,7 +1,7 @@
 //! The MPC planning layer for the modes: Algorithm 1 through [`MpcPlanner`], manipulation replanned
 //! every step along the previous plan, and robot motion by `opt_motion` around the room and the object.
 
-use crate::geometry::{go_to, segment_distance, to_world};
+use crate::geometry::{go_to, to_world};
 use crate::machine::{ControlInput, Planner};
 use crate::planner::{Choice, LegCosts, MpcPlanner};
 use caster_model::{Dynamics, Twist, Vec2};
@@ -270,12 +270,12 @@ impl<M: Dynamics<6, NP>, const NP: usize> Planner for MpcControl<M, NP> {
             // the object (the gray chair's robot, let go beside its rear
             // legs, drove along them 4 cm from the face).
             let want = robot.body_radius + PATH_MARGIN;
-            let from = if avoid {
-                (scene.clearance([here[0], here[1]]) - 0.005).max(0.0)
+            let clearances: Vec<f64> = if avoid {
+                let from = (scene.clearance([here[0], here[1]]) - 0.005).max(0.0);
+                (1..=horizon.steps).map(|h| want.min(from + 0.1 * h as f64)).collect()
             } else {
-                want
+                vec![want]
             };
-            let clearances: Vec<f64> = (1..=horizon.steps).map(|h| want.min(from + 0.1 * h as f64)).collect();
             let t = Instant::now();
             let plan = nominal_traj_stepped(input.robot_pose, target, &horizon, &weights, &scene, &clearances)
                 .ok()
@@ -303,37 +303,35 @@ impl<M: Dynamics<6, NP>, const NP: usize> Planner for MpcControl<M, NP> {
                 let nearest = (0..poses.len())
                     .min_by(|&a, &b| dist(&poses[a]).total_cmp(&dist(&poses[b])))
                     .unwrap_or(0);
-                let ahead = poses[nearest..].iter().position(|p| dist(p) > 0.3).map(|k| nearest + k);
-                // The chord to it must pass the object's legs: near the
-                // object's corners a 0.3 m chord cuts inside the knots'
-                // margin, so take the farthest pose before it whose chord
-                // is clear, or the next pose.
-                let object = &self.planner.object;
-                let legs: Vec<(Vec2<f64>, f64)> = (0..object.legs.len())
-                    .map(|i| (to_world(input.object_pose, object.legs[i]), object.leg_radius[i]))
-                    .collect();
-                let from = Vec2::new(here[0], here[1]);
-                let avoid = self.planner.config.avoid_legs;
-                let clear = |p: &[f64; 3]| {
-                    !avoid
-                        || legs.iter().all(|(c, r)| {
-                            segment_distance(*c, from, Vec2::new(p[0], p[1])) - r - robot.body_radius >= CHORD_MARGIN
-                        })
-                };
-                let mut candidates: Vec<[f64; 3]> = match ahead {
-                    Some(k) => poses[nearest + 1..=k].to_vec(),
-                    None => poses[(nearest + 1).min(poses.len())..].to_vec(),
-                };
-                if ahead.is_none() {
-                    candidates.push(target);
-                }
-                let w = candidates
+                // Index `poses.len()` stands for the target itself.
+                let pose_at = |k: usize| poses.get(k).copied().unwrap_or(target);
+                let last = poses[nearest..]
                     .iter()
-                    .rev()
-                    .find(|p| clear(p))
-                    .or(candidates.first())
-                    .copied()
-                    .unwrap_or(target);
+                    .position(|p| dist(p) > 0.3)
+                    .map_or(poses.len(), |k| nearest + k);
+                let w = if self.planner.config.avoid_legs {
+                    // The chord to it must pass the object's legs: near the
+                    // object's corners a 0.3 m chord cuts inside the knots'
+                    // margin, so take the farthest pose up to it whose chord
+                    // is clear, or the next pose.
+                    let from = Vec2::new(here[0], here[1]);
+                    let clear = |p: &[f64; 3]| {
+                        let to = Vec2::new(p[0], p[1]);
+                        let gap = self
+                            .planner
+                            .object
+                            .sweep_gap(input.object_pose, from, to, robot.body_radius, None);
+                        gap >= CHORD_MARGIN
+                    };
+                    let first = (nearest + 1).min(last);
+                    (first..=last)
+                        .rev()
+                        .map(pose_at)
+                        .find(clear)
+                        .unwrap_or_else(|| pose_at(first))
+                } else {
+                    pose_at(last)
+                };
                 go_to(&robot, here, w)
             }
             None => go_to(&robot, input.robot_pose, target),
