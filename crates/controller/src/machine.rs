@@ -411,7 +411,9 @@ impl<P: Planner> Controller<P> {
                 let (now, then) = (gap(input.robot_pose, input.object_pose), gap(ahead, later));
                 then < 0.0 && then < now
             };
-            if into_leg {
+            // Without `reposition` the robot stops there instead, as it does
+            // with nowhere to stand: held back, it changes leg below.
+            if into_leg && self.config.reposition {
                 let pre = self.pre_grasp(input, &choice);
                 if self.planner.can_stand(pre) {
                     self.mode = Mode::Repositioning;

@@ -19,17 +19,24 @@ pub fn read(name: &str) -> String {
     fs::read_to_string(&path).unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()))
 }
 
-/// The `[controller]` table of scenarios/controller.toml.
-pub fn config() -> ControllerConfig {
-    #[derive(serde::Deserialize)]
-    struct File {
-        controller: ControllerConfig,
+/// The controller configuration of `object` in scenarios/controller.toml:
+/// its `[controller]` table with the object's `[objects.<name>]` keys over
+/// it, as `cargo xtask simulate` merges them.
+pub fn config(object: &str) -> ControllerConfig {
+    let file: toml::Table =
+        toml::from_str(&read("controller.toml")).unwrap_or_else(|e| panic!("scenarios/controller.toml: {e}"));
+    let table = |key: &str| file.get(key).and_then(|v| v.as_table()).cloned().unwrap_or_default();
+    let mut merged = table("controller");
+    if let Some(over) = table("objects").get(object).and_then(|v| v.as_table()) {
+        merged.extend(over.clone());
     }
-    toml::from_str::<File>(&read("controller.toml"))
-        .unwrap_or_else(|e| panic!("scenarios/controller.toml: {e}"))
-        .controller
+    merged
+        .try_into()
+        .unwrap_or_else(|e| panic!("scenarios/controller.toml, for `{object}`: {e}"))
 }
 
+// Each test file compiles this module on its own, and not all of them build a cell.
+#[allow(dead_code)]
 /// The cell of `object` in task `id`, planning with the mean of `draws` (the
 /// prior means when `None`).
 pub fn cell(object: &str, id: u32, draws: Option<Vec<Draw>>) -> Cell {
@@ -39,7 +46,7 @@ pub fn cell(object: &str, id: u32, draws: Option<Vec<Draw>>) -> Cell {
     let file = format!("objects/{object}.toml");
     let spec = parse_object(&read(&file), &file).unwrap_or_else(|e| panic!("{e}"));
     let task = tasks.iter().find(|t| t.id == id).expect("the task");
-    Cell::new(&spec, &robot, &room, task, config(), draws).unwrap_or_else(|e| panic!("{e}"))
+    Cell::new(&spec, &robot, &room, task, config(object), draws).unwrap_or_else(|e| panic!("{e}"))
 }
 
 /// The MPC controller of `cell`, planning towards its goal.
