@@ -34,7 +34,7 @@ fn cell(reposition: bool) -> Cell {
     };
     let config = ControllerConfig {
         avoid_legs: true,
-        reposition,
+        reposition_at_legs: reposition,
         ..common::config("walker")
     };
     Cell::new(&walker, &robot, &room, &task, config, None).unwrap_or_else(|e| panic!("{e}"))
@@ -69,7 +69,7 @@ fn moved_in_last(o: &Outcome, span: f64) -> (f64, f64) {
 /// `cargo xtask simulate`): without repositioning the robot stops with its
 /// body at the walker's next leg about 19 s in and holds the grasp there to
 /// the time limit; with it, it lets go, comes round to the same leg and
-/// finishes in about a minute.
+/// finishes in 42 s.
 #[test]
 fn a_walker_turn_that_gets_stuck_without_repositioning_finishes_with_it() {
     let stuck = trial(&cell(false), 1000);

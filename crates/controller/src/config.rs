@@ -70,12 +70,16 @@ pub struct ControllerConfig {
     pub replan_every: usize,
     /// "Change": the object left its planned tube by more than this [m].
     pub replan_tube: f64,
-    /// Whether `check_limits` may send the robot to reposition (the paper's
-    /// LQR baseline does not): near the force or geometry limits of the
-    /// grasp and, with `avoid_legs`, about to press the body into a leg it
-    /// does not hold. Off by default since the fourth pass: with a learned
-    /// posterior every release cost more than it saved (docs/controller.md).
+    /// Whether `check_limits` may send the robot to reposition near the
+    /// force or geometry limits of the grasp (the paper's LQR baseline does
+    /// not). Off by default since the fourth pass: with a learned posterior
+    /// every release cost more than it saved (docs/controller.md).
     pub reposition: bool,
+    /// With `avoid_legs`, whether a manipulation step about to press the
+    /// body into a leg it does not hold repositions (true, the default) or
+    /// stops the robot there (false; held back for a second, it changes
+    /// leg). The paper's "about to get stuck between two legs".
+    pub reposition_at_legs: bool,
     /// Release only once the object is this still: speed [m/s] and yaw
     /// rate [rad/s]. A released object keeps whatever momentum it had, and
     /// the point-mass model has no yaw friction of its own.
@@ -105,8 +109,8 @@ pub struct ControllerConfig {
     /// keeps `OBJECT_PATH_MARGIN` more from the footprint and rises to its
     /// margin from a start inside it, pure pursuit's chords and the motion
     /// commands keep clear of the legs, and a manipulation step about to
-    /// press the body into a leg stops, or with `reposition` repositions
-    /// instead. Off by default: on
+    /// press the body into a leg repositions (`reposition_at_legs`). Off
+    /// by default: on
     /// the `model` plant, where nothing stops the body, the controller
     /// without it passes through legs, and with it loses more trials than
     /// it saves (docs/controller.md, tenth pass).
@@ -169,6 +173,7 @@ impl Default for ControllerConfig {
             replan_every: 20,
             replan_tube: 0.1,
             reposition: false,
+            reposition_at_legs: true,
             settle_speed: [0.02, 0.05],
             settle_time: 2.0,
             reposition_time: 20.0,

@@ -411,9 +411,9 @@ impl<P: Planner> Controller<P> {
                 let (now, then) = (gap(input.robot_pose, input.object_pose), gap(ahead, later));
                 then < 0.0 && then < now
             };
-            // Without `reposition` the robot stops there instead, as it does
-            // with nowhere to stand: held back, it changes leg below.
-            if into_leg && self.config.reposition {
+            // Without `reposition_at_legs` the robot stops there instead, as
+            // it does with nowhere to stand: held back, it changes leg below.
+            if into_leg && self.config.reposition_at_legs {
                 let pre = self.pre_grasp(input, &choice);
                 if self.planner.can_stand(pre) {
                     self.mode = Mode::Repositioning;
@@ -466,8 +466,23 @@ impl<P: Planner> Controller<P> {
         } else {
             wanted
         };
-        let twist = self.motion_guard(input.robot_pose, wanted);
-        if held_back(&mut self.motion_blocked, wanted, twist) {
+        let pose = input.robot_pose;
+        let mut twist = self.motion_guard(pose, wanted);
+        if twist == STOP && wanted != STOP {
+            // Pure pursuit cuts the corners of the path, and near the room
+            // the guard then stopped the robot for good: the blue chair's in
+            // task 3 stood 96 s at the corner of the bed, the one leg it can
+            // take behind it. Take the nearest move the guard lets through,
+            // but count it as held back, so that a robot that cannot get on
+            // still asks for another leg.
+            let clear =
+                |t: Twist| self.motion_guard(pose, t) == t && (!self.config.avoid_legs || self.legs_allow(input, t));
+            if let Some(t) = self.nearest_twist(pose, wanted, clear) {
+                twist = t;
+            }
+        }
+        let held = if twist == wanted { twist } else { STOP };
+        if held_back(&mut self.motion_blocked, wanted, held) {
             self.choose_without(leg);
         }
         twist
@@ -483,25 +498,40 @@ impl<P: Planner> Controller<P> {
     /// "Nearest" is by where the body would be; if no move qualifies, the
     /// robot turns in place, which moves the body nowhere.
     fn around_legs(&self, input: &ControlInput, wanted: Twist) -> Twist {
-        let pose = input.robot_pose;
-        let ahead = |t: Twist| self.robot.step(pose, t.v, t.omega, 2.0 * self.config.dt);
-        let gap = |t: Twist| {
-            let p = ahead(t);
-            self.object
-                .leg_gap(input.object_pose, Vec2::new(p[0], p[1]), self.robot.body_radius, None)
-        };
-        let now = gap(STOP);
-        // Already inside the margin, only a move that gains at least 1 mm.
-        let ok = |g: f64| {
-            if now >= LEG_MARGIN {
-                g >= LEG_MARGIN
-            } else {
-                g > now + 1e-3
-            }
-        };
-        if gap(wanted) >= LEG_MARGIN {
+        if self.leg_gap_after(input, wanted) >= LEG_MARGIN {
             return wanted;
         }
+        self.nearest_twist(input.robot_pose, wanted, |t| self.legs_allow(input, t))
+            .unwrap_or(Twist {
+                v: 0.0,
+                omega: if wanted.omega == 0.0 { 1.0 } else { wanted.omega },
+            })
+    }
+
+    /// The body's clearance of the legs after `t` held for two periods.
+    fn leg_gap_after(&self, input: &ControlInput, t: Twist) -> f64 {
+        let p = self.robot.step(input.robot_pose, t.v, t.omega, 2.0 * self.config.dt);
+        self.object
+            .leg_gap(input.object_pose, Vec2::new(p[0], p[1]), self.robot.body_radius, None)
+    }
+
+    /// Whether `t` keeps the body `LEG_MARGIN` clear of the legs, or,
+    /// already nearer, gains at least 1 mm.
+    fn legs_allow(&self, input: &ControlInput, t: Twist) -> bool {
+        let now = self.leg_gap_after(input, STOP);
+        let g = self.leg_gap_after(input, t);
+        if now >= LEG_MARGIN {
+            g >= LEG_MARGIN
+        } else {
+            g > now + 1e-3
+        }
+    }
+
+    /// Of a fixed set of moves (forward and back at two speeds, five turn
+    /// rates), the one `allow` admits that puts the body nearest where
+    /// `wanted` would, two periods on.
+    fn nearest_twist(&self, pose: [f64; 3], wanted: Twist, allow: impl Fn(Twist) -> bool) -> Option<Twist> {
+        let ahead = |t: Twist| self.robot.step(pose, t.v, t.omega, 2.0 * self.config.dt);
         let aim = ahead(wanted);
         let off = |t: Twist| {
             let p = ahead(t);
@@ -511,15 +541,12 @@ impl<P: Planner> Controller<P> {
         for v in [-0.3, -0.15, 0.15, 0.3] {
             for omega in [-1.0, -0.5, 0.0, 0.5, 1.0] {
                 let t = self.robot.clip(Twist { v, omega });
-                if ok(gap(t)) && best.is_none_or(|b| off(t) < off(b)) {
+                if allow(t) && best.is_none_or(|b| off(t) < off(b)) {
                     best = Some(t);
                 }
             }
         }
-        best.unwrap_or(Twist {
-            v: 0.0,
-            omega: if wanted.omega == 0.0 { 1.0 } else { wanted.omega },
-        })
+        best
     }
 
     /// The next period reruns Algorithm 1, leaving `leg` out.

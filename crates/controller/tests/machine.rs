@@ -291,28 +291,56 @@ fn manipulation_stops_rather_than_drive_the_body_into_the_room() {
     assert!(behind.twist.v.abs() > 0.01, "{:?}", behind.twist);
 }
 
-/// Driving to a grasp, the robot stops rather than touch the room, and
-/// stopped for ten periods it lets Algorithm 1 choose without that leg.
+/// Driving to a grasp, the robot does not touch the room: the guard puts
+/// the nearest move it lets through in place of the wanted one, or STOP
+/// when there is none, and held back so for ten periods the robot lets
+/// Algorithm 1 choose without that leg.
 #[test]
 fn robot_motion_stops_short_of_the_room_and_then_chooses_another_leg() {
+    // The scripted motion drives at 0.3 m/s along the heading: 6 cm in the
+    // guard's two periods.
+    let r = robot().body_radius;
+    let ahead = |pose: [f64; 3], t: Twist| robot().step(pose, t.v, t.omega, 0.2);
+    let object = [0.0, 0.0, 0.0];
+    // Head on at a wall 4 cm beyond the body: only a slower move is let
+    // through, one that ends at least the guard's 5 mm from the wall.
+    let robot_pose = [-2.0, -2.0, 0.0];
     let mut c = controller(Some(1));
     c.planner.other = Some(2);
-    // The scripted motion drives at 0.3 m/s along +x: 6 cm in the guard's
-    // two periods, towards a wall 4 cm beyond the body.
-    let robot_pose = [-2.0, -2.0, 0.0];
-    c.planner.wall = robot_pose[0] + robot().body_radius + 0.04;
-    let object = [0.0, 0.0, 0.0];
+    c.planner.wall = robot_pose[0] + r + 0.04;
     let decisions: Vec<_> = (0..12).map(|_| c.step(&input(object, robot_pose, None))).collect();
-    assert!(
-        decisions[..10]
-            .iter()
-            .all(|d| d.mode == Mode::RobotMotion && d.twist == Twist { v: 0.0, omega: 0.0 })
-    );
+    for d in &decisions[..10] {
+        assert_eq!(d.mode, Mode::RobotMotion);
+        assert!(d.twist.v < 0.3, "{:?}", d.twist);
+        let end = ahead(robot_pose, d.twist);
+        assert!(
+            c.planner.wall - end[0] >= r + 0.005 - 1e-9,
+            "{:?} ends at {end:?}",
+            d.twist
+        );
+    }
+    assert!(decisions[0].twist.v > 0.0, "{:?}", decisions[0].twist);
     assert_eq!(c.planner.excludes.iter().filter(|e| **e == Some(1)).count(), 1);
     assert_eq!(decisions.last().expect("decisions").leg, Some(2));
-    // With the wall 10 cm beyond the body it drives.
+    // Already 4 mm from the wall, the only moves let through go away from
+    // it, and the nearest to where the wanted one would go is still one.
     let mut c = controller(Some(1));
-    c.planner.wall = robot_pose[0] + robot().body_radius + 0.10;
+    c.planner.wall = robot_pose[0] + r + 0.004;
+    let d = c.step(&input(object, robot_pose, None));
+    assert!(ahead(robot_pose, d.twist)[0] <= robot_pose[0] + 1e-9, "{:?}", d.twist);
+    // Heading 45° into the wall, 4 cm beyond the body, it goes on, slower,
+    // gaining along the wall, where it used to stop.
+    let slanted = [-2.0, -2.0, std::f64::consts::FRAC_PI_4];
+    let mut c = controller(Some(1));
+    c.planner.wall = slanted[0] + r + 0.04;
+    let d = c.step(&input(object, slanted, None));
+    let end = ahead(slanted, d.twist);
+    assert!(d.twist.v > 0.0 && d.twist.v < 0.3, "{:?}", d.twist);
+    assert!(end[1] > slanted[1] + 0.01, "{end:?}");
+    assert!(c.planner.wall - end[0] >= r + 0.005 - 1e-9, "{end:?}");
+    // With the wall 10 cm beyond the body it drives as wanted.
+    let mut c = controller(Some(1));
+    c.planner.wall = robot_pose[0] + r + 0.10;
     assert_eq!(c.step(&input(object, robot_pose, None)).twist.v, 0.3);
 }
 
