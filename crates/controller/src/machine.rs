@@ -457,8 +457,10 @@ impl<P: Planner> Controller<P> {
     /// The robot's path command, through the same guard as manipulation:
     /// after a lost grasp beside furniture the robot starts inside the
     /// margin its path planner keeps, and pure pursuit from there drove the
-    /// blue chair's robot into the bed in 20 of 50 trials of task 1. Stopped
-    /// by the guard for a second, it asks Algorithm 1 for another leg.
+    /// blue chair's robot into the bed in 20 of 50 trials of task 1. Where
+    /// the guard would stop it, the robot takes the nearest move the guard
+    /// lets through, if any; held back so for a second, either way, it asks
+    /// Algorithm 1 for another leg.
     fn guarded_motion(&mut self, input: &ControlInput, target: [f64; 3], leg: usize) -> Twist {
         let wanted = self.planner.motion(input, target);
         let wanted = if self.config.avoid_legs {
