@@ -65,14 +65,15 @@ fn moved_in_last(o: &Outcome, span: f64) -> (f64, f64) {
     ((a[0] - b[0]).hypot(a[1] - b[1]), (a[2] - b[2]).abs())
 }
 
-/// Seed 1000 (found by running seeds 1000–1002 of this task both ways with
+/// Seed 1002 (found by running seeds 1000–1002 of this task both ways with
 /// `cargo xtask simulate`): without repositioning the robot stops with its
-/// body at the walker's next leg about 19 s in and holds the grasp there to
-/// the time limit; with it, it lets go, comes round to the same leg and
-/// finishes in 42 s.
+/// body at the walker's next leg and holds the grasp there to the time
+/// limit; with it, it lets go, comes round to the same leg and finishes in
+/// 43 s. (Before the robot's route round the object, docs/controller.md,
+/// eleventh pass, the stuck seed was 1000.)
 #[test]
 fn a_walker_turn_that_gets_stuck_without_repositioning_finishes_with_it() {
-    let stuck = trial(&cell(false), 1000);
+    let stuck = trial(&cell(false), 1002);
     assert!(
         !stuck.success,
         "succeeded without repositioning in {:.0} s",
@@ -88,7 +89,7 @@ fn a_walker_turn_that_gets_stuck_without_repositioning_finishes_with_it() {
     );
     assert!(stuck.collision.is_none());
 
-    let freed = trial(&cell(true), 1000);
+    let freed = trial(&cell(true), 1002);
     assert!(
         freed.success,
         "failed with repositioning: {:.3} m / {:.3} rad after {:.0} s in {}",

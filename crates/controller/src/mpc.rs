@@ -24,6 +24,108 @@ pub struct MpcControl<M: Dynamics<6, NP>, const NP: usize> {
 }
 
 impl<M: Dynamics<6, NP>, const NP: usize> MpcControl<M, NP> {
+    /// With `avoid_legs`, pure pursuit's waypoint towards `target`: on the
+    /// shortest route (`Scene::route`) among the room and the footprint
+    /// grown by `OBJECT_PATH_MARGIN`, the body's radius plus `PATH_MARGIN`
+    /// from both, the farthest point up to `LOOKAHEAD` along it whose chord
+    /// keeps `CHORD_MARGIN` from the legs. The MIQP path sees 4.8 s ahead,
+    /// and behind the object it stalled where going round first leads away
+    /// (the gray chair's robot in task 3 stood 150 s between the wall and
+    /// the chair). `None` without a route (the caller falls back to the
+    /// MIQP path).
+    fn route_waypoint(&self, input: &ControlInput, target: [f64; 3]) -> Option<[f64; 3]> {
+        let here = input.robot_pose;
+        let want = self.planner.robot.body_radius + PATH_MARGIN;
+        let scene = self.scene_with_object(input, OBJECT_PATH_MARGIN);
+        let from = Vec2::new(here[0], here[1]);
+        // With the body over the footprint (just let go, or pushed there),
+        // first straight out, away from the footprint's centre: a route
+        // from there runs along the legs it stands among. Only the margin
+        // beyond is left to the route, whose first leg may start in it:
+        // escaping from all of it, the robot swung between escape and route
+        // at the margin's edge.
+        let over = scene
+            .obstacles
+            .last()
+            .map_or(f64::INFINITY, |o| o.separation([here[0], here[1]]) + OBJECT_PATH_MARGIN);
+        let far = (target[0] - here[0]).hypot(target[1] - here[1]);
+        if over < self.planner.robot.body_radius + CHORD_MARGIN && far > LOOKAHEAD {
+            let out = from - Vec2::new(input.object_pose[0], input.object_pose[1]);
+            if out.norm() > 1e-9 {
+                let w = from + out.normalize() * LOOKAHEAD;
+                return Some([w.x, w.y, out.y.atan2(out.x)]);
+            }
+        }
+        // The grasp's approach stands inside the object's margin, and a
+        // route that may end in it may also run along the object to get
+        // there (the chair's robot, route and goal both in the margin,
+        // passed its legs 1 cm off). Route to where the approach, moved
+        // straight out from the footprint's centre, leaves the margin; from
+        // there the robot drives straight in.
+        let centre = Vec2::new(input.object_pose[0], input.object_pose[1]);
+        let goal = Vec2::new(target[0], target[1]);
+        // Clear of the room as well: moved out into the bed, the entry
+        // drove the blue chair's robot into it.
+        let out = (goal - centre).try_normalize(1e-9)?;
+        let entry = (0..=50)
+            .map(|k| goal + out * (0.02 * k as f64))
+            .find(|&p| scene.clearance([p.x, p.y]) >= want + 0.01)?;
+        let to_entry = (entry - from).norm();
+        if to_entry < CORNER_STEP || (goal - from).norm() < (goal - entry).norm() {
+            return Some(target);
+        }
+        let route = scene.route([here[0], here[1]], [entry.x, entry.y], want)?;
+        // Already nearer a leg than the margin, a chord may not bring the
+        // body nearer still.
+        let now = self
+            .planner
+            .object
+            .leg_gap(input.object_pose, from, self.planner.robot.body_radius, None);
+        let need = CHORD_MARGIN.min(now - 1e-3);
+        let clear = |w: [f64; 2]| {
+            let gap = self.planner.object.sweep_gap(
+                input.object_pose,
+                from,
+                Vec2::new(w[0], w[1]),
+                self.planner.robot.body_radius,
+                None,
+            );
+            gap >= need
+        };
+        // The farthest point up to LOOKAHEAD whose chord is clear, not
+        // nearer than just past the first corner: aiming at the corner
+        // itself, go_to's speed falls with the distance and the robot
+        // creeps towards it for ever.
+        let corner = (route[1][0] - here[0]).hypot(route[1][1] - here[1]);
+        let past = (corner + CORNER_STEP).min(LOOKAHEAD);
+        let w = (0..)
+            .map(|k| LOOKAHEAD - CORNER_STEP * k as f64)
+            .take_while(|&l| l > past)
+            .map(|l| along(&route, l))
+            .find(|&w| clear(w))
+            .unwrap_or_else(|| along(&route, past));
+        Some([w[0], w[1], (w[1] - here[1]).atan2(w[0] - here[0])])
+    }
+
+    /// The planner's room with the object's footprint, grown by `margin`,
+    /// as one more obstacle.
+    fn scene_with_object(&self, input: &ControlInput, margin: f64) -> Scene {
+        let world: Vec<[f64; 2]> = grown(&self.footprint, margin)
+            .iter()
+            .map(|p| {
+                let w = to_world(input.object_pose, *p);
+                [w.x, w.y]
+            })
+            .collect();
+        let mut obstacles = self.planner.scene.obstacles.clone();
+        if let Ok(o) = Obstacle::from_points("object", &world) {
+            obstacles.push(o);
+        }
+        Scene {
+            walls: self.planner.scene.walls,
+            obstacles,
+        }
+    }
     /// Wraps a planner.
     pub fn new(planner: MpcPlanner<M, NP>, footprint: Vec<[f64; 2]>) -> Self {
         MpcControl {
@@ -49,6 +151,27 @@ const OBJECT_PATH_MARGIN: f64 = 0.05;
 /// How far from the object's legs pure pursuit's chord must keep the
 /// robot's body [m].
 const CHORD_MARGIN: f64 = 0.02;
+
+/// How far ahead along the route pure pursuit aims [m].
+const LOOKAHEAD: f64 = 0.3;
+
+/// The step, along the route, between the waypoints tried for a clear
+/// chord; also how far past the route's first corner the nearest one is [m].
+const CORNER_STEP: f64 = 0.05;
+
+/// The point `l` along the polyline from its start (its end if shorter).
+fn along(route: &[[f64; 2]], l: f64) -> [f64; 2] {
+    let mut left = l;
+    for w in route.windows(2) {
+        let d = (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]);
+        if d >= left && d > 0.0 {
+            let t = left / d;
+            return [w[0][0] + t * (w[1][0] - w[0][0]), w[0][1] + t * (w[1][1] - w[0][1])];
+        }
+        left -= d;
+    }
+    *route.last().expect("a route has its start")
+}
 
 /// A convex counter-clockwise polygon with every edge moved out by `d`.
 fn grown(vertices: &[[f64; 2]], d: f64) -> Vec<Vec2<f64>> {
@@ -217,6 +340,11 @@ impl<M: Dynamics<6, NP>, const NP: usize> Planner for MpcControl<M, NP> {
         if far < 0.3 {
             return go_to(&robot, input.robot_pose, target);
         }
+        if self.planner.config.avoid_legs
+            && let Some(w) = self.route_waypoint(input, target)
+        {
+            return go_to(&robot, input.robot_pose, w);
+        }
         // Replan the path when the target moved, the robot left it, or
         // every 5 s. Nothing else changes while the robot drives (the room
         // is static and the object released), and replanning every second
@@ -234,21 +362,7 @@ impl<M: Dynamics<6, NP>, const NP: usize> Planner for MpcControl<M, NP> {
         };
         if stale {
             let avoid = self.planner.config.avoid_legs;
-            let world: Vec<[f64; 2]> = grown(&self.footprint, if avoid { OBJECT_PATH_MARGIN } else { 0.0 })
-                .iter()
-                .map(|p| {
-                    let w = to_world(input.object_pose, *p);
-                    [w.x, w.y]
-                })
-                .collect();
-            let mut obstacles = self.planner.scene.obstacles.clone();
-            if let Ok(o) = Obstacle::from_points("object", &world) {
-                obstacles.push(o);
-            }
-            let scene = Scene {
-                walls: self.planner.scene.walls,
-                obstacles,
-            };
+            let scene = self.scene_with_object(input, if avoid { OBJECT_PATH_MARGIN } else { 0.0 });
             let horizon = Horizon {
                 steps: 12,
                 dt: 0.4,

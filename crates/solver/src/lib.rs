@@ -15,6 +15,7 @@ pub mod mpc;
 pub mod mps;
 pub mod node;
 pub mod obstacles;
+pub mod route;
 
 pub use bnb::{BnbSettings, Branching, Solution, Stats, Status, solve};
 pub use error::SolverError;
