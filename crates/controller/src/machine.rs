@@ -477,8 +477,10 @@ impl<P: Planner> Controller<P> {
             // take behind it. Take the nearest move the guard lets through,
             // but count it as held back, so that a robot that cannot get on
             // still asks for another leg.
-            let clear =
-                |t: Twist| self.motion_guard(pose, t) == t && (!self.config.avoid_legs || self.legs_allow(input, t));
+            let now = self.leg_gap_after(input, STOP);
+            let clear = |t: Twist| {
+                self.motion_guard(pose, t) == t && (!self.config.avoid_legs || self.legs_allow(input, now, t))
+            };
             if let Some(t) = self.nearest_twist(pose, wanted, clear) {
                 twist = t;
             }
@@ -503,7 +505,8 @@ impl<P: Planner> Controller<P> {
         if self.leg_gap_after(input, wanted) >= LEG_MARGIN {
             return wanted;
         }
-        self.nearest_twist(input.robot_pose, wanted, |t| self.legs_allow(input, t))
+        let now = self.leg_gap_after(input, STOP);
+        self.nearest_twist(input.robot_pose, wanted, |t| self.legs_allow(input, now, t))
             .unwrap_or(Twist {
                 v: 0.0,
                 omega: if wanted.omega == 0.0 { 1.0 } else { wanted.omega },
@@ -518,9 +521,8 @@ impl<P: Planner> Controller<P> {
     }
 
     /// Whether `t` keeps the body `LEG_MARGIN` clear of the legs, or,
-    /// already nearer, gains at least 1 mm.
-    fn legs_allow(&self, input: &ControlInput, t: Twist) -> bool {
-        let now = self.leg_gap_after(input, STOP);
+    /// already nearer (`now`, the gap standing still), gains at least 1 mm.
+    fn legs_allow(&self, input: &ControlInput, now: f64, t: Twist) -> bool {
         let g = self.leg_gap_after(input, t);
         if now >= LEG_MARGIN {
             g >= LEG_MARGIN

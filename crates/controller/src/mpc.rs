@@ -38,6 +38,7 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcControl<M, NP> {
         let want = self.planner.robot.body_radius + PATH_MARGIN;
         let scene = self.scene_with_object(input, OBJECT_PATH_MARGIN);
         let from = Vec2::new(here[0], here[1]);
+        let centre = Vec2::new(input.object_pose[0], input.object_pose[1]);
         // With the body over the footprint (just let go, or pushed there),
         // first straight out, away from the footprint's centre: a route
         // from there runs along the legs it stands among. Only the margin
@@ -50,7 +51,7 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcControl<M, NP> {
             .map_or(f64::INFINITY, |o| o.separation([here[0], here[1]]) + OBJECT_PATH_MARGIN);
         let far = (target[0] - here[0]).hypot(target[1] - here[1]);
         if over < self.planner.robot.body_radius + CHORD_MARGIN && far > LOOKAHEAD {
-            let out = from - Vec2::new(input.object_pose[0], input.object_pose[1]);
+            let out = from - centre;
             if out.norm() > 1e-9 {
                 let w = from + out.normalize() * LOOKAHEAD;
                 return Some([w.x, w.y, out.y.atan2(out.x)]);
@@ -62,7 +63,6 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcControl<M, NP> {
         // passed its legs 1 cm off). Route to where the approach, moved
         // straight out from the footprint's centre, leaves the margin; from
         // there the robot drives straight in.
-        let centre = Vec2::new(input.object_pose[0], input.object_pose[1]);
         let goal = Vec2::new(target[0], target[1]);
         // Clear of the room as well: moved out into the bed, the entry
         // drove the blue chair's robot into it.
@@ -126,6 +126,7 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcControl<M, NP> {
             obstacles,
         }
     }
+
     /// Wraps a planner.
     pub fn new(planner: MpcPlanner<M, NP>, footprint: Vec<[f64; 2]>) -> Self {
         MpcControl {

@@ -3,7 +3,7 @@
 //! stalls behind an obstacle it would have to go round.
 
 use crate::mpc::Scene;
-use crate::obstacles::{HalfSpaces, inflate};
+use crate::obstacles::{Bounds, HalfSpaces, inflate};
 
 /// How far inside an inflated obstacle a route may graze (numerical slack,
 /// so that a leg along a side or through a corner counts as outside) [m].
@@ -32,7 +32,7 @@ impl Scene {
             .map(|o| inflate(o, clearance))
             .collect::<Result<_, _>>()
             .ok()?;
-        let walls = crate::obstacles::Bounds {
+        let walls = Bounds {
             x_lo: self.walls.x_lo + clearance,
             x_hi: self.walls.x_hi - clearance,
             y_lo: self.walls.y_lo + clearance,
