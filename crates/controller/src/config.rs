@@ -127,6 +127,16 @@ pub struct ControllerConfig {
     pub clearance_penalty: f64,
     /// The most a soft-clearance plan may come nearer than the clearance [m].
     pub clearance_slack: f64,
+    /// How much more than its margin a manipulation plan keeps from the
+    /// room where it can [m]: a soft band, at `preferred_clearance_penalty`
+    /// per metre per step, on top of the hard margin (0 = off). With the
+    /// hard 3 cm alone the plans hugged the furniture they passed, and one
+    /// step the model had not foreseen put the object into it (the blue
+    /// chair along the bed's foot in task 2; docs/controller.md, twelfth
+    /// pass).
+    pub preferred_clearance: f64,
+    /// Cost per metre per step of coming inside `preferred_clearance`.
+    pub preferred_clearance_penalty: f64,
     /// Branch and bound stops once its incumbent is within this relative
     /// gap of the best bound, in [0, 1). Plans are replanned every period,
     /// so proving the last per cent of optimality buys nothing: at 1e-4 a
@@ -184,6 +194,8 @@ impl Default for ControllerConfig {
             force_fraction: 0.6,
             clearance_penalty: 1000.0,
             clearance_slack: 0.05,
+            preferred_clearance: 0.07,
+            preferred_clearance_penalty: 100.0,
             mip_gap: 0.02,
             node_limit: 300,
             footprint_clearance: true,
@@ -216,6 +228,8 @@ impl ControllerConfig {
             ("force_rate", self.force_rate),
             ("clearance_penalty", self.clearance_penalty),
             ("clearance_slack", self.clearance_slack),
+            ("preferred_clearance", self.preferred_clearance),
+            ("preferred_clearance_penalty", self.preferred_clearance_penalty),
             ("heading_band", self.heading_band),
             ("motion_cost_per_metre", self.motion_cost_per_metre),
             ("reposition_cost", self.reposition_cost),

@@ -337,7 +337,20 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
                 penalty: self.config.clearance_penalty,
                 max_slack: self.config.clearance_slack,
             });
-            let attempts = [(&nominal_headings, None), (&held, None), (&nominal_headings, soft)];
+            // Where it can, a plan keeps `preferred_clearance` more than its
+            // margin: the same rows, soft down to the margin, so the first two
+            // attempts are as feasible as hard margins would be.
+            let extra = self.config.preferred_clearance;
+            let preferred = (extra > 0.0 && self.config.preferred_clearance_penalty > 0.0).then_some(SoftClearance {
+                penalty: self.config.preferred_clearance_penalty,
+                max_slack: extra,
+            });
+            let extra = if preferred.is_some() { extra } else { 0.0 };
+            let attempts = [
+                (&nominal_headings, preferred, extra),
+                (&held, preferred, extra),
+                (&nominal_headings, soft, 0.0),
+            ];
             let mut p = None;
             let vertices = self.footprint();
             // The footprint's margins depend on the start alone, not on the attempt's headings.
@@ -345,18 +358,20 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
                 .config
                 .footprint_clearance
                 .then(|| self.footprint_margins([x[0], x[1], x[2]]));
-            for (headings, soft_clearance) in attempts.into_iter().take(if soft.is_some() { 3 } else { 2 }) {
-                let disk;
-                let (step_clearance, footprint): (&[f64], _) = if let Some(margins) = &margins {
-                    let footprint = Footprint {
-                        vertices: &vertices,
-                        headings,
-                        band: self.config.heading_band,
-                    };
-                    (margins, Some(footprint))
-                } else {
-                    disk = self.step_clearances([x[0], x[1], x[2]], headings);
-                    (&disk, None)
+            for (headings, soft_clearance, extra) in attempts.into_iter().take(if soft.is_some() { 3 } else { 2 }) {
+                let (step_clearance, footprint) = match &margins {
+                    Some(margins) => {
+                        let footprint = Footprint {
+                            vertices: &vertices,
+                            headings,
+                            band: self.config.heading_band,
+                        };
+                        (margins.iter().map(|m| m + extra).collect::<Vec<f64>>(), Some(footprint))
+                    }
+                    None => {
+                        let disk = self.step_clearances([x[0], x[1], x[2]], headings);
+                        (disk.iter().map(|m| m + extra).collect(), None)
+                    }
                 };
                 let built = opt_manipulate(&ManipulationProblem {
                     start: *x,
@@ -367,7 +382,7 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
                     force: force.clone(),
                     scene: &self.scene,
                     clearance: self.clearance_at([x[0], x[1], x[2]]),
-                    step_clearance: Some(step_clearance),
+                    step_clearance: Some(&step_clearance),
                     force_rate: self.config.force_rate,
                     previous_force,
                     soft_clearance,
