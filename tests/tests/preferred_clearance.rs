@@ -3,33 +3,23 @@
 
 mod common;
 
-use caster_controller::{ControllerConfig, MpcPlanner};
-use caster_model::PointMassWheel;
-use caster_trials::{Cell, mpc_controller};
+use caster_controller::ControllerConfig;
+use caster_trials::Cell;
 use nalgebra::SVector;
+
+/// The footprint's vertices, as the solver takes them.
+fn vertices(cell: &Cell) -> Vec<[f64; 2]> {
+    cell.geometry.footprint.iter().map(|v| [v.x, v.y]).collect()
+}
 
 /// The least footprint clearance (the solver's own measure, no heading band) over a plan's steps.
 fn least_clearance(cell: &Cell, states: &[Vec<f64>]) -> f64 {
-    let vertices: Vec<[f64; 2]> = cell.geometry.footprint.iter().map(|v| [v.x, v.y]).collect();
+    let vertices = vertices(cell);
     states
         .iter()
         .skip(1)
         .map(|s| cell.scene.footprint_clearance([s[0], s[1], s[2]], &vertices, 0.0))
         .fold(f64::INFINITY, f64::min)
-}
-
-fn planner(cell: &Cell, config: &ControllerConfig) -> MpcPlanner<PointMassWheel, 7> {
-    let goal = cell.poses.object_goal;
-    let controller = mpc_controller(
-        &cell.robot,
-        &cell.spec,
-        &cell.geometry,
-        cell.params,
-        config,
-        &cell.scene,
-        goal,
-    );
-    controller.unwrap_or_else(|e| panic!("{e}")).planner.planner
 }
 
 #[test]
@@ -39,8 +29,7 @@ fn a_plan_past_the_beds_foot_keeps_its_preferred_clearance() {
     let cell = common::cell("blue_chair", 2, None);
     let pose = [2.58, 2.45, 2.3];
     let x = SVector::<f64, 6>::new(pose[0], pose[1], pose[2], 0.0, -0.25, 0.0);
-    let vertices: Vec<[f64; 2]> = cell.geometry.footprint.iter().map(|v| [v.x, v.y]).collect();
-    let has = cell.scene.footprint_clearance(pose, &vertices, 0.0);
+    let has = cell.scene.footprint_clearance(pose, &vertices(&cell), 0.0);
     let goal = cell.poses.object_goal;
     let robot = [2.56, 2.33, -1.65];
     let mut least = Vec::new();
@@ -49,9 +38,8 @@ fn a_plan_past_the_beds_foot_keeps_its_preferred_clearance() {
             preferred_clearance: preferred,
             ..cell.config.clone()
         };
-        let choice = planner(&cell, &config)
-            .opt(&x, goal, robot, Some(0), None)
-            .expect("a plan");
+        let mut planner = common::controller_with(&cell, &config).planner.planner;
+        let choice = planner.opt(&x, goal, robot, Some(0), None).expect("a plan");
         least.push(least_clearance(&cell, &choice.plan.states));
     }
     let (off, on) = (least[0], least[1]);

@@ -340,12 +340,13 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
             // Where it can, a plan keeps `preferred_clearance` more than its
             // margin: the same rows, soft down to the margin, so the first two
             // attempts are as feasible as hard margins would be.
-            let extra = self.config.preferred_clearance;
-            let preferred = (extra > 0.0 && self.config.preferred_clearance_penalty > 0.0).then_some(SoftClearance {
-                penalty: self.config.preferred_clearance_penalty,
-                max_slack: extra,
-            });
-            let extra = if preferred.is_some() { extra } else { 0.0 };
+            let c = &self.config;
+            let preferred =
+                (c.preferred_clearance > 0.0 && c.preferred_clearance_penalty > 0.0).then_some(SoftClearance {
+                    penalty: c.preferred_clearance_penalty,
+                    max_slack: c.preferred_clearance,
+                });
+            let extra = preferred.map_or(0.0, |p| p.max_slack);
             let attempts = [
                 (&nominal_headings, preferred, extra),
                 (&held, preferred, extra),

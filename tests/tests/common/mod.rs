@@ -53,12 +53,18 @@ pub fn cell(object: &str, id: u32, draws: Option<Vec<Draw>>) -> Cell {
 // Each test file compiles this module on its own, and not all of them build a controller.
 #[allow(dead_code)]
 pub fn controller(cell: &Cell) -> Controller<MpcControl<PointMassWheel, 7>> {
+    controller_with(cell, &cell.config)
+}
+
+/// The MPC controller of `cell` with another configuration.
+#[allow(dead_code)]
+pub fn controller_with(cell: &Cell, config: &ControllerConfig) -> Controller<MpcControl<PointMassWheel, 7>> {
     mpc_controller(
         &cell.robot,
         &cell.spec,
         &cell.geometry,
         cell.params,
-        &cell.config,
+        config,
         &cell.scene,
         cell.poses.object_goal,
     )
