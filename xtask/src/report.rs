@@ -472,9 +472,29 @@ fn markdown(
 
     // 7. Differences.
     let _ = writeln!(s, "## 7. Where we differ and why\n");
+    s.push_str(&differences(sel, aggs));
+    let _ = writeln!(
+        s,
+        "- The data are our contact simulator's, not the paper's furniture, and the `model` plant is the \
+         learned point-mass family itself: a trial's truth differs from the planning model only by the \
+         posterior's spread and the noise. Where that posterior is narrow, LQR tracking its first plan \
+         meets little model error, unlike the paper's LQR; section 5 adds the model error back.\n\
+         - The robot's motion between grasps uses the pose-only path problem and pure pursuit rather than \
+         the exact-curvature `opt_motion` (docs/controller.md), for planning time.\n"
+    );
+    if !figure_errors.is_empty() {
+        let _ = writeln!(s, "Figures that could not be drawn: {}.\n", figure_errors.join("; "));
+    }
+    s
+}
+
+/// Section 7's measured lines: the cells below the paper, the cells where
+/// LQR is not below MPC, the collisions by phase and method (with the MPC
+/// cells they happened in), and the cells with fewer trials than asked.
+fn differences(sel: &Selection, aggs: &BTreeMap<Key, Agg>) -> String {
+    let mut s = String::new();
     let mut below = Vec::new();
     let mut lqr_not_below = Vec::new();
-    let mut collisions = 0;
     for object in &sel.objects {
         for &task in &sel.tasks {
             let (Some(m), Some(l)) = (
@@ -483,7 +503,6 @@ fn markdown(
             ) else {
                 continue;
             };
-            collisions += m.collisions + l.collisions;
             if let Some(p) = paper_rate(object, task)
                 && m.rate() < p
             {
@@ -501,18 +520,54 @@ fn markdown(
     let list = |v: &[String]| if v.is_empty() { "none".to_string() } else { v.join("; ") };
     let _ = writeln!(s, "- Simulation cells where MPC is below the paper: {}.", list(&below));
     let _ = writeln!(s, "- Cells where LQR is not below MPC: {}.", list(&lqr_not_below));
-    let _ = writeln!(s, "- Collisions in the simulation trials: {collisions}.");
-    let _ = writeln!(
-        s,
-        "- The data are our contact simulator's, not the paper's furniture, and the `model` plant is the \
-         learned point-mass family itself: a trial's truth differs from the planning model only by the \
-         posterior's spread and the noise. Where that posterior is narrow, LQR tracking its first plan \
-         meets little model error, unlike the paper's LQR; section 5 adds the model error back.\n\
-         - The robot's motion between grasps uses the pose-only path problem and pure pursuit rather than \
-         the exact-curvature `opt_motion` (docs/controller.md), for planning time.\n"
-    );
-    if !figure_errors.is_empty() {
-        let _ = writeln!(s, "Figures that could not be drawn: {}.\n", figure_errors.join("; "));
+    let mut short = Vec::new();
+    for (phase, label) in [(Phase::Sim, "the `model` plant"), (Phase::Hifi, "the contact plant")] {
+        let mut counts = [(0, 0), (0, 0)];
+        let mut cells = Vec::new();
+        let mut unfinished = Vec::new();
+        for object in &sel.objects {
+            for &task in &sel.tasks {
+                for (k, m) in [Method::Mpc, Method::Lqr].into_iter().enumerate() {
+                    let a = get_agg(aggs, phase, object, task, m);
+                    let (collisions, trials) = a.map_or((0, 0), |a| (a.collisions, a.trials));
+                    counts[k].0 += collisions;
+                    counts[k].1 += trials;
+                    if m == Method::Mpc && collisions > 0 {
+                        cells.push(format!("{object} task {task}: {collisions}"));
+                    }
+                    if trials < sel.trials {
+                        unfinished.push(format!(
+                            "{} {object} task {task} {} ({trials} of {})",
+                            phase.name(),
+                            m.name(),
+                            sel.trials
+                        ));
+                    }
+                }
+            }
+        }
+        let [(mc, mn), (lc, ln)] = counts;
+        // A phase not run at all has no line; one begun lists every cell it has not finished.
+        if mn + ln == 0 {
+            continue;
+        }
+        short.extend(unfinished);
+        let by_cell = if cells.is_empty() {
+            String::new()
+        } else {
+            format!(" ({})", cells.join("; "))
+        };
+        let _ = writeln!(
+            s,
+            "- Collisions on {label}: MPC {mc} of {mn} trials{by_cell}, LQR {lc} of {ln}."
+        );
+    }
+    if !short.is_empty() {
+        let _ = writeln!(
+            s,
+            "- Cells with fewer trials than asked (an interrupted run): {}.",
+            short.join("; ")
+        );
     }
     s
 }
@@ -746,4 +801,54 @@ fn trajectory_figure(
         &format!("walker task {task}"),
     )
     .map_err(|e| anyhow!("drawing {}: {e}", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn agg(trials: usize, successes: usize, collisions: usize) -> Agg {
+        Agg {
+            trials,
+            successes,
+            collisions,
+            ..Agg::default()
+        }
+    }
+
+    /// Two cells of one object: section 7 names the cell below the paper
+    /// (the blue chair's task 3 at 34 % against 50 %), the one where LQR
+    /// ties, the collisions by plant and method with the MPC cells they
+    /// happened in, and the contact-plant cell an interrupted run left short.
+    #[test]
+    fn differences_count_collisions_by_plant_and_method_and_name_the_short_cells() {
+        let sel = Selection {
+            objects: vec!["blue_chair".into()],
+            tasks: vec![1, 3],
+            trials: 50,
+        };
+        let mut aggs = BTreeMap::new();
+        let mut put = |phase, task, m, a| {
+            aggs.insert((phase, "blue_chair".to_string(), task, m), a);
+        };
+        put(Phase::Sim, 1, Method::Mpc, agg(50, 44, 0));
+        put(Phase::Sim, 1, Method::Lqr, agg(50, 44, 2));
+        put(Phase::Sim, 3, Method::Mpc, agg(50, 17, 13));
+        put(Phase::Sim, 3, Method::Lqr, agg(50, 3, 30));
+        put(Phase::Hifi, 1, Method::Mpc, agg(12, 5, 1));
+        let text = differences(&sel, &aggs);
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(
+            lines,
+            [
+                "- Simulation cells where MPC is below the paper: blue_chair task 3 (34% vs 50%).",
+                "- Cells where LQR is not below MPC: blue_chair task 1 (LQR 88%, MPC 88%).",
+                "- Collisions on the `model` plant: MPC 13 of 100 trials (blue_chair task 3: 13), LQR 32 of 100.",
+                "- Collisions on the contact plant: MPC 1 of 12 trials (blue_chair task 1: 1), LQR 0 of 0.",
+                "- Cells with fewer trials than asked (an interrupted run): hifi blue_chair task 1 mpc (12 of 50); \
+                 hifi blue_chair task 1 lqr (0 of 50); hifi blue_chair task 3 mpc (0 of 50); \
+                 hifi blue_chair task 3 lqr (0 of 50).",
+            ]
+        );
+    }
 }
