@@ -525,24 +525,22 @@ fn differences(sel: &Selection, aggs: &BTreeMap<Key, Agg>) -> String {
         let mut counts = [(0, 0), (0, 0)];
         let mut cells = Vec::new();
         let mut unfinished = Vec::new();
-        for object in &sel.objects {
-            for &task in &sel.tasks {
-                for (k, m) in [Method::Mpc, Method::Lqr].into_iter().enumerate() {
-                    let a = get_agg(aggs, phase, object, task, m);
-                    let (collisions, trials) = a.map_or((0, 0), |a| (a.collisions, a.trials));
-                    counts[k].0 += collisions;
-                    counts[k].1 += trials;
-                    if m == Method::Mpc && collisions > 0 {
-                        cells.push(format!("{object} task {task}: {collisions}"));
-                    }
-                    if trials < sel.trials {
-                        unfinished.push(format!(
-                            "{} {object} task {task} {} ({trials} of {})",
-                            phase.name(),
-                            m.name(),
-                            sel.trials
-                        ));
-                    }
+        for (object, task) in phase_cells(phase, &sel.objects, &sel.tasks) {
+            for (k, m) in [Method::Mpc, Method::Lqr].into_iter().enumerate() {
+                let a = get_agg(aggs, phase, &object, task, m);
+                let (collisions, trials) = a.map_or((0, 0), |a| (a.collisions, a.trials));
+                counts[k].0 += collisions;
+                counts[k].1 += trials;
+                if m == Method::Mpc && collisions > 0 {
+                    cells.push(format!("{object} task {task}: {collisions}"));
+                }
+                if trials < sel.trials {
+                    unfinished.push(format!(
+                        "{} {object} task {task} {} ({trials} of {})",
+                        phase.name(),
+                        m.name(),
+                        sel.trials
+                    ));
                 }
             }
         }
