@@ -20,6 +20,28 @@ impl Schedule {
     }
 }
 
+/// Which solver takes branch and bound's node relaxations.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum NodeSolverChoice {
+    /// [`caster_solver::ActiveSetNode`]: the dual active-set method on the
+    /// condensed relaxation, with Clarabel for what it does not handle.
+    #[default]
+    ActiveSet,
+    /// [`caster_solver::ClarabelNode`] on every relaxation.
+    Clarabel,
+}
+
+impl NodeSolverChoice {
+    /// A fresh solver of this kind.
+    pub fn solver(self) -> Box<dyn caster_solver::NodeSolver> {
+        match self {
+            NodeSolverChoice::ActiveSet => Box::new(caster_solver::ActiveSetNode::default()),
+            NodeSolverChoice::Clarabel => Box::new(caster_solver::ClarabelNode::default()),
+        }
+    }
+}
+
 /// The controller's configuration (the `[controller]` table of a scenario).
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -157,6 +179,10 @@ pub struct ControllerConfig {
     /// The most branch-and-bound nodes a solve may take. A node limit, not a
     /// time limit, so that the same seed gives the same run on any machine.
     pub node_limit: usize,
+    /// The node relaxations' solver. Both give the same relaxations to
+    /// within their tolerances (the solver's `active_set` tests); the
+    /// active-set one takes about half the time (docs/PERFORMANCE.md).
+    pub node_solver: NodeSolverChoice,
 }
 
 impl Default for ControllerConfig {
@@ -198,6 +224,7 @@ impl Default for ControllerConfig {
             preferred_clearance_penalty: 100.0,
             mip_gap: 0.02,
             node_limit: 300,
+            node_solver: NodeSolverChoice::ActiveSet,
             footprint_clearance: true,
             heading_band: 0.1,
         }

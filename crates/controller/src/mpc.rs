@@ -5,7 +5,7 @@ use crate::geometry::{go_to, to_world};
 use crate::machine::{ControlInput, Planner};
 use crate::planner::{Choice, LegCosts, MpcPlanner};
 use caster_model::{Dynamics, Twist, Vec2};
-use caster_solver::{ClarabelNode, Horizon, Obstacle, Plan, Scene, WarmStart, Weights, nominal_traj_stepped};
+use caster_solver::{Horizon, Obstacle, Plan, Scene, WarmStart, Weights, nominal_traj_stepped};
 use nalgebra::SVector;
 use std::time::Instant;
 
@@ -401,7 +401,8 @@ impl<M: Dynamics<6, NP>, const NP: usize> Planner for MpcControl<M, NP> {
                         .settings
                         .with_gap(0.05, 1e-9)
                         .unwrap_or(self.planner.settings);
-                    b.solve(&mut ClarabelNode::default(), &settings, None).ok()
+                    b.solve(self.planner.config.node_solver.solver().as_mut(), &settings, None)
+                        .ok()
                 });
             if let Some(p) = &plan {
                 self.planner.log.record(p, false, t.elapsed());

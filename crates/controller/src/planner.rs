@@ -5,8 +5,8 @@ use crate::config::ControllerConfig;
 use crate::geometry::{ObjectGeometry, steer_gripper, to_world};
 use caster_model::{Create2, Dynamics, LinearStep, StepConfig, Vec2, linearize};
 use caster_solver::{
-    BnbSettings, ClarabelNode, Footprint, ForceLimits, Horizon, ManipulationProblem, Plan, Scene, SoftClearance,
-    Status, WarmStart, Weights, inflate, nominal_states, nominal_traj, opt_manipulate,
+    BnbSettings, Footprint, ForceLimits, Horizon, ManipulationProblem, Plan, Scene, SoftClearance, Status, WarmStart,
+    Weights, inflate, nominal_states, nominal_traj, opt_manipulate,
 };
 use nalgebra::SVector;
 use std::time::{Duration, Instant};
@@ -391,7 +391,9 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
                 })
                 .ok()?;
                 let t = Instant::now();
-                let solved = built.solve(&mut ClarabelNode::default(), &self.settings, warm).ok()?;
+                let solved = built
+                    .solve(self.config.node_solver.solver().as_mut(), &self.settings, warm)
+                    .ok()?;
                 self.log.record(&solved, warm.is_some(), t.elapsed());
                 self.last_built = Some(built);
                 let infeasible = solved.status == Status::Infeasible;
@@ -435,7 +437,9 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
         )
         .ok()?;
         let t = Instant::now();
-        let plan = built.solve(&mut ClarabelNode::default(), &self.settings, None).ok()?;
+        let plan = built
+            .solve(self.config.node_solver.solver().as_mut(), &self.settings, None)
+            .ok()?;
         self.log.record(&plan, false, t.elapsed());
         if plan.states.is_empty() {
             return None;

@@ -11,8 +11,8 @@
 use caster_model::{Dynamics, LinearStep, PointMassWheel, PointMassWheelParams, StepConfig, Vec2, linearize};
 use caster_scenario::{Room, Task, parse_object, parse_room, parse_tasks};
 use caster_solver::{
-    BnbSettings, Bounds, Branching, Built, ClarabelNode, ForceLimits, Horizon, ManipulationProblem, Obstacle, Plan,
-    Scene, WarmStart, Weights, nominal_states, nominal_traj, opt_manipulate,
+    ActiveSetNode, BnbSettings, Bounds, Branching, Built, ClarabelNode, ForceLimits, Horizon, ManipulationProblem,
+    NodeSolver, Obstacle, Plan, Scene, WarmStart, Weights, nominal_states, nominal_traj, opt_manipulate,
 };
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::SVector;
@@ -54,6 +54,22 @@ fn scene(room: &Room) -> Scene {
             .iter()
             .map(|o| Obstacle::from_points(&o.name, &o.polygon).expect("validated room"))
             .collect(),
+    }
+}
+
+/// The node solvers compared.
+#[derive(Clone, Copy, Debug)]
+enum Node {
+    ActiveSet,
+    Clarabel,
+}
+
+impl Node {
+    fn solver(self) -> Box<dyn NodeSolver> {
+        match self {
+            Node::ActiveSet => Box::new(ActiveSetNode::default()),
+            Node::Clarabel => Box::new(ClarabelNode::default()),
+        }
     }
 }
 
@@ -159,7 +175,7 @@ fn percentile(sorted: &[Duration], q: f64) -> Duration {
 }
 
 /// Times one build-and-solve of every step, warm and cold.
-fn time_steps(steps: &[Step], settings: &BnbSettings) -> (Vec<Duration>, Vec<Duration>, f64, f64) {
+fn time_steps(steps: &[Step], settings: &BnbSettings, node: Node) -> (Vec<Duration>, Vec<Duration>, f64, f64) {
     let (mut warm, mut cold) = (Vec::new(), Vec::new());
     let (mut nodes_warm, mut nodes_cold) = (0usize, 0usize);
     let (mut qp, mut qp_time, mut iters) = (0usize, Duration::ZERO, 0u64);
@@ -167,7 +183,7 @@ fn time_steps(steps: &[Step], settings: &BnbSettings) -> (Vec<Duration>, Vec<Dur
         let t = Instant::now();
         let plan = s
             .built
-            .solve(&mut ClarabelNode::default(), settings, s.warm.as_ref())
+            .solve(node.solver().as_mut(), settings, s.warm.as_ref())
             .expect("solves");
         warm.push(t.elapsed());
         nodes_warm += plan.stats.nodes;
@@ -175,10 +191,7 @@ fn time_steps(steps: &[Step], settings: &BnbSettings) -> (Vec<Duration>, Vec<Dur
         qp_time += plan.stats.qp_time;
         iters += plan.stats.iterations;
         let t = Instant::now();
-        let plan = s
-            .built
-            .solve(&mut ClarabelNode::default(), settings, None)
-            .expect("solves");
+        let plan = s.built.solve(node.solver().as_mut(), settings, None).expect("solves");
         cold.push(t.elapsed());
         nodes_cold += plan.stats.nodes;
     }
@@ -186,7 +199,7 @@ fn time_steps(steps: &[Step], settings: &BnbSettings) -> (Vec<Duration>, Vec<Dur
     cold.sort();
     if qp > 0 {
         println!(
-            "    {qp} QPs: {:?} and {:.1} iterations each",
+            "    {node:?}: {qp} QPs, {:?} and {:.1} iterations each",
             qp_time / qp as u32,
             iters as f64 / qp as f64
         );
@@ -225,24 +238,28 @@ fn benches(c: &mut Criterion) {
         if steps.is_empty() {
             continue;
         }
-        let (warm, cold, nw, nc) = time_steps(&steps, &settings);
         let bins: f64 = steps.iter().map(|s| s.built.miqp.binaries.len() as f64).sum::<f64>() / steps.len() as f64;
-        println!(
-            "  task {} ({label}): warm median {:?} p99 {:?} | cold median {:?} p99 {:?} | nodes warm {nw:.1} cold {nc:.1} | binaries {bins:.1}",
-            task.id,
-            percentile(&warm, 0.5),
-            percentile(&warm, 0.99),
-            percentile(&cold, 0.5),
-            percentile(&cold, 0.99)
-        );
-        all_warm.extend(warm);
-        all_cold.extend(cold);
+        for node in [Node::Clarabel, Node::ActiveSet] {
+            let (warm, cold, nw, nc) = time_steps(&steps, &settings, node);
+            println!(
+                "  task {} ({label}), {node:?}: warm median {:?} p99 {:?} | cold median {:?} p99 {:?} | nodes warm {nw:.1} cold {nc:.1} | binaries {bins:.1}",
+                task.id,
+                percentile(&warm, 0.5),
+                percentile(&warm, 0.99),
+                percentile(&cold, 0.5),
+                percentile(&cold, 0.99)
+            );
+            if matches!(node, Node::ActiveSet) {
+                all_warm.extend(warm);
+                all_cold.extend(cold);
+            }
+        }
         per_task.push((task.id, steps));
     }
     all_warm.sort();
     all_cold.sort();
     println!(
-        "  all tasks: warm median {:?} p99 {:?} | cold median {:?} p99 {:?}",
+        "  all tasks, ActiveSet: warm median {:?} p99 {:?} | cold median {:?} p99 {:?}",
         percentile(&all_warm, 0.5),
         percentile(&all_warm, 0.99),
         percentile(&all_cold, 0.5),
@@ -251,7 +268,7 @@ fn benches(c: &mut Criterion) {
     for h in [10, 15, 20] {
         let hz = Horizon { steps: h, ..horizon };
         let steps = closed_loop(&tasks[0], &scene, hz, 20, clearance);
-        let (warm, _, nw, _) = time_steps(&steps, &settings);
+        let (warm, _, nw, _) = time_steps(&steps, &settings, Node::ActiveSet);
         println!(
             "  H = {h}: task 1 warm median {:?} p99 {:?}, nodes {nw:.1}",
             percentile(&warm, 0.5),
@@ -264,7 +281,7 @@ fn benches(c: &mut Criterion) {
             obstacles: scene.obstacles.iter().take(k).cloned().collect(),
         };
         let steps = closed_loop(&tasks[1], &sub, horizon, 20, clearance);
-        let (warm, _, nw, _) = time_steps(&steps, &settings);
+        let (warm, _, nw, _) = time_steps(&steps, &settings, Node::ActiveSet);
         println!(
             "  {k} obstacles: task 2 warm median {:?} p99 {:?}, nodes {nw:.1}",
             percentile(&warm, 0.5),
@@ -274,16 +291,18 @@ fn benches(c: &mut Criterion) {
 
     let mut group = c.benchmark_group("mpc_step");
     for (id, steps) in &per_task {
-        let mut k = 0;
-        group.bench_function(format!("task{id}_warm"), |b| {
-            b.iter(|| {
-                let s = &steps[k % steps.len()];
-                k += 1;
-                s.built
-                    .solve(&mut ClarabelNode::default(), &BnbSettings::new(), s.warm.as_ref())
-                    .expect("solves")
-            })
-        });
+        for node in [Node::ActiveSet, Node::Clarabel] {
+            let mut k = 0;
+            group.bench_function(format!("task{id}_warm/{node:?}"), |b| {
+                b.iter(|| {
+                    let s = &steps[k % steps.len()];
+                    k += 1;
+                    s.built
+                        .solve(node.solver().as_mut(), &BnbSettings::new(), s.warm.as_ref())
+                        .expect("solves")
+                })
+            });
+        }
     }
     group.finish();
     let _ = PointMassWheel::KIND;

@@ -2,8 +2,8 @@
 //! most-fractional branching; pruning by bound within a relative gap.
 
 use crate::error::SolverError;
-use crate::miqp::Miqp;
-use crate::node::{NodeSolver, NodeStatus};
+use crate::miqp::{Miqp, Sense};
+use crate::node::{NodeSolution, NodeSolver, NodeStatus};
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 use std::time::{Duration, Instant};
@@ -122,7 +122,7 @@ pub struct Stats {
     pub nodes: usize,
     /// Relaxations solved, warm start included.
     pub qp_solves: usize,
-    /// Interior-point iterations over all relaxations.
+    /// Node solver iterations over all relaxations (interior-point or active-set).
     pub iterations: u64,
     /// Relaxations that failed (neither solved nor proved infeasible).
     pub failed_relaxations: usize,
@@ -152,8 +152,10 @@ pub struct Solution {
 struct Node {
     /// (binary variable, fixed value).
     fixed: Vec<(usize, f64)>,
-    /// The parent relaxation's bound.
+    /// The parent relaxation's bound, or the node's own once solved.
     bound: f64,
+    /// Its relaxation, when solved before it was queued (a dive's children).
+    solved: Option<NodeSolution>,
 }
 
 impl PartialEq for Node {
@@ -199,6 +201,12 @@ pub fn solve(
         });
     }
     let tol = settings.integrality_tol;
+    let mut rows_of: Vec<Vec<usize>> = vec![Vec::new(); problem.n_vars()];
+    for (r, row) in problem.rows.iter().enumerate() {
+        for &(j, _) in &row.terms {
+            rows_of[j].push(r);
+        }
+    }
     let is_binary: Vec<bool> = {
         let mut v = vec![false; problem.n_vars()];
         for &b in &problem.binaries {
@@ -254,6 +262,7 @@ pub fn solve(
     let mut depth_first: Vec<Node> = vec![Node {
         fixed: Vec::new(),
         bound: f64::NEG_INFINITY,
+        solved: None,
     }];
     let mut best_first: BinaryHeap<Node> = BinaryHeap::new();
     let mut unresolved = false;
@@ -272,18 +281,24 @@ pub fn solve(
         {
             continue;
         }
-        if stats.nodes >= settings.node_limit {
-            limit = Some(Status::NodeLimit);
-            best_first.push(node);
-            break;
-        }
-        if start.elapsed() >= settings.time_limit {
-            limit = Some(Status::TimeLimit);
-            best_first.push(node);
-            break;
-        }
-        stats.nodes += 1;
-        let sol = relax(&node.fixed, &mut stats);
+        let mut node = node;
+        let sol = match node.solved.take() {
+            Some(sol) => sol,
+            None => {
+                if stats.nodes >= settings.node_limit {
+                    limit = Some(Status::NodeLimit);
+                    best_first.push(node);
+                    break;
+                }
+                if start.elapsed() >= settings.time_limit {
+                    limit = Some(Status::TimeLimit);
+                    best_first.push(node);
+                    break;
+                }
+                stats.nodes += 1;
+                relax(&node.fixed, &mut stats)
+            }
+        };
         let unfixed = || {
             problem
                 .binaries
@@ -336,16 +351,76 @@ pub fn solve(
                 }
             }
         }
-        // Children: the side nearer the relaxation's value is explored first.
+        // Children: first the value at which the relaxation's point still satisfies
+        // more of the rows the binary is in (for a Big-M side: enforce the side the
+        // point is outside of), then the one nearer the relaxation's value. The
+        // relaxation alone does not say: a binary that costs nothing may sit anywhere
+        // its rows allow, and where depends on the node solver.
         let value = sol.x.get(branch_on).copied().unwrap_or(0.5);
-        let first = if value >= 0.5 { 1.0 } else { 0.0 };
-        for v in [1.0 - first, first] {
+        let first = if sol.x.is_empty() {
+            if value >= 0.5 { 1.0 } else { 0.0 }
+        } else {
+            let broken = |v: f64| {
+                rows_of[branch_on]
+                    .iter()
+                    .filter(|&&r| {
+                        let row = &problem.rows[r];
+                        let ax: f64 = row
+                            .terms
+                            .iter()
+                            .map(|&(j, a)| a * if j == branch_on { v } else { sol.x[j] })
+                            .sum();
+                        let tol = 1e-7 * (1.0 + row.rhs.abs());
+                        match row.sense {
+                            Sense::Eq => (ax - row.rhs).abs() > tol,
+                            Sense::Le => ax > row.rhs + tol,
+                            Sense::Ge => ax < row.rhs - tol,
+                        }
+                    })
+                    .count()
+            };
+            match broken(0.0).cmp(&broken(1.0)) {
+                Ordering::Less => 0.0,
+                Ordering::Greater => 1.0,
+                Ordering::Equal if value >= 0.5 => 1.0,
+                Ordering::Equal => 0.0,
+            }
+        };
+        let children = [1.0 - first, first].map(|v| {
             let mut fixed = node.fixed.clone();
             fixed.push((branch_on, v));
-            let child = Node { fixed, bound };
-            if best.is_some() {
-                best_first.push(child);
-            } else {
+            Node {
+                fixed,
+                bound,
+                solved: None,
+            }
+        });
+        if best.is_some() {
+            best_first.extend(children);
+            continue;
+        }
+        // Diving with no incumbent: both children are solved now and the better one is
+        // taken next. Which side keeps the objective down is what the relaxation's
+        // value of the binary only hints at, and a dive down the wrong side ends in a
+        // poor first incumbent that best-bound search may take hundreds of nodes to beat.
+        let mut children = children;
+        for child in &mut children {
+            if stats.nodes >= settings.node_limit || start.elapsed() >= settings.time_limit {
+                break;
+            }
+            stats.nodes += 1;
+            let sol = relax(&child.fixed, &mut stats);
+            if matches!(sol.status, NodeStatus::Solved | NodeStatus::Inaccurate) {
+                child.bound = sol.bound.max(bound);
+            } else if sol.status == NodeStatus::Infeasible {
+                child.bound = f64::INFINITY;
+            }
+            child.solved = Some(sol);
+        }
+        let [a, b] = children;
+        let (worse, better) = if b.bound <= a.bound { (a, b) } else { (b, a) };
+        for child in [worse, better] {
+            if child.bound < f64::INFINITY {
                 depth_first.push(child);
             }
         }

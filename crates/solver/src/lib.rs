@@ -4,10 +4,12 @@
 //! built as MIQPs: Big-M "outside at least one side" rows for every parry2d
 //! polygon, inflated by the planned body's clearance, with M from the
 //! variable bounds and a presolve that drops unreachable sides. They are
-//! solved by our own branch and bound over Clarabel relaxations, which
-//! reports its outcome as an explicit [`Status`]. Any problem can be written
+//! solved by our own branch and bound over QP relaxations ([`ActiveSetNode`],
+//! a dual active-set method on the relaxation condensed along the dynamics,
+//! or [`ClarabelNode`]), which reports its outcome as an explicit [`Status`]. Any problem can be written
 //! as free MPS for Gurobi or SCIP to check. See `docs/solver.md`.
 
+pub mod active_set;
 pub mod bnb;
 pub mod error;
 pub mod miqp;
@@ -17,6 +19,7 @@ pub mod node;
 pub mod obstacles;
 pub mod route;
 
+pub use active_set::{ActiveSetCounts, ActiveSetNode};
 pub use bnb::{BnbSettings, Branching, Solution, Stats, Status, solve};
 pub use error::SolverError;
 pub use miqp::{Miqp, Row, Sense};

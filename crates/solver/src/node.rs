@@ -1,5 +1,5 @@
-//! The node solver: a continuous relaxation under changed variable bounds. Clarabel is the default;
-//! the trait leaves room for a faster warm-startable QP.
+//! The node solver: a continuous relaxation under changed variable bounds, and Clarabel's
+//! interior-point method for it (the active-set one is in `active_set`).
 
 use crate::miqp::{Miqp, Sense};
 use clarabel::algebra::CscMatrix;
@@ -31,7 +31,7 @@ pub struct NodeSolution {
     pub objective: f64,
     /// A lower bound on the node's optimum (for pruning).
     pub bound: f64,
-    /// Interior-point iterations.
+    /// The node solver's iterations (interior-point, or active-set steps).
     pub iterations: u32,
 }
 

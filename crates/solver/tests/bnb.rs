@@ -1,6 +1,6 @@
 //! Branch and bound against brute-force enumeration of every binary assignment, on random small MIQPs.
 
-use caster_solver::{BnbSettings, ClarabelNode, Miqp, NodeSolver, NodeStatus, Sense, Status, solve};
+use caster_solver::{ActiveSetNode, BnbSettings, ClarabelNode, Miqp, NodeSolver, NodeStatus, Sense, Status, solve};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -117,6 +117,32 @@ fn branch_and_bound_matches_brute_force_and_warm_start_only_saves_nodes() {
         feasible >= 30 && infeasible >= 3,
         "{feasible} feasible and {infeasible} infeasible instances"
     );
+}
+
+#[test]
+fn branch_and_bound_on_active_set_nodes_matches_brute_force() {
+    let mut r = ChaCha8Rng::seed_from_u64(43);
+    let settings = BnbSettings::new().with_gap(1e-9, 1e-12).expect("valid");
+    let mut warm_nodes = 0;
+    for case in 0..60 {
+        let m = instance(&mut r);
+        let mut node = ActiveSetNode::default();
+        let sol = solve(&m, &mut node, &settings, None).expect("well formed");
+        assert_eq!(node.counts.fallback, 0, "case {case}");
+        warm_nodes += node.counts.warm;
+        match brute_force(&m) {
+            None => assert_eq!(sol.status, Status::Infeasible, "case {case}"),
+            Some((best, _)) => {
+                assert_eq!(sol.status, Status::Optimal, "case {case}");
+                let rel = (sol.objective - best).abs() / best.abs().max(1.0);
+                assert!(rel < 1e-6, "case {case}: B&B {} vs brute force {best}", sol.objective);
+                let x = sol.x.as_ref().expect("a point");
+                assert!(m.max_violation(x) < 1e-7, "case {case}");
+            }
+        }
+    }
+    // The dives' children start from their parent's end state.
+    assert!(warm_nodes >= 100, "{warm_nodes} warm-started nodes");
 }
 
 #[test]
