@@ -139,7 +139,7 @@ struct Condensed {
     free: Vec<usize>,
     /// Regularisation per y.
     reg: Vec<f64>,
-    /// L⁻ᵀ of the regularised Hessian H = LLᵀ, row-major n × n.
+    /// L⁻ᵀ of the regularised Hessian H = LLᵀ, column-major n × n.
     j0: Vec<f64>,
     /// The unconstrained minimiser −H⁻¹g.
     y0: Vec<f64>,
@@ -287,15 +287,11 @@ impl Condensed {
         let l = cholesky(&h, n)?;
         let j0 = inverse_transpose_lower(&l, n);
         // y0 = −H⁻¹g = −J0 J0ᵀ g.
-        let mut t = vec![0.0; n];
-        for i in 0..n {
-            for c in 0..n {
-                t[c] += j0[i * n + c] * g[i];
-            }
+        let t: Vec<f64> = (0..n).map(|c| dot(&j0[c * n..(c + 1) * n], &g)).collect();
+        let mut y0 = vec![0.0; n];
+        for c in 0..n {
+            axpy(-t[c], &j0[c * n..(c + 1) * n], &mut y0);
         }
-        let y0: Vec<f64> = (0..n)
-            .map(|i| -(0..n).map(|c| j0[i * n + c] * t[c]).sum::<f64>())
-            .collect();
         // Constraints in ≥ form with unit normals.
         let mut constraints = Vec::new();
         let mut infeasible = false;
@@ -402,7 +398,7 @@ fn cholesky(a: &[f64], n: usize) -> Option<Vec<f64>> {
     let mut l = vec![0.0; n * n];
     for i in 0..n {
         for j in 0..=i {
-            let s: f64 = (0..j).map(|k| l[i * n + k] * l[j * n + k]).sum();
+            let s = dot(&l[i * n..i * n + j], &l[j * n..j * n + j]);
             if i == j {
                 let d = a[i * n + i] - s;
                 if !d.is_finite() || d <= 1e-14 * a[i * n + i].abs().max(1e-300) {
@@ -417,19 +413,44 @@ fn cholesky(a: &[f64], n: usize) -> Option<Vec<f64>> {
     Some(l)
 }
 
-/// L⁻ᵀ (upper triangular) from a lower-triangular L, row-major.
+/// L⁻ᵀ (upper triangular), column-major, from a lower-triangular row-major L.
 fn inverse_transpose_lower(l: &[f64], n: usize) -> Vec<f64> {
-    // Solve L X = I column by column; X = L⁻¹ is lower, and L⁻ᵀ[i][c] = X[c][i].
-    let mut jt = vec![0.0; n * n];
+    // Row c of X = L⁻¹ solves xᵀ Lᵀ = e_cᵀ, i.e. L x = e_c read as a column; and
+    // column c of L⁻ᵀ is row c of L⁻¹, so X row-major is L⁻ᵀ column-major.
+    let mut x = vec![0.0; n * n];
     for c in 0..n {
+        // Column c of L⁻¹ (lower: entries c…n), kept in `col`.
+        let mut col = vec![0.0; n];
         for i in c..n {
-            let s: f64 = (c..i).map(|k| l[i * n + k] * jt[c * n + k]).sum();
+            let s = dot(&l[i * n + c..i * n + i], &col[c..i]);
             let rhs = if i == c { 1.0 } else { 0.0 };
-            jt[c * n + i] = (rhs - s) / l[i * n + i];
+            col[i] = (rhs - s) / l[i * n + i];
+        }
+        for i in c..n {
+            x[i * n + c] = col[i];
         }
     }
-    // jt[c*n + i] = X[i][c]; L⁻ᵀ[c][i] = X[i][c], so jt is already L⁻ᵀ row-major.
-    jt
+    x
+}
+
+/// Σ aᵢbᵢ in four lanes (the compiler may not reorder a float sum itself).
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let tail: f64 = ca.remainder().iter().zip(cb.remainder()).map(|(x, y)| x * y).sum();
+    let mut acc = [0.0; 4];
+    for (x, y) in ca.zip(cb) {
+        for k in 0..4 {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+}
+
+/// y += a x.
+fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
+    for (yi, xi) in y.iter_mut().zip(x) {
+        *yi += a * xi;
+    }
 }
 
 /// What the dual method ended with.
@@ -446,7 +467,7 @@ enum Outcome {
 #[derive(Clone, Debug)]
 struct Dual {
     n: usize,
-    /// J, row-major: J Jᵀ = H⁻¹, and Jᵀ N = [R; 0] for the active normals N.
+    /// J, column-major: J Jᵀ = H⁻¹, and Jᵀ N = [R; 0] for the active normals N.
     j: Vec<f64>,
     /// R, row-major upper triangular (the first q columns are used).
     r: Vec<f64>,
@@ -458,47 +479,45 @@ struct Dual {
 
 impl Dual {
     /// d = Jᵀ n.
-    fn jt_times(&self, normal: &[(usize, f64)]) -> Vec<f64> {
+    fn jt_times(&self, normal: &[(usize, f64)], d: &mut Vec<f64>) {
         let n = self.n;
-        let mut d = vec![0.0; n];
-        for &(i, v) in normal {
-            let row = &self.j[i * n..(i + 1) * n];
-            for c in 0..n {
-                d[c] += v * row[c];
-            }
-        }
-        d
+        d.clear();
+        d.extend((0..n).map(|c| {
+            let col = &self.j[c * n..(c + 1) * n];
+            normal.iter().map(|&(i, v)| v * col[i]).sum::<f64>()
+        }));
     }
 
     /// z = J₂ d₂ (columns q…n) and r = R⁻¹ d₁.
-    fn directions(&self, d: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    fn directions(&self, d: &[f64], z: &mut Vec<f64>, r: &mut Vec<f64>) {
         let (n, q) = (self.n, self.active.len());
-        let z: Vec<f64> = (0..n)
-            .map(|i| {
-                let row = &self.j[i * n..(i + 1) * n];
-                (q..n).map(|c| row[c] * d[c]).sum()
-            })
-            .collect();
-        let mut r = vec![0.0; q];
+        z.clear();
+        z.resize(n, 0.0);
+        for c in q..n {
+            axpy(d[c], &self.j[c * n..(c + 1) * n], z);
+        }
+        r.clear();
+        r.resize(q, 0.0);
         for i in (0..q).rev() {
-            let s: f64 = (i + 1..q).map(|k| self.r[i * n + k] * r[k]).sum();
+            let s = dot(&self.r[i * n + i + 1..i * n + q], &r[i + 1..q]);
             r[i] = (d[i] - s) / self.r[i * n + i];
         }
-        (z, r)
     }
 
-    /// A Givens rotation of J's columns a and b (row-major J) by (c, s).
+    /// A Givens rotation of J's columns a < b (J column-major) by (c, s).
     fn rotate_j(&mut self, a: usize, b: usize, c: f64, s: f64) {
         let n = self.n;
-        for i in 0..n {
-            let (x, y) = (self.j[i * n + a], self.j[i * n + b]);
-            self.j[i * n + a] = c * x + s * y;
-            self.j[i * n + b] = -s * x + c * y;
+        let (left, right) = self.j.split_at_mut(b * n);
+        let (ca, cb) = (&mut left[a * n..(a + 1) * n], &mut right[..n]);
+        for (x, y) in ca.iter_mut().zip(cb.iter_mut()) {
+            let (u, v) = (*x, *y);
+            *x = c * u + s * v;
+            *y = -s * u + c * v;
         }
     }
 
     /// Adds constraint `id`, whose d = Jᵀn was computed before the step.
-    fn add(&mut self, id: usize, mut d: Vec<f64>, eq: bool, multiplier: f64) -> bool {
+    fn add(&mut self, id: usize, d: &mut [f64], eq: bool, multiplier: f64) -> bool {
         let (n, q) = (self.n, self.active.len());
         for k in (q + 1..n).rev() {
             let (a, b) = (d[k - 1], d[k]);
@@ -601,6 +620,7 @@ fn dual_solve(
     let rhs: Vec<f64> = cd.constraints.iter().map(|c| cd.rhs(c, lb, ub)).collect();
     let mut iterations = 0u32;
     let limit = 10 * (n + m) as u32 + 100;
+    let (mut d, mut z, mut r) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
     let (mut dual, mut y, mut skip) = match warm {
         Some(w) => (w.dual.clone(), w.y.clone(), w.skip.clone()),
         None => {
@@ -623,8 +643,8 @@ fn dual_solve(
                 skip[hi] = true;
                 let c = &cd.constraints[lo];
                 let s = sparse_dot(&c.normal, &y) - rhs[lo];
-                let d = dual.jt_times(&c.normal);
-                let (z, _) = dual.directions(&d);
+                dual.jt_times(&c.normal, &mut d);
+                dual.directions(&d, &mut z, &mut r);
                 let zn = sparse_dot(&c.normal, &z);
                 if zn <= 1e-14 * d.iter().map(|v| v * v).sum::<f64>() {
                     // Dependent on the equalities already held.
@@ -639,7 +659,7 @@ fn dual_solve(
                 }
                 // Equality multipliers are free, and the later steps keep them consistent;
                 // their value is never used for a drop.
-                if !dual.add(lo, d, true, t) {
+                if !dual.add(lo, &mut d, true, t) {
                     return (Outcome::Failed("dependent equality"), iterations, None);
                 }
                 iterations += 1;
@@ -648,16 +668,40 @@ fn dual_solve(
         }
     };
     let mut scan_lazy = false;
+    // The constraints the last full scan found violated: the next ones to add are
+    // looked for among them first, and only when none is still violated are all
+    // scanned again. The answer is the same (it ends on a full scan); the scans are
+    // what a step costs most otherwise.
+    let mut candidates: Vec<usize> = Vec::new();
     loop {
-        // The most violated constraint.
+        let violation = |i: usize, y: &[f64]| sparse_dot(&cd.constraints[i].normal, y) - rhs[i];
         let mut worst: Option<(usize, f64)> = None;
-        for (i, c) in cd.constraints.iter().enumerate() {
-            if skip[i] || (c.lazy && !scan_lazy) {
-                continue;
+        candidates.retain(|&i| {
+            if skip[i] {
+                return false;
             }
-            let s = sparse_dot(&c.normal, &y) - rhs[i];
-            if s < -FEASIBILITY_TOL && worst.is_none_or(|(_, w)| s < w) {
-                worst = Some((i, s));
+            let s = violation(i, &y);
+            if s < -FEASIBILITY_TOL {
+                if worst.is_none_or(|(_, w)| s < w) {
+                    worst = Some((i, s));
+                }
+                true
+            } else {
+                false
+            }
+        });
+        if worst.is_none() {
+            for (i, c) in cd.constraints.iter().enumerate() {
+                if skip[i] || (c.lazy && !scan_lazy) {
+                    continue;
+                }
+                let s = violation(i, &y);
+                if s < -FEASIBILITY_TOL {
+                    candidates.push(i);
+                    if worst.is_none_or(|(_, w)| s < w) {
+                        worst = Some((i, s));
+                    }
+                }
             }
         }
         let Some((p, _)) = worst else {
@@ -698,8 +742,8 @@ fn dual_solve(
                 return (Outcome::Failed("iteration limit"), iterations, None);
             }
             let s = sparse_dot(normal, &y) - rhs[p];
-            let d = dual.jt_times(normal);
-            let (z, r) = dual.directions(&d);
+            dual.jt_times(normal, &mut d);
+            dual.directions(&d, &mut z, &mut r);
             let zn = sparse_dot(normal, &z);
             let d2: f64 = d[dual.active.len()..].iter().map(|v| v * v).sum();
             let full = if zn > 1e-14 * d.iter().map(|v| v * v).sum::<f64>() && d2 > 0.0 {
@@ -742,7 +786,7 @@ fn dual_solve(
                     u_p += t;
                     match drop_at {
                         None => {
-                            if !dual.add(p, d, false, u_p) {
+                            if !dual.add(p, &mut d, false, u_p) {
                                 return (Outcome::Failed("rank loss on adding"), iterations, None);
                             }
                             skip[p] = true;
