@@ -183,6 +183,15 @@ pub struct ControllerConfig {
     /// within their tolerances (the solver's `active_set` tests); the
     /// active-set one takes about half the time (docs/PERFORMANCE.md).
     pub node_solver: NodeSolverChoice,
+    /// The node solver of the robot's own path guide (`nominal_traj_stepped`
+    /// round the room and the released object). Its hard instances end at
+    /// the node limit with gaps near 98 %, and there Clarabel's interior
+    /// relaxations led best-first search to better incumbents: on the gray
+    /// chair's task 1 after a lost grasp, 5.46 against 11.39 at one replan,
+    /// and 8 of 8 trials against 5 of 8 reached the next leg
+    /// (docs/controller.md, fourteenth pass). The path is replanned every 5 s
+    /// at most, so its cost is small either way.
+    pub path_node_solver: NodeSolverChoice,
 }
 
 impl Default for ControllerConfig {
@@ -225,6 +234,7 @@ impl Default for ControllerConfig {
             mip_gap: 0.02,
             node_limit: 300,
             node_solver: NodeSolverChoice::ActiveSet,
+            path_node_solver: NodeSolverChoice::Clarabel,
             footprint_clearance: true,
             heading_band: 0.1,
         }

@@ -384,13 +384,15 @@ impl<M: Dynamics<6, NP>, const NP: usize> Planner for MpcControl<M, NP> {
             // no path and the fallback drove straight at the target, under
             // the object (the gray chair's robot, let go beside its rear
             // legs, drove along them 4 cm from the face).
+            // With or without the object in the scene: a robot standing by
+            // the chair it let go was left with no path at all (presolve:
+            // every position it could reach in the first steps inside the
+            // margin) and drove straight at its target, into a leg (the gray
+            // chair's task 1, 2026-12-18). From a clear start every step
+            // keeps `want`, as before.
             let want = robot.body_radius + PATH_MARGIN;
-            let clearances: Vec<f64> = if avoid {
-                let from = (scene.clearance([here[0], here[1]]) - 0.005).max(0.0);
-                (1..=horizon.steps).map(|h| want.min(from + 0.1 * h as f64)).collect()
-            } else {
-                vec![want]
-            };
+            let from = (scene.clearance([here[0], here[1]]) - 0.005).max(0.0);
+            let clearances: Vec<f64> = (1..=horizon.steps).map(|h| want.min(from + 0.1 * h as f64)).collect();
             let t = Instant::now();
             let plan = nominal_traj_stepped(input.robot_pose, target, &horizon, &weights, &scene, &clearances)
                 .ok()
@@ -401,7 +403,7 @@ impl<M: Dynamics<6, NP>, const NP: usize> Planner for MpcControl<M, NP> {
                         .settings
                         .with_gap(0.05, 1e-9)
                         .unwrap_or(self.planner.settings);
-                    b.solve(self.planner.config.node_solver.solver().as_mut(), &settings, None)
+                    b.solve(self.planner.config.path_node_solver.solver().as_mut(), &settings, None)
                         .ok()
                 });
             if let Some(p) = &plan {
