@@ -457,9 +457,8 @@ fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
 enum Outcome {
     Optimal(Vec<f64>),
     Infeasible,
-    /// Numerical trouble, for the fallback (the reason is for a debugger).
-    #[allow(dead_code)]
-    Failed(&'static str),
+    /// Numerical trouble (an iteration limit, lost rank, a non-finite iterate): for the fallback.
+    Failed,
 }
 
 /// Goldfarb–Idnani on min ½yᵀHy + gᵀy s.t. the node's equalities and inequalities, with
@@ -660,7 +659,7 @@ fn dual_solve(
                 // Equality multipliers are free, and the later steps keep them consistent;
                 // their value is never used for a drop.
                 if !dual.add(lo, &mut d, true, t) {
-                    return (Outcome::Failed("dependent equality"), iterations, None);
+                    return (Outcome::Failed, iterations, None);
                 }
                 iterations += 1;
             }
@@ -739,7 +738,7 @@ fn dual_solve(
         loop {
             iterations += 1;
             if iterations > limit {
-                return (Outcome::Failed("iteration limit"), iterations, None);
+                return (Outcome::Failed, iterations, None);
             }
             let s = sparse_dot(normal, &y) - rhs[p];
             dual.jt_times(normal, &mut d);
@@ -787,7 +786,7 @@ fn dual_solve(
                     match drop_at {
                         None => {
                             if !dual.add(p, &mut d, false, u_p) {
-                                return (Outcome::Failed("rank loss on adding"), iterations, None);
+                                return (Outcome::Failed, iterations, None);
                             }
                             skip[p] = true;
                             break;
@@ -800,7 +799,7 @@ fn dual_solve(
                 }
             }
             if !y.iter().all(|v| v.is_finite()) {
-                return (Outcome::Failed("non-finite iterate"), iterations, None);
+                return (Outcome::Failed, iterations, None);
             }
         }
     }
@@ -879,7 +878,7 @@ impl NodeSolver for ActiveSetNode {
                 self.counts.active_set += 1;
                 infeasible(iterations)
             }
-            Outcome::Failed(_) => {
+            Outcome::Failed => {
                 self.counts.fallback += 1;
                 self.fallback.solve(problem, lb, ub)
             }

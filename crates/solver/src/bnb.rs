@@ -2,7 +2,7 @@
 //! most-fractional branching; pruning by bound within a relative gap.
 
 use crate::error::SolverError;
-use crate::miqp::{Miqp, Sense};
+use crate::miqp::Miqp;
 use crate::node::{NodeSolution, NodeSolver, NodeStatus};
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
@@ -365,17 +365,8 @@ pub fn solve(
                     .iter()
                     .filter(|&&r| {
                         let row = &problem.rows[r];
-                        let ax: f64 = row
-                            .terms
-                            .iter()
-                            .map(|&(j, a)| a * if j == branch_on { v } else { sol.x[j] })
-                            .sum();
-                        let tol = 1e-7 * (1.0 + row.rhs.abs());
-                        match row.sense {
-                            Sense::Eq => (ax - row.rhs).abs() > tol,
-                            Sense::Le => ax > row.rhs + tol,
-                            Sense::Ge => ax < row.rhs - tol,
-                        }
+                        let x = |j: usize| if j == branch_on { v } else { sol.x[j] };
+                        row.violation(x) > 1e-7 * (1.0 + row.rhs.abs())
                     })
                     .count()
             };

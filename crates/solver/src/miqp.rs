@@ -25,6 +25,19 @@ pub struct Row {
     pub rhs: f64,
 }
 
+impl Row {
+    /// How far the row is from holding when variable j has the value `x(j)`
+    /// (0 or less when it holds).
+    pub fn violation(&self, x: impl Fn(usize) -> f64) -> f64 {
+        let ax: f64 = self.terms.iter().map(|&(j, a)| a * x(j)).sum();
+        match self.sense {
+            Sense::Eq => (ax - self.rhs).abs(),
+            Sense::Le => ax - self.rhs,
+            Sense::Ge => self.rhs - ax,
+        }
+    }
+}
+
 /// The problem. Every bound is finite: Big-M rows and the node solver need
 /// them so.
 #[derive(Clone, Debug, PartialEq, Default)]
@@ -139,13 +152,7 @@ impl Miqp {
             worst = worst.max(self.lb[i] - xi).max(xi - self.ub[i]);
         }
         for row in &self.rows {
-            let ax: f64 = row.terms.iter().map(|&(j, a)| a * x[j]).sum();
-            let v = match row.sense {
-                Sense::Eq => (ax - row.rhs).abs(),
-                Sense::Le => ax - row.rhs,
-                Sense::Ge => row.rhs - ax,
-            };
-            worst = worst.max(v);
+            worst = worst.max(row.violation(|j| x[j]));
         }
         worst
     }
