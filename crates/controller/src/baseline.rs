@@ -82,10 +82,16 @@ impl<M: Dynamics<6, NP>, const NP: usize> LqrControl<M, NP> {
             // more solves (they were a fifth of the reproduction's time).
             let u = match inputs.last() {
                 Some(&u) if settled(&states, SETTLE_STEPS) => Vec2::new(u[0], u[1]),
-                _ => {
-                    let plan = self.mpc.manipulate(&input, goal, choice)?;
-                    Vec2::new(plan.inputs[0][0], plan.inputs[0][1])
-                }
+                _ => match self.mpc.manipulate(&input, goal, choice) {
+                    Some(plan) => Vec2::new(plan.inputs[0][0], plan.inputs[0][1]),
+                    // The optimizer found no plan from a predicted state:
+                    // the reference is what it planned until then. Starting
+                    // over next period from the measured state would be
+                    // replanning, which the baseline does not do (and it
+                    // was most of its time on the contact plant: the rack's
+                    // task 2 made 20000 solves in one trial).
+                    None => break,
+                },
             };
             x = M::step(&x, &u, &leg, &params, &cfg);
             states.push(x);

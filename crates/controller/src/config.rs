@@ -115,6 +115,17 @@ pub struct ControllerConfig {
     /// The longest the robot holds a stopped grasp waiting for the object to
     /// settle before it releases anyway [s].
     pub settle_time: f64,
+    /// Manipulating one leg this long [s] without bringing the object
+    /// `stall_progress` nearer its goal, the robot is stuck on that leg:
+    /// Algorithm 1 chooses again without it (0 turns the test off). On the
+    /// contact plant 211 of 800 MPC trials ended at the time limit in
+    /// manipulation, many held for a minute or more where the plans no
+    /// longer moved the object (docs/controller.md, fifteenth pass).
+    pub stall_time: f64,
+    /// The progress that restarts `stall_time`'s clock: the fall in
+    /// position error plus heading error scaled by the goal tolerance's
+    /// ratio, so that `goal_tolerance`'s heading counts as its position [m].
+    pub stall_progress: f64,
     /// Offset-free MPC: the weight in [0, 1] of each new one-step pose
     /// prediction error in the running estimate of a constant pose
     /// disturbance per step, which every manipulation plan then includes
@@ -221,6 +232,8 @@ impl Default for ControllerConfig {
             reposition_at_legs: true,
             settle_speed: [0.02, 0.05],
             settle_time: 2.0,
+            stall_time: 20.0,
+            stall_progress: 0.05,
             reposition_time: 20.0,
             stand_margin: 0.05,
             disturbance_gain: 0.3,
@@ -272,6 +285,7 @@ impl ControllerConfig {
             ("reposition_cost", self.reposition_cost),
             ("stuck_margin", self.stuck_margin),
             ("stand_margin", self.stand_margin),
+            ("stall_time", self.stall_time),
             ("path_heading_ratio.near", self.path_heading_ratio.near),
             ("path_heading_ratio.far", self.path_heading_ratio.far),
             ("terminal_heading_ratio.near", self.terminal_heading_ratio.near),
@@ -309,6 +323,7 @@ impl ControllerConfig {
             ("goal_tolerance", &self.goal_tolerance[..]),
             ("grasp_zone", &self.grasp_zone[..]),
             ("settle_speed", &self.settle_speed[..]),
+            ("stall_progress", &[self.stall_progress][..]),
         ] {
             if !v.iter().all(|x| x.is_finite() && *x > 0.0) {
                 return Err(format!("controller.{name} = {v:?} must be finite and positive"));

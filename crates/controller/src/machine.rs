@@ -178,6 +178,9 @@ pub struct Controller<P: Planner> {
     manipulated_at: Option<u64>,
     /// The object's and robot's poses when Algorithm 1 last found no leg.
     no_plan_at: Option<([f64; 3], [f64; 3])>,
+    /// The stall test's clock: the leg manipulated, the goal error when the
+    /// clock last restarted, and that period.
+    stall: Option<(usize, f64, u64)>,
 }
 
 impl<P: Planner> Controller<P> {
@@ -204,6 +207,7 @@ impl<P: Planner> Controller<P> {
             steps: 0,
             manipulated_at: None,
             no_plan_at: None,
+            stall: None,
         }
     }
 
@@ -378,6 +382,9 @@ impl<P: Planner> Controller<P> {
                 self.planner.interrupted();
             }
             self.manipulated_at = Some(self.steps);
+            if self.stalled(input.object_pose, choice.leg) {
+                self.choose_without(choice.leg);
+            }
             let Some(plan) = self.planner.manipulate(input, self.goal, &choice) else {
                 self.mode = Mode::StayPut;
                 return self.decision(STOP, GripperCommand::Close, costs, replanned);
@@ -554,6 +561,31 @@ impl<P: Planner> Controller<P> {
     }
 
     /// The next period reruns Algorithm 1, leaving `leg` out.
+    /// Whether manipulating `leg` has brought the object no nearer its
+    /// goal, by `stall_progress`, for `stall_time`. The clock restarts on
+    /// progress, on another leg, and after it has fired.
+    fn stalled(&mut self, object: [f64; 3], leg: usize) -> bool {
+        if self.config.stall_time <= 0.0 {
+            return false;
+        }
+        let [pos_tol, ori_tol] = self.config.goal_tolerance;
+        let error = (object[0] - self.goal[0]).hypot(object[1] - self.goal[1])
+            + wrap_angle(object[2] - self.goal[2]).abs() * pos_tol / ori_tol;
+        match self.stall {
+            Some((held, reference, since)) if held == leg && error > reference - self.config.stall_progress => {
+                let stalled = (self.steps - since) as f64 * self.config.dt >= self.config.stall_time;
+                if stalled {
+                    self.stall = None;
+                }
+                stalled
+            }
+            _ => {
+                self.stall = Some((leg, error, self.steps));
+                false
+            }
+        }
+    }
+
     fn choose_without(&mut self, leg: usize) {
         self.exclude = Some(leg);
         self.steps_since_opt = self.config.replan_every;

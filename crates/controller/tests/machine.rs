@@ -448,3 +448,42 @@ fn with_avoid_legs_robot_motion_keeps_the_body_out_of_the_legs() {
     // whatever the heading, as this one does, is held at it.
     assert!(end[0] < -0.22 - 0.17, "it ended at {end:?}");
 }
+
+/// Manipulating a leg for `stall_time` without bringing the object nearer
+/// its goal, Algorithm 1 chooses again without that leg, once per
+/// `stall_time`; an object that moves towards its goal never trips it.
+#[test]
+fn a_stalled_manipulation_chooses_again_without_the_held_leg() {
+    let g = chair();
+    let config = ControllerConfig::default();
+    let n = (config.stall_time / config.dt).round() as usize;
+    for moving in [false, true] {
+        let mut c = controller(Some(1));
+        c.planner.other = Some(2);
+        let mut first_exclude = None;
+        for k in 0..(2 * n + 5) {
+            // Moving: 5 mm a period towards the goal at x = 3.
+            let x = if moving { 0.005 * k as f64 } else { 0.0 };
+            let object = [x, 0.0, 0.0];
+            let pose = g.grasp_pose(object, 1, object[2] + g.approach(1), &robot(), 0.0);
+            c.step(&input(object, pose, Some(1)));
+            if first_exclude.is_none() && c.planner.excludes.contains(&Some(1)) {
+                first_exclude = Some(k);
+            }
+            if c.planner.excludes.contains(&Some(1)) {
+                break;
+            }
+        }
+        if moving {
+            assert_eq!(first_exclude, None, "{:?}", c.planner.excludes);
+        } else {
+            // The clock starts at the first manipulation period and fires
+            // `stall_time` later; Algorithm 1 runs the period after.
+            let k = first_exclude.expect("the stall test fired");
+            assert!(
+                (n..=n + 2).contains(&k),
+                "fired at period {k}, stall_time is {n} periods"
+            );
+        }
+    }
+}

@@ -390,6 +390,7 @@ pub fn run_trial(cell: &Cell, t: &TrialSpec, trace: Option<&mut dyn FnMut(String
                 reposition: false,
                 replan_every: usize::MAX / 2,
                 replan_tube: 1e9,
+                stall_time: 0.0,
                 ..config.clone()
             };
             let mut c = Controller::new(
