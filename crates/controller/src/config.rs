@@ -116,15 +116,20 @@ pub struct ControllerConfig {
     /// settle before it releases anyway [s].
     pub settle_time: f64,
     /// Manipulating one leg this long [s] without bringing the object
-    /// `stall_progress` nearer its goal, the robot is stuck on that leg:
-    /// Algorithm 1 chooses again without it (0 turns the test off). On the
+    /// `stall_progress` nearer its goal, or driving to one this long without
+    /// coming `stall_progress` nearer its pre-grasp pose, the robot is stuck
+    /// on that leg: Algorithm 1 chooses again, and for this long leaves the
+    /// leg out unless no other will do (0 turns the test off). On the
     /// contact plant 211 of 800 MPC trials ended at the time limit in
     /// manipulation, many held for a minute or more where the plans no
-    /// longer moved the object (docs/controller.md, fifteenth pass).
+    /// longer moved the object; on the `model` plant 9 of the gray chair's
+    /// 50 in task 2 ended with the robot rocking beside a leg on its way to
+    /// another (docs/controller.md, fifteenth pass).
     pub stall_time: f64,
-    /// The progress that restarts `stall_time`'s clock: the fall in
-    /// position error plus heading error scaled by the goal tolerance's
-    /// ratio, so that `goal_tolerance`'s heading counts as its position [m].
+    /// The progress that restarts `stall_time`'s clock [m]: the fall in
+    /// position error plus heading error, a radian counting as the
+    /// tolerance's ratio (`goal_tolerance` manipulating, `grasp_zone`
+    /// driving), so that the tolerance's heading counts as its position.
     pub stall_progress: f64,
     /// Offset-free MPC: the weight in [0, 1] of each new one-step pose
     /// prediction error in the running estimate of a constant pose

@@ -150,6 +150,40 @@ fn held_back(count: &mut usize, wanted: Twist, twist: Twist) -> bool {
     stuck
 }
 
+/// The distance from pose `a` to pose `b`, a radian of heading counting as
+/// `per_radian` metres.
+fn distance(a: [f64; 3], b: [f64; 3], per_radian: f64) -> f64 {
+    (a[0] - b[0]).hypot(a[1] - b[1]) + wrap_angle(a[2] - b[2]).abs() * per_radian
+}
+
+/// The stall test on `clock`: whether working on `leg` has brought `error`
+/// no lower, by `stall_progress`, for `stall_time`. The clock restarts on
+/// such progress, on another leg, and after it has fired.
+fn stalled(
+    clock: &mut Option<(usize, f64, u64)>,
+    config: &ControllerConfig,
+    step: u64,
+    leg: usize,
+    error: f64,
+) -> bool {
+    if config.stall_time <= 0.0 {
+        return false;
+    }
+    match *clock {
+        Some((held, reference, since)) if held == leg && error > reference - config.stall_progress => {
+            let stalled = (step - since) as f64 * config.dt >= config.stall_time;
+            if stalled {
+                *clock = None;
+            }
+            stalled
+        }
+        _ => {
+            *clock = Some((leg, error, step));
+            false
+        }
+    }
+}
+
 /// The high-level controller.
 pub struct Controller<P: Planner> {
     /// The planning layer.
@@ -178,9 +212,14 @@ pub struct Controller<P: Planner> {
     manipulated_at: Option<u64>,
     /// The object's and robot's poses when Algorithm 1 last found no leg.
     no_plan_at: Option<([f64; 3], [f64; 3])>,
-    /// The stall test's clock: the leg manipulated, the goal error when the
-    /// clock last restarted, and that period.
+    /// The stall test's clocks, manipulating a leg and driving to one: the
+    /// leg, the error (the object's to its goal, the robot's to the
+    /// pre-grasp pose) when the clock last restarted, and that period.
     stall: Option<(usize, f64, u64)>,
+    approach_stall: Option<(usize, f64, u64)>,
+    /// A leg a stall test left out, and the period until which it stays
+    /// out: left out for one run only, it was chosen again at the next.
+    banned: Option<(usize, u64)>,
 }
 
 impl<P: Planner> Controller<P> {
@@ -208,6 +247,8 @@ impl<P: Planner> Controller<P> {
             manipulated_at: None,
             no_plan_at: None,
             stall: None,
+            approach_stall: None,
+            banned: None,
         }
     }
 
@@ -296,7 +337,8 @@ impl<P: Planner> Controller<P> {
         let mut replanned = false;
         if change && !busy {
             let t = Instant::now();
-            let exclude = self.exclude.take();
+            let banned = self.banned.filter(|&(_, until)| self.steps < until).map(|(leg, _)| leg);
+            let exclude = self.exclude.take().or(banned);
             self.choice = self.planner.opt(input, self.goal, input.grasped, exclude);
             if self.choice.is_none() && exclude.is_some() {
                 // No other leg will do: keep trying the one held.
@@ -382,8 +424,10 @@ impl<P: Planner> Controller<P> {
                 self.planner.interrupted();
             }
             self.manipulated_at = Some(self.steps);
-            if self.stalled(input.object_pose, choice.leg) {
-                self.choose_without(choice.leg);
+            let [pos_tol, ori_tol] = self.config.goal_tolerance;
+            let error = distance(input.object_pose, self.goal, pos_tol / ori_tol);
+            if stalled(&mut self.stall, &self.config, self.steps, choice.leg, error) {
+                self.ban(choice.leg);
             }
             let Some(plan) = self.planner.manipulate(input, self.goal, &choice) else {
                 self.mode = Mode::StayPut;
@@ -457,6 +501,14 @@ impl<P: Planner> Controller<P> {
             return self.grasp_primitive(input, &choice, costs, replanned);
         }
         self.mode = Mode::RobotMotion;
+        // The robot can be held in one place too: pure pursuit and the
+        // motion guard taking turns beside a leg (the gray chair's task 2:
+        // 9 of 50 trials rocked there for the rest of the run).
+        let [pos_tol, ori_tol] = self.config.grasp_zone;
+        let error = distance(input.robot_pose, pre, pos_tol / ori_tol);
+        if stalled(&mut self.approach_stall, &self.config, self.steps, choice.leg, error) {
+            self.ban(choice.leg);
+        }
         let twist = self.guarded_motion(input, pre, choice.leg);
         self.decision(twist, GripperCommand::Open, costs, replanned)
     }
@@ -561,29 +613,12 @@ impl<P: Planner> Controller<P> {
     }
 
     /// The next period reruns Algorithm 1, leaving `leg` out.
-    /// Whether manipulating `leg` has brought the object no nearer its
-    /// goal, by `stall_progress`, for `stall_time`. The clock restarts on
-    /// progress, on another leg, and after it has fired.
-    fn stalled(&mut self, object: [f64; 3], leg: usize) -> bool {
-        if self.config.stall_time <= 0.0 {
-            return false;
-        }
-        let [pos_tol, ori_tol] = self.config.goal_tolerance;
-        let error = (object[0] - self.goal[0]).hypot(object[1] - self.goal[1])
-            + wrap_angle(object[2] - self.goal[2]).abs() * pos_tol / ori_tol;
-        match self.stall {
-            Some((held, reference, since)) if held == leg && error > reference - self.config.stall_progress => {
-                let stalled = (self.steps - since) as f64 * self.config.dt >= self.config.stall_time;
-                if stalled {
-                    self.stall = None;
-                }
-                stalled
-            }
-            _ => {
-                self.stall = Some((leg, error, self.steps));
-                false
-            }
-        }
+    /// Algorithm 1 chooses again now and for `stall_time` leaves `leg` out
+    /// (unless no other leg will do).
+    fn ban(&mut self, leg: usize) {
+        let periods = (self.config.stall_time / self.config.dt).ceil() as u64;
+        self.banned = Some((leg, self.steps + periods));
+        self.choose_without(leg);
     }
 
     fn choose_without(&mut self, leg: usize) {

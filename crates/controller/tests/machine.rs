@@ -487,3 +487,34 @@ fn a_stalled_manipulation_chooses_again_without_the_held_leg() {
         }
     }
 }
+
+/// A robot held in one place on its way to a leg (here it never moves)
+/// chooses again without that leg after `stall_time`, and Algorithm 1
+/// leaves the leg out of every run for the next `stall_time`.
+#[test]
+fn a_stalled_approach_leaves_the_leg_out_for_stall_time() {
+    let config = ControllerConfig::default();
+    let n = (config.stall_time / config.dt).round() as usize;
+    let mut c = controller(Some(1));
+    c.planner.other = Some(2);
+    let object = [0.0, 0.0, 0.0];
+    let robot_pose = [-2.0, -2.0, 0.0];
+    let mut fired = None;
+    for k in 0..(3 * n) {
+        c.step(&input(object, robot_pose, None));
+        if fired.is_none() && c.planner.excludes.contains(&Some(1)) {
+            fired = Some((k, c.planner.excludes.len()));
+        }
+    }
+    let (k, runs_before) = fired.expect("the approach stall test fired");
+    assert!(
+        (n..=n + 2).contains(&k),
+        "fired at period {k}, stall_time is {n} periods"
+    );
+    // Every run in the `stall_time` after it leaves leg 1 out; the replans
+    // come every `replan_every` periods.
+    let during = n / config.replan_every;
+    let excludes = &c.planner.excludes[runs_before - 1..];
+    assert!(excludes.len() > during, "{excludes:?}");
+    assert!(excludes[..during].iter().all(|e| *e == Some(1)), "{excludes:?}");
+}
