@@ -48,20 +48,52 @@ pub struct Tracker {
 }
 
 impl Tracker {
-    /// The LQR input at step `h` for state `x` (the last reference input and
-    /// gain once the reference has run out).
+    /// The LQR input at step `h` for state `x`. Once the reference has run
+    /// out it holds its last pose at rest, with no feedforward and the last
+    /// gain: a reference cut short where the optimizer found no plan ends
+    /// in motion, and its last input held pushed the object on past it.
     pub fn input(&self, h: usize, x: &SVector<f64, 6>) -> SVector<f64, 2> {
-        let k = h.min(self.inputs.len().saturating_sub(1));
-        let dx = x - self.states[k.min(self.states.len() - 1)];
-        let mut dx = dx;
+        let n = self.inputs.len().min(self.gains.len()).min(self.states.len());
+        let (reference, feedforward, gain) = if h < n {
+            (self.states[h], self.inputs[h], self.gains[h])
+        } else {
+            let mut rest = self.states.get(n).or(self.states.last()).copied().unwrap_or(*x);
+            rest.fixed_rows_mut::<3>(3).fill(0.0);
+            let gain = self.gains.last().copied().unwrap_or_else(SMatrix::zeros);
+            (rest, SVector::<f64, 2>::zeros(), gain)
+        };
+        let mut dx = x - reference;
         dx[2] = caster_model::wrap_angle(dx[2]);
-        self.inputs[k] - self.gains[k] * dx
+        feedforward - gain * dx
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn past_its_end_the_tracker_holds_the_last_pose_at_rest() {
+        let states: Vec<SVector<f64, 6>> = (0..3)
+            .map(|k| SVector::<f64, 6>::new(0.1 * k as f64, 0.0, 0.0, 1.0, 0.0, 0.0))
+            .collect();
+        let gain = SMatrix::<f64, 2, 6>::from_fn(|i, j| if i == 0 { [1.0, 0.0, 0.0, 2.0, 0.0, 0.0][j] } else { 0.0 });
+        let t = Tracker {
+            inputs: vec![SVector::<f64, 2>::new(5.0, 0.0); 2],
+            gains: vec![gain; 2],
+            states: states.clone(),
+        };
+        // On the reference: its own input.
+        assert_eq!(t.input(1, &states[1]), SVector::<f64, 2>::new(5.0, 0.0));
+        // Past it, at its last state still moving at 1 m/s: no feedforward,
+        // the gain acting on the speed alone (−2 · 1 m/s).
+        assert_eq!(t.input(2, &states[2]), SVector::<f64, 2>::new(-2.0, 0.0));
+        assert_eq!(t.input(50, &states[2]), SVector::<f64, 2>::new(-2.0, 0.0));
+        // At rest there: nothing.
+        let mut rest = states[2];
+        rest[3] = 0.0;
+        assert_eq!(t.input(9, &rest), SVector::<f64, 2>::zeros());
+    }
 
     /// For a time-invariant system over a long horizon, the first gain is the
     /// infinite-horizon one, whose closed loop is stable and whose P solves
