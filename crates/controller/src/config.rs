@@ -365,5 +365,24 @@ mod tests {
             };
             assert!(c.validate().unwrap_err().contains("force_fraction"));
         }
+        for (time, progress, field) in [
+            (-1.0, 0.05, "stall_time"),
+            (f64::NAN, 0.05, "stall_time"),
+            (20.0, 0.0, "stall_progress"),
+            (20.0, f64::INFINITY, "stall_progress"),
+        ] {
+            let c = ControllerConfig {
+                stall_time: time,
+                stall_progress: progress,
+                ..ControllerConfig::default()
+            };
+            let err = c.validate().unwrap_err();
+            assert!(err.contains(field), "{err}");
+        }
+        let off = ControllerConfig {
+            stall_time: 0.0,
+            ..ControllerConfig::default()
+        };
+        assert!(off.validate().is_ok());
     }
 }

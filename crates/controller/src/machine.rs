@@ -217,6 +217,8 @@ pub struct Controller<P: Planner> {
     /// pre-grasp pose) when the clock last restarted, and that period.
     stall: Option<(usize, f64, u64)>,
     approach_stall: Option<(usize, f64, u64)>,
+    /// The last period spent driving to a leg.
+    driven_at: Option<u64>,
     /// A leg a stall test left out, and the period until which it stays
     /// out: left out for one run only, it was chosen again at the next.
     banned: Option<(usize, u64)>,
@@ -248,6 +250,7 @@ impl<P: Planner> Controller<P> {
             no_plan_at: None,
             stall: None,
             approach_stall: None,
+            driven_at: None,
             banned: None,
         }
     }
@@ -504,6 +507,12 @@ impl<P: Planner> Controller<P> {
         // The robot can be held in one place too: pure pursuit and the
         // motion guard taking turns beside a leg (the gray chair's task 2:
         // 9 of 50 trials rocked there for the rest of the run).
+        // Its clock counts one drive: a drive after a grasp starts afresh
+        // (from the last one's clock it fired at once after every lost grasp).
+        if self.driven_at != Some(self.steps - 1) {
+            self.approach_stall = None;
+        }
+        self.driven_at = Some(self.steps);
         let [pos_tol, ori_tol] = self.config.grasp_zone;
         let error = distance(input.robot_pose, pre, pos_tol / ori_tol);
         if stalled(&mut self.approach_stall, &self.config, self.steps, choice.leg, error) {
@@ -612,7 +621,6 @@ impl<P: Planner> Controller<P> {
         best
     }
 
-    /// The next period reruns Algorithm 1, leaving `leg` out.
     /// Algorithm 1 chooses again now and for `stall_time` leaves `leg` out
     /// (unless no other leg will do).
     fn ban(&mut self, leg: usize) {
@@ -621,6 +629,7 @@ impl<P: Planner> Controller<P> {
         self.choose_without(leg);
     }
 
+    /// The next period reruns Algorithm 1, leaving `leg` out.
     fn choose_without(&mut self, leg: usize) {
         self.exclude = Some(leg);
         self.steps_since_opt = self.config.replan_every;

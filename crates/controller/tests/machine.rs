@@ -518,3 +518,30 @@ fn a_stalled_approach_leaves_the_leg_out_for_stall_time() {
     assert!(excludes.len() > during, "{excludes:?}");
     assert!(excludes[..during].iter().all(|e| *e == Some(1)), "{excludes:?}");
 }
+
+/// The approach's clock counts one drive: a drive to the same leg after a
+/// long manipulation of it starts its clock afresh.
+#[test]
+fn the_approach_clock_restarts_after_a_grasp() {
+    let config = ControllerConfig::default();
+    let n = (config.stall_time / config.dt).round() as usize;
+    let g = chair();
+    let mut c = controller(Some(1));
+    c.planner.other = Some(2);
+    let far = [-2.0, -2.0, 0.0];
+    for _ in 0..n / 2 {
+        c.step(&input([0.0, 0.0, 0.0], far, None));
+    }
+    // Manipulating with progress, longer than stall_time.
+    let mut object = [0.0, 0.0, 0.0];
+    for k in 0..(2 * n) {
+        object = [0.005 * k as f64, 0.0, 0.0];
+        let pose = g.grasp_pose(object, 1, object[2] + g.approach(1), &robot(), 0.0);
+        c.step(&input(object, pose, Some(1)));
+    }
+    // The grasp lost: driving back, not yet stalled.
+    for _ in 0..n / 2 {
+        c.step(&input(object, far, None));
+    }
+    assert!(!c.planner.excludes.contains(&Some(1)), "{:?}", c.planner.excludes);
+}
