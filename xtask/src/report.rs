@@ -168,7 +168,7 @@ pub(crate) fn write(
     }
     if sel.objects.iter().any(|o| o == "walker") {
         for &task in &sel.tasks {
-            let path = figures.join(format!("trajectories_walker_task{task}.svg"));
+            let path = trajectory_path(&o.out, task);
             note(
                 "trajectories",
                 trajectory_figure(&path, o, loaded, task, pool).map_err(|e| e.to_string().into()),
@@ -790,6 +790,18 @@ fn trajectory_figure(
     });
     let mpc = runs[0].as_ref().map_err(|e| anyhow!("{e:#}"))?;
     let lqr = runs[1].as_ref().map_err(|e| anyhow!("{e:#}"))?;
+    draw_trajectories(path, &cell, task, [mpc, lqr])
+}
+
+/// The trajectory figure of a walker task from its trial 0 with MPC and
+/// with LQR; the sim phase draws it as those trials finish, the report
+/// only when it is missing.
+pub(crate) fn draw_trajectories(
+    path: &Path,
+    cell: &caster_trials::Cell,
+    task: u32,
+    [mpc, lqr]: [&Outcome; 2],
+) -> Result<()> {
     crate::plot::compare(
         path,
         &cell.room,
@@ -799,6 +811,11 @@ fn trajectory_figure(
         &format!("walker task {task}"),
     )
     .map_err(|e| anyhow!("drawing {}: {e}", path.display()))
+}
+
+/// Where the trajectory figure of a walker task goes.
+pub(crate) fn trajectory_path(out: &Path, task: u32) -> std::path::PathBuf {
+    out.join("figures").join(format!("trajectories_walker_task{task}.svg"))
 }
 
 #[cfg(test)]

@@ -528,6 +528,10 @@ fn trials_phase(
         .open(log)
         .with_context(|| format!("cannot open {}", log.display()))?;
     let writer = Mutex::new(file);
+    // The walker's trial 0 with each method, for its task's trajectory figure
+    // (the report would otherwise run both again).
+    let firsts: Mutex<BTreeMap<u32, [Option<Outcome>; 2]>> = Mutex::new(BTreeMap::new());
+    let figure_of = |object: &str, k: usize| phase == Phase::Sim && object == "walker" && k == 0;
     let results: Vec<Result<(String, String)>> = pool.install(|| {
         todo.par_iter()
             .map(|(object, task, method, k, key, config)| {
@@ -544,6 +548,10 @@ fn trials_phase(
                 let t = std::time::Instant::now();
                 let outcome = caster_trials::run_trial(cell, &spec, None)
                     .with_context(|| format!("trial {key} (seed {seed})"))?;
+                if figure_of(object, *k) {
+                    let mut f = firsts.lock().map_err(|_| anyhow!("a trial thread panicked"))?;
+                    f.entry(*task).or_default()[usize::from(*method == Method::Lqr)] = Some(outcome.clone());
+                }
                 let record = Record {
                     key: key.clone(),
                     config: config.clone(),
@@ -574,6 +582,21 @@ fn trials_phase(
     pb.finish_with_message("done");
     for r in results {
         done.insert(r?);
+    }
+    let firsts = firsts.into_inner().map_err(|_| anyhow!("a trial thread panicked"))?;
+    for (task, runs) in firsts {
+        let path = report::trajectory_path(&o.out, task);
+        match &runs {
+            [Some(mpc), Some(lqr)] => {
+                report::draw_trajectories(&path, &cells[&("walker".to_string(), task)], task, [mpc, lqr])?
+            }
+            // One of the two ran again: a figure from before is stale, and
+            // the report draws it afresh.
+            _ if path.exists() => {
+                fs::remove_file(&path).with_context(|| format!("cannot remove {}", path.display()))?
+            }
+            _ => {}
+        }
     }
     Ok(())
 }
@@ -647,6 +670,14 @@ mod tests {
         let report: serde_json::Value =
             serde_json::from_str(&fs::read_to_string(a.join("report.json")).expect("report")).expect("json");
         assert_eq!(report["sim"]["walker"]["1"]["mpc"]["trials"], 2);
+        // The trajectory figure: drawn by the sim phase in `b`, and by the
+        // report when it is missing (its trials run again), the same.
+        let figure = |d: &Path| fs::read(report::trajectory_path(d, 1)).expect("trajectory figure");
+        let drawn = figure(&b);
+        assert_eq!(figure(&a), drawn);
+        fs::remove_file(report::trajectory_path(&b, 1)).expect("remove");
+        run(&options(&b, 2)).expect("rerun without the figure");
+        assert_eq!(figure(&b), drawn);
         let _ = fs::remove_dir_all(&base);
     }
 
