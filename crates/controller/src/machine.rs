@@ -625,7 +625,7 @@ impl<P: Planner> Controller<P> {
     /// (unless no other leg will do).
     fn ban(&mut self, leg: usize) {
         let periods = (self.config.stall_time / self.config.dt).ceil() as u64;
-        self.banned = Some((leg, self.steps + periods));
+        self.banned = Some((leg, self.steps.saturating_add(periods)));
         self.choose_without(leg);
     }
 
