@@ -506,9 +506,9 @@ impl<P: Planner> Controller<P> {
         self.mode = Mode::RobotMotion;
         // The robot can be held in one place too: pure pursuit and the
         // motion guard taking turns beside a leg (the gray chair's task 2:
-        // 9 of 50 trials rocked there for the rest of the run).
-        // Its clock counts one drive: a drive after a grasp starts afresh
-        // (from the last one's clock it fired at once after every lost grasp).
+        // 9 of 50 trials rocked there for the rest of the run). The clock
+        // counts one drive: carried over from the drive before a grasp, it
+        // fired at once after every long grasp of the same leg.
         if self.driven_at != Some(self.steps - 1) {
             self.approach_stall = None;
         }

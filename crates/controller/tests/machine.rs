@@ -460,20 +460,14 @@ fn a_stalled_manipulation_chooses_again_without_the_held_leg() {
     for moving in [false, true] {
         let mut c = controller(Some(1));
         c.planner.other = Some(2);
-        let mut first_exclude = None;
-        for k in 0..(2 * n + 5) {
+        let first_exclude = (0..(2 * n + 5)).find(|&k| {
             // Moving: 5 mm a period towards the goal at x = 3.
             let x = if moving { 0.005 * k as f64 } else { 0.0 };
             let object = [x, 0.0, 0.0];
             let pose = g.grasp_pose(object, 1, object[2] + g.approach(1), &robot(), 0.0);
             c.step(&input(object, pose, Some(1)));
-            if first_exclude.is_none() && c.planner.excludes.contains(&Some(1)) {
-                first_exclude = Some(k);
-            }
-            if c.planner.excludes.contains(&Some(1)) {
-                break;
-            }
-        }
+            c.planner.excludes.contains(&Some(1))
+        });
         if moving {
             assert_eq!(first_exclude, None, "{:?}", c.planner.excludes);
         } else {
