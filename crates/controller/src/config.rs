@@ -195,6 +195,13 @@ pub struct ControllerConfig {
     /// The most branch-and-bound nodes a solve may take. A node limit, not a
     /// time limit, so that the same seed gives the same run on any machine.
     pub node_limit: usize,
+    /// Branch and bound also stops once this many nodes have gone by
+    /// without a better incumbent (0 = never). The warm start, the previous
+    /// plan shifted, is usually the incumbent a solve ends on: of 112
+    /// manipulation solves that took the whole node limit, 106 never
+    /// improved on it, and they were half of all manipulation solve time
+    /// (docs/controller.md, sixteenth pass).
+    pub mip_stall_nodes: usize,
     /// The node relaxations' solver. Both give the same relaxations to
     /// within their tolerances (the solver's `active_set` tests); the
     /// active-set one takes about half the time (docs/PERFORMANCE.md).
@@ -251,6 +258,7 @@ impl Default for ControllerConfig {
             preferred_clearance_penalty: 100.0,
             mip_gap: 0.02,
             node_limit: 300,
+            mip_stall_nodes: 50,
             node_solver: NodeSolverChoice::ActiveSet,
             path_node_solver: NodeSolverChoice::Clarabel,
             footprint_clearance: true,

@@ -25,6 +25,7 @@ pub struct BnbSettings {
     gap_rel: f64,
     gap_abs: f64,
     node_limit: usize,
+    stall_nodes: Option<usize>,
     time_limit: Duration,
     integrality_tol: f64,
     branching: Branching,
@@ -37,14 +38,15 @@ impl Default for BnbSettings {
 }
 
 impl BnbSettings {
-    /// Relative gap 1e-4, absolute gap 1e-9, 20 000 nodes, 10 s, integrality
-    /// 1e-5, earliest-fractional branching (measured better than
+    /// Relative gap 1e-4, absolute gap 1e-9, 20 000 nodes, no stall limit,
+    /// 10 s, integrality 1e-5, earliest-fractional branching (measured better than
     /// most-fractional on the MPC problems; see docs/PERFORMANCE.md).
     pub fn new() -> Self {
         BnbSettings {
             gap_rel: 1e-4,
             gap_abs: 1e-9,
             node_limit: 20_000,
+            stall_nodes: None,
             time_limit: Duration::from_secs(10),
             integrality_tol: 1e-5,
             branching: Branching::Earliest,
@@ -75,6 +77,18 @@ impl BnbSettings {
             return Err(SolverError::Settings("node limit must be at least 1".into()));
         }
         self.node_limit = nodes;
+        Ok(self)
+    }
+
+    /// Stop once this many nodes (at least 1) have gone by since the incumbent
+    /// last improved (SCIP's `limits/stallnodes`). The search then ends as at
+    /// the node limit: `Feasible` with the gap it has, and `Stats::stalled`.
+    /// It never stops a search that has no incumbent.
+    pub fn with_stall_nodes(mut self, nodes: usize) -> Result<Self, SolverError> {
+        if nodes == 0 {
+            return Err(SolverError::Settings("stall node limit must be at least 1".into()));
+        }
+        self.stall_nodes = Some(nodes);
         Ok(self)
     }
 
@@ -128,6 +142,8 @@ pub struct Stats {
     pub failed_relaxations: usize,
     /// Whether the warm start gave the first incumbent.
     pub warm_start_used: bool,
+    /// Whether the stall limit ([`BnbSettings::with_stall_nodes`]) ended the search.
+    pub stalled: bool,
     /// Time in relaxations.
     pub qp_time: Duration,
     /// Total time.
@@ -267,6 +283,8 @@ pub fn solve(
     let mut best_first: BinaryHeap<Node> = BinaryHeap::new();
     let mut unresolved = false;
     let mut limit: Option<Status> = None;
+    // `stats.nodes` when the incumbent last improved.
+    let mut improved_at = 0;
     loop {
         // Depth-first while there is no incumbent; best-bound after.
         if best.is_some() && !depth_first.is_empty() {
@@ -287,6 +305,12 @@ pub fn solve(
             None => {
                 if stats.nodes >= settings.node_limit {
                     limit = Some(Status::NodeLimit);
+                    best_first.push(node);
+                    break;
+                }
+                if best.is_some() && settings.stall_nodes.is_some_and(|k| stats.nodes - improved_at >= k) {
+                    limit = Some(Status::NodeLimit);
+                    stats.stalled = true;
                     best_first.push(node);
                     break;
                 }
@@ -330,6 +354,7 @@ pub fn solve(
                         let obj = problem.objective(&x);
                         if best.as_ref().is_none_or(|(_, inc)| obj < *inc) {
                             best = Some((x, obj));
+                            improved_at = stats.nodes;
                         }
                         continue;
                     }
@@ -344,6 +369,7 @@ pub fn solve(
                 let obj = problem.objective(&x);
                 if best.as_ref().is_none_or(|(_, inc)| obj < *inc) {
                     best = Some((x, obj));
+                    improved_at = stats.nodes;
                     stats.warm_start_used = true;
                 }
                 if bound >= threshold(obj) {

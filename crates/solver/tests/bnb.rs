@@ -146,6 +146,56 @@ fn branch_and_bound_on_active_set_nodes_matches_brute_force() {
 }
 
 #[test]
+fn a_stalled_search_keeps_a_feasible_incumbent_and_never_stops_one_without() {
+    let mut r = ChaCha8Rng::seed_from_u64(44);
+    let exact = BnbSettings::new().with_gap(1e-9, 1e-12).expect("valid");
+    let stall = |k| exact.with_stall_nodes(k).expect("valid");
+    let (mut stalled, mut infeasible) = (0, 0);
+    for case in 0..60 {
+        let m = instance(&mut r);
+        let full = solve(&m, &mut ClarabelNode::default(), &exact, None).expect("well formed");
+        // A stall limit longer than the whole search changes nothing.
+        let long = solve(&m, &mut ClarabelNode::default(), &stall(100_000), None).expect("well formed");
+        assert_eq!(
+            (long.status, long.stats.nodes),
+            (full.status, full.stats.nodes),
+            "case {case}"
+        );
+        assert!(!long.stats.stalled, "case {case}");
+        let short = solve(&m, &mut ClarabelNode::default(), &stall(1), None).expect("well formed");
+        match brute_force(&m) {
+            None => {
+                // No incumbent ever: the search runs to its proof.
+                infeasible += 1;
+                assert_eq!(short.status, Status::Infeasible, "case {case}");
+                assert!(!short.stats.stalled, "case {case}");
+            }
+            Some((best, _)) => {
+                let x = short.x.as_ref().expect("a stalled search ends on an incumbent");
+                assert!(m.max_violation(x) < 1e-6, "case {case}");
+                assert!(short.objective >= best - 1e-6 * best.abs().max(1.0), "case {case}");
+                assert!(short.bound <= best + 1e-6 * best.abs().max(1.0), "case {case}");
+                assert!(short.stats.nodes <= full.stats.nodes, "case {case}");
+                if short.stats.stalled {
+                    stalled += 1;
+                    assert!(
+                        matches!(short.status, Status::Feasible { .. } | Status::Optimal),
+                        "case {case}: {:?}",
+                        short.status
+                    );
+                } else {
+                    assert_eq!(short.status, Status::Optimal, "case {case}");
+                }
+            }
+        }
+    }
+    assert!(
+        stalled >= 5 && infeasible >= 3,
+        "{stalled} stalled, {infeasible} infeasible"
+    );
+}
+
+#[test]
 fn limits_are_reported_and_settings_validated() {
     let mut r = ChaCha8Rng::seed_from_u64(7);
     let m = loop {
@@ -168,6 +218,7 @@ fn limits_are_reported_and_settings_validated() {
     assert!(BnbSettings::new().with_gap(-1.0, 0.0).is_err());
     assert!(BnbSettings::new().with_gap(f64::NAN, 0.0).is_err());
     assert!(BnbSettings::new().with_node_limit(0).is_err());
+    assert!(BnbSettings::new().with_stall_nodes(0).is_err());
     assert!(BnbSettings::new().with_time_limit(std::time::Duration::ZERO).is_err());
     let mut bad = m.clone();
     bad.lb[0] = f64::NEG_INFINITY;

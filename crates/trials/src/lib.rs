@@ -469,9 +469,12 @@ pub fn mpc_controller(
         params,
         scene: scene.clone(),
         // A node limit, not a time limit, so the same seed gives the same run on any machine load.
-        settings: BnbSettings::new()
-            .with_node_limit(config.node_limit)?
-            .with_gap(config.mip_gap, 1e-9)?,
+        settings: match config.mip_stall_nodes {
+            0 => BnbSettings::new(),
+            k => BnbSettings::new().with_stall_nodes(k)?,
+        }
+        .with_node_limit(config.node_limit)?
+        .with_gap(config.mip_gap, 1e-9)?,
         log: caster_controller::SolveLog::default(),
         last_built: None,
         cache: None,
