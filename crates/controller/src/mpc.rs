@@ -403,12 +403,31 @@ impl<M: Dynamics<6, NP>, const NP: usize> Planner for MpcControl<M, NP> {
                         .settings
                         .with_gap(0.05, 1e-9)
                         .unwrap_or(self.planner.settings);
-                    b.solve(self.planner.config.path_node_solver.solver().as_mut(), &settings, None)
-                        .ok()
+                    // The shortest route's sides as the first incumbent: the
+                    // search's own first dives round furniture ended on poor
+                    // ones (gaps near 98 % at the node limit), and these
+                    // solves were a quarter of the MPC's solve time and most
+                    // of the LQR baseline's (docs/controller.md, sixteenth pass).
+                    let warm = scene
+                        .route([here[0], here[1]], [target[0], target[1]], want)
+                        .map(|route| {
+                            let spacing = horizon.rate[0] * horizon.dt;
+                            let positions: Vec<[f64; 2]> =
+                                (0..=horizon.steps).map(|h| along(&route, spacing * h as f64)).collect();
+                            b.warm_start_along(&positions)
+                        });
+                    b.solve(
+                        self.planner.config.path_node_solver.solver().as_mut(),
+                        &settings,
+                        warm.as_ref(),
+                    )
+                    .ok()
+                    .map(|p| (p, warm.is_some()))
                 });
-            if let Some(p) = &plan {
-                self.planner.log.record(p, false, t.elapsed());
-            }
+            let plan = plan.map(|(p, warm)| {
+                self.planner.log.record(&p, warm, t.elapsed());
+                p
+            });
             self.path = plan.filter(|p| !p.states.is_empty()).map(|p| (p.poses(), 0, target));
         }
         match &mut self.path {

@@ -10,7 +10,7 @@ use crate::obstacles::{Bounds, HalfSpaces, Obstacle, Presolve, SideKey, WALL_NOR
 use caster_model::{Create2, LinearStep, wrap_angle};
 use nalgebra::{Const, SMatrix, SVector, U1};
 use num_dual::DualSVec64;
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 
 /// The paper's cost weights: ω1 on the path length, ω2 on the terminal
 /// error, each split into position and heading so the controller can
@@ -327,12 +327,70 @@ pub struct Built {
     x: Vec<Vec<usize>>,
     u: Vec<[usize; 2]>,
     keys: Vec<(SideKey, usize)>,
+    /// Each key's side as a half-plane n·p ≥ b, as its step keeps it.
+    sides: Vec<([f64; 2], f64)>,
     slack: Vec<usize>,
     /// What presolve removed.
     pub presolve: Presolve,
 }
 
+/// How far inside a side a position may be and still count as keeping it
+/// (a route along a side or through a corner) [m].
+const ROUTE_GRAZE: f64 = 1e-6;
+
 impl Built {
+    /// The obstacle sides a planned position path keeps, as a warm start:
+    /// at each step, for each obstacle, the side the step's position is
+    /// farthest outside of. `positions[h]` is step h's (x, y); steps past
+    /// its end take its last. A step whose position is inside an obstacle
+    /// takes the sides of the latest earlier position that is not: a route
+    /// to a goal inside an obstacle's margin (a grasp pose beside a leg)
+    /// enters it on its last leg, and the plan stops where it enters. A
+    /// route that keeps the clearances ([`Scene::route`] sampled at the
+    /// horizon's steps) then gives the sides of a feasible plan, which
+    /// branch and bound completes in one relaxation as its first incumbent.
+    pub fn warm_start_along(&self, positions: &[[f64; 2]]) -> WarmStart {
+        let Some(last) = positions.last() else {
+            return WarmStart::default();
+        };
+        let outside = |k: usize, p: &[f64; 2]| {
+            let (n, b) = self.sides[k];
+            n[0] * p[0] + n[1] * p[1] - b
+        };
+        let mut by_step: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
+        for (k, (key, _)) in self.keys.iter().enumerate() {
+            by_step.entry(key.step).or_default().push(k);
+        }
+        let mut binaries = HashMap::new();
+        let mut held: Option<[f64; 2]> = None;
+        for (step, ks) in by_step {
+            // Each obstacle's side farthest outside at p, and how far.
+            let sides_at = |p: &[f64; 2]| {
+                let mut best: BTreeMap<usize, (usize, f64)> = BTreeMap::new();
+                for &k in &ks {
+                    let d = outside(k, p);
+                    let e = best.entry(self.keys[k].0.obstacle).or_insert((k, d));
+                    if d > e.1 {
+                        *e = (k, d);
+                    }
+                }
+                best
+            };
+            let p = *positions.get(step).unwrap_or(last);
+            let mut best = sides_at(&p);
+            if best.values().all(|&(_, d)| d >= -ROUTE_GRAZE) {
+                held = Some(p);
+            } else if let Some(q) = held {
+                best = sides_at(&q);
+            }
+            for &k in &ks {
+                let chosen = best.get(&self.keys[k].0.obstacle).is_some_and(|&(c, _)| c == k);
+                binaries.insert(self.keys[k].0, chosen);
+            }
+        }
+        WarmStart { binaries }
+    }
+
     /// Solves it, warm-started by `warm` if given.
     pub fn solve(
         &self,
@@ -472,6 +530,7 @@ fn pose_trajectory(
     let mut m = Miqp::default();
     let mut presolve = Presolve::default();
     let mut keys = Vec::new();
+    let mut sides = Vec::new();
     let mut slacks = Vec::new();
     let mut x: Vec<Vec<usize>> = Vec::with_capacity(steps + 1);
     for h in 0..=steps {
@@ -560,16 +619,13 @@ fn pose_trajectory(
                     .unwrap_or_default(),
             };
             for (o, half) in halves.iter().enumerate() {
-                keys.extend(add_outside(
-                    &mut m,
-                    &mut presolve,
-                    half,
-                    o,
-                    h,
-                    (row[0], row[1]),
-                    &bounds,
-                    slack,
-                ));
+                let created = add_outside(&mut m, &mut presolve, half, o, h, (row[0], row[1]), &bounds, slack);
+                sides.extend(
+                    created
+                        .iter()
+                        .map(|(k, _)| (half.normals[k.side], half.offsets[k.side])),
+                );
+                keys.extend(created);
             }
         }
         x.push(row);
@@ -589,6 +645,7 @@ fn pose_trajectory(
         x,
         u: Vec::new(),
         keys,
+        sides,
         slack: slacks,
         presolve,
     })

@@ -925,3 +925,80 @@ fn a_heading_band_takes_the_worst_heading_in_it() {
         }
     }
 }
+
+/// A point `l` along a polyline (its end beyond it).
+fn along(route: &[[f64; 2]], l: f64) -> [f64; 2] {
+    let mut left = l;
+    for w in route.windows(2) {
+        let d = (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]);
+        if d >= left && d > 0.0 {
+            let t = left / d;
+            return [w[0][0] + t * (w[1][0] - w[0][0]), w[0][1] + t * (w[1][1] - w[0][1])];
+        }
+        left -= d;
+    }
+    *route.last().expect("a start")
+}
+
+#[test]
+fn the_shortest_routes_sides_are_a_first_incumbent_and_change_no_optimum() {
+    // Two boxes across the way: the path MIQP has a side to choose for
+    // each, at every step. Goals clear of them, and one in a gap narrower
+    // than the two margins (as a grasp pose between legs is), which the
+    // route enters on its last leg: no position there is outside both.
+    let across = scene(vec![rect("a", 1.4, 1.8, 0.6, 2.6), rect("b", 2.8, 3.2, 1.4, 3.6)]);
+    let gap = scene(vec![rect("a", 1.4, 1.8, 0.6, 2.6), rect("c", 2.2, 2.6, 0.6, 2.6)]);
+    let horizon = Horizon {
+        steps: 12,
+        dt: 0.4,
+        rate: [0.35, 0.35, 1.5],
+        terminal: None,
+    };
+    let clearance = 0.25;
+    let exact = settings().with_gap(1e-9, 1e-12).expect("valid");
+    let limited = settings().with_node_limit(300).expect("valid");
+    for (s, start, goal) in [
+        (&across, [0.6, 1.6, 0.0], [2.4, 1.6, 0.0]),
+        (&across, [0.6, 2.0, 0.0], [4.2, 1.0, 0.0]),
+        (&across, [0.6, 0.5, 0.0], [2.3, 2.2, 0.0]),
+        (&gap, [1.2, 3.4, 0.0], [2.0, 2.2, 0.0]),
+    ] {
+        let built = nominal_traj_stepped(start, goal, &horizon, &WEIGHTS, s, &[clearance]).expect("valid");
+        let route = s
+            .route([start[0], start[1]], [goal[0], goal[1]], clearance)
+            .expect("a route");
+        let positions: Vec<[f64; 2]> = (0..=horizon.steps)
+            .map(|h| along(&route, horizon.rate[0] * horizon.dt * h as f64))
+            .collect();
+        let warm = built.warm_start_along(&positions);
+        // The relaxation with the route's sides fixed is integral: the
+        // first incumbent. (In the gap, only because the sides are held
+        // where the route enters the margins.)
+        let first = built
+            .solve(&mut ClarabelNode::default(), &limited, Some(&warm))
+            .expect("solves");
+        assert!(first.stats.warm_start_used, "{goal:?}");
+        if std::ptr::eq(s, &gap) {
+            // No plan reaches a goal inside both margins, and the
+            // relaxations' bounds are far below the best: no proof here.
+            continue;
+        }
+        let cold = built.solve(&mut ClarabelNode::default(), &exact, None).expect("solves");
+        let hot = built
+            .solve(&mut ClarabelNode::default(), &exact, Some(&warm))
+            .expect("solves");
+        assert_eq!(
+            (cold.status, hot.status),
+            (Status::Optimal, Status::Optimal),
+            "{goal:?}"
+        );
+        // Pruning uses bounds alone, so the optimum does not move.
+        assert!(
+            (hot.objective - cold.objective).abs() <= 1e-6 * cold.objective.abs().max(1.0),
+            "{goal:?}: {} with the route's sides, {} without",
+            hot.objective,
+            cold.objective
+        );
+        assert!(hot.stats.nodes <= cold.stats.nodes, "{goal:?}");
+    }
+}
