@@ -34,7 +34,7 @@ enum Task {
         /// Trials per cell (the paper: 50).
         #[arg(long, default_value_t = 50)]
         trials: usize,
-        /// At most 5 trials per cell and short chains (100 + 100 draws).
+        /// At most 5 trials per cell and 2 short chains (100 + 100 draws).
         #[arg(long)]
         quick: bool,
         /// Run one phase only (the report is written from everything recorded).

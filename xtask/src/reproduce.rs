@@ -52,7 +52,7 @@ pub struct Options {
     pub out: PathBuf,
     /// Trials per cell (the paper: 50).
     pub trials: usize,
-    /// 5 trials per cell and short chains.
+    /// 5 trials per cell and 2 short chains.
     pub quick: bool,
     /// Run only this phase (the report is always written).
     pub only: Option<Phase>,
@@ -214,11 +214,14 @@ fn bar(len: usize, what: &str) -> ProgressBar {
     pb
 }
 
-/// The sampler settings of a run.
+/// The sampler settings of a run. `--quick` runs 2 chains of 100 warm-up
+/// and 100 draws: a preview, in half the time of 4 such chains on the
+/// 2-core machine (docs/PERFORMANCE.md).
 fn sampler(quick: bool) -> SamplerConfig {
     let d = SamplerConfig::default();
     if quick {
         SamplerConfig {
+            chains: 2,
             tune: 100,
             draws: 100,
             ..d
