@@ -239,14 +239,15 @@ impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> ForceErrorPosterior<
             let x = s.x.map(D::from);
             let rate = s.rate.map(D::from);
             let r = M::force_residual(&x, &rate, &s.force.map(D::from), &s.leg, &seeded);
-            let shifted = M::force_residual(&x, &rate, &(s.force + s.lateral).map(D::from), &s.leg, &seeded);
+            // b = residual(F + e_⊥) − residual(F) = −Q_r(e_⊥).
+            let q = M::generalized_force(&x, &s.lateral.map(D::from), &s.leg, &seeded);
             // Sherman–Morrison for Σ = D₀ + s b bᵀ: rᵀΣ⁻¹r = rᵀD₀⁻¹r − s (bᵀD₀⁻¹r)²/(1 + s bᵀD₀⁻¹b),
             // log det Σ = log det D₀ + log(1 + s bᵀD₀⁻¹b).
             let mut quad = D::from(0.0);
             let mut br = D::from(0.0);
             let mut bb = D::from(0.0);
             for k in 0..3 {
-                let b = shifted[k] - r[k];
+                let b = -q[k];
                 let u = b * inv_d[k];
                 quad += r[k] * r[k] * inv_d[k];
                 br += u * r[k];

@@ -145,6 +145,15 @@ pub trait Dynamics<const NX: usize, const NP: usize>: Copy + Send + Sync + 'stat
         p: &Self::Params<T>,
     ) -> [T; 3];
 
+    /// Q_r: the generalized force of a gripper force at `leg` (world-frame
+    /// force [N], torque [N m] about the point [`Dynamics::force_residual`]
+    /// takes it about), the term that residual subtracts. So
+    /// residual(F + G) = residual(F) − Q_r(G), without evaluating the
+    /// friction twice: the learner's force-error likelihood needs Q_r of the
+    /// unmeasured lateral direction at every sample.
+    fn generalized_force<T: Scalar>(x: &Vector<T, NX>, force: &Vec2<T>, leg: &Vec2<f64>, p: &Self::Params<T>)
+    -> [T; 3];
+
     /// The discrete step x_{i+1} = f(x_i, u_i, δt, Φ): the force is held over
     /// the step (zero-order hold) and the substeps run in sequence.
     fn step<T: Scalar>(
@@ -238,12 +247,17 @@ fn terms<T: Scalar, const W: usize>(
         d[2][1] += kja.y;
         d[2][2] += ja.x * kja.x + ja.y * kja.y;
     }
-    let leg_t = Vec2::new(c::<T>(leg.x), c::<T>(leg.y));
-    let arm = rotate(s, co, leg_t - com);
     Terms {
         damping: d,
-        robot: [force.x, force.y, cross(arm, *force)],
+        robot: robot_force(heading, com, leg, force),
     }
+}
+
+/// Q_r: a force at `leg` as a world-frame force and its torque about `com`.
+fn robot_force<T: Scalar>(heading: &Heading<T>, com: Vec2<T>, leg: &Vec2<f64>, force: &Vec2<T>) -> [T; 3] {
+    let leg_t = Vec2::new(c::<T>(leg.x), c::<T>(leg.y));
+    let arm = rotate(heading.s, heading.c, leg_t - com);
+    [force.x, force.y, cross(arm, *force)]
 }
 
 /// Solves the 3×3 system A y = b by the adjugate; A here is always M + hD or D
@@ -442,6 +456,10 @@ impl Dynamics<6, 7> for PointMassWheel {
     ) -> [T; 3] {
         point_mass_body(p).force_residual(x, rate, force, leg)
     }
+
+    fn generalized_force<T: Scalar>(x: &Vector<T, 6>, force: &Vec2<T>, leg: &Vec2<f64>, p: &Self::Params<T>) -> [T; 3] {
+        robot_force(&Heading::new(x[2]), Vec2::new(p.x_c, p.y_c), leg, force)
+    }
 }
 
 impl Dynamics<6, 11> for TwoWheel {
@@ -474,6 +492,10 @@ impl Dynamics<6, 11> for TwoWheel {
         p: &Self::Params<T>,
     ) -> [T; 3] {
         two_wheel_body(p).force_residual(x, rate, force, leg)
+    }
+
+    fn generalized_force<T: Scalar>(x: &Vector<T, 6>, force: &Vec2<T>, leg: &Vec2<f64>, p: &Self::Params<T>) -> [T; 3] {
+        robot_force(&Heading::new(x[2]), Vec2::new(p.x_c, p.y_c), leg, force)
     }
 }
 
@@ -547,6 +569,10 @@ impl Dynamics<3, 6> for FrictionOnly {
         std::array::from_fn(|i| {
             t.damping[i][0] * nu[0] + t.damping[i][1] * nu[1] + t.damping[i][2] * nu[2] - t.robot[i]
         })
+    }
+
+    fn generalized_force<T: Scalar>(x: &Vector<T, 3>, force: &Vec2<T>, leg: &Vec2<f64>, p: &Self::Params<T>) -> [T; 3] {
+        robot_force(&Heading::new(x[2]), Vec2::new(p.x_c, p.y_c), leg, force)
     }
 }
 

@@ -371,6 +371,41 @@ fn force_residual_inverts_the_derivative() {
             assert!(((a[k] - b[k]) - (c[k] - d[k])).abs() < 1e-9);
         }
         assert!((a[1] - b[1] + 1.0).abs() < 1e-12);
+        // Q_r alone is that difference, for every model, and a force's
+        // torque is the lever arm's cross product with it by hand.
+        let pairs = [
+            (
+                PointMassWheel::force_residual(&x6, &d1, &(f + g), &leg, &p1),
+                PointMassWheel::force_residual(&x6, &d1, &f, &leg, &p1),
+                PointMassWheel::generalized_force(&x6, &g, &leg, &p1),
+                (p1.x_c, p1.y_c),
+            ),
+            (
+                TwoWheel::force_residual(&x6, &d2, &(f + g), &leg, &p2),
+                TwoWheel::force_residual(&x6, &d2, &f, &leg, &p2),
+                TwoWheel::generalized_force(&x6, &g, &leg, &p2),
+                (p2.x_c, p2.y_c),
+            ),
+            (
+                FrictionOnly::force_residual(&x3, &d3, &(f + g), &leg, &p3),
+                FrictionOnly::force_residual(&x3, &d3, &f, &leg, &p3),
+                FrictionOnly::generalized_force(&x3, &g, &leg, &p3),
+                (p3.x_c, p3.y_c),
+            ),
+        ];
+        let (s, c) = x6[2].sin_cos();
+        for (shifted, base, q, (xc, yc)) in pairs {
+            for k in 0..3 {
+                assert!(
+                    ((shifted[k] - base[k]) + q[k]).abs() < 1e-9,
+                    "{k}: {shifted:?} {base:?} {q:?}"
+                );
+            }
+            let (ax, ay) = (leg.x - xc, leg.y - yc);
+            let arm = (c * ax - s * ay, s * ax + c * ay);
+            assert!(q[0] == g.x && q[1] == g.y);
+            assert!((q[2] - (arm.0 * g.y - arm.1 * g.x)).abs() < 1e-12);
+        }
     }
 }
 
