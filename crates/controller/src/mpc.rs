@@ -5,6 +5,7 @@ use crate::geometry::{go_to, to_world};
 use crate::machine::{ControlInput, Planner};
 use crate::planner::{Choice, LegCosts, MpcPlanner};
 use caster_model::{Dynamics, Twist, Vec2};
+use caster_solver::route::along;
 use caster_solver::{Horizon, Obstacle, Plan, Scene, WarmStart, Weights, nominal_traj_stepped};
 use nalgebra::SVector;
 use std::time::Instant;
@@ -101,9 +102,9 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcControl<M, NP> {
         let w = (0..)
             .map(|k| LOOKAHEAD - CORNER_STEP * k as f64)
             .take_while(|&l| l > past)
-            .map(|l| along(&route, l))
+            .filter_map(|l| along(&route, l))
             .find(|&w| clear(w))
-            .unwrap_or_else(|| along(&route, past));
+            .or_else(|| along(&route, past))?;
         Some([w[0], w[1], (w[1] - here[1]).atan2(w[0] - here[0])])
     }
 
@@ -159,20 +160,6 @@ const LOOKAHEAD: f64 = 0.3;
 /// The step, along the route, between the waypoints tried for a clear
 /// chord; also how far past the route's first corner the nearest one is [m].
 const CORNER_STEP: f64 = 0.05;
-
-/// The point `l` along the polyline from its start (its end if shorter).
-fn along(route: &[[f64; 2]], l: f64) -> [f64; 2] {
-    let mut left = l;
-    for w in route.windows(2) {
-        let d = (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]);
-        if d >= left && d > 0.0 {
-            let t = left / d;
-            return [w[0][0] + t * (w[1][0] - w[0][0]), w[0][1] + t * (w[1][1] - w[0][1])];
-        }
-        left -= d;
-    }
-    *route.last().expect("a route has its start")
-}
 
 /// A convex counter-clockwise polygon with every edge moved out by `d`.
 fn grown(vertices: &[[f64; 2]], d: f64) -> Vec<Vec2<f64>> {
@@ -410,11 +397,11 @@ impl<M: Dynamics<6, NP>, const NP: usize> Planner for MpcControl<M, NP> {
                     // of the LQR baseline's (docs/controller.md, sixteenth pass).
                     let warm = scene
                         .route([here[0], here[1]], [target[0], target[1]], want)
-                        .map(|route| {
+                        .and_then(|route| {
                             let spacing = horizon.rate[0] * horizon.dt;
-                            let positions: Vec<[f64; 2]> =
+                            let positions: Option<Vec<[f64; 2]>> =
                                 (0..=horizon.steps).map(|h| along(&route, spacing * h as f64)).collect();
-                            b.warm_start_along(&positions)
+                            positions.map(|p| b.warm_start_along(&p))
                         });
                     b.solve(
                         self.planner.config.path_node_solver.solver().as_mut(),

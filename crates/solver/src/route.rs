@@ -127,6 +127,23 @@ impl Scene {
     }
 }
 
+/// The point at arc length `l` along a polyline such as a route, from its
+/// start (its last point when `l` is past its end; `None` when it is empty):
+/// a route sampled at a horizon's steps is a position path for
+/// [`crate::Built::warm_start_along`].
+pub fn along(polyline: &[[f64; 2]], l: f64) -> Option<[f64; 2]> {
+    let mut left = l;
+    for w in polyline.windows(2) {
+        let d = (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]);
+        if d >= left && d > 0.0 {
+            let t = left / d;
+            return Some([w[0][0] + t * (w[1][0] - w[0][0]), w[0][1] + t * (w[1][1] - w[0][1])]);
+        }
+        left -= d;
+    }
+    polyline.last().copied()
+}
+
 /// How deep `p` is inside the region: min over sides of b_i − n_i · p
 /// (negative outside).
 fn depth(h: &HalfSpaces, p: [f64; 2]) -> f64 {

@@ -3,6 +3,7 @@
 
 use caster_model::{Create2, Dynamics, PointMassWheel, PointMassWheelParams, StepConfig, Vec2, linearize};
 use caster_solver::mps;
+use caster_solver::route::along;
 use caster_solver::{
     BnbSettings, Bounds, ClarabelNode, Footprint, ForceLimits, Horizon, ManipulationProblem, MotionProblem, Obstacle,
     Scene, SoftClearance, Status, Weights, inflate, nominal_states, nominal_traj, nominal_traj_stepped, opt_manipulate,
@@ -926,20 +927,6 @@ fn a_heading_band_takes_the_worst_heading_in_it() {
     }
 }
 
-/// A point `l` along a polyline (its end beyond it).
-fn along(route: &[[f64; 2]], l: f64) -> [f64; 2] {
-    let mut left = l;
-    for w in route.windows(2) {
-        let d = (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]);
-        if d >= left && d > 0.0 {
-            let t = left / d;
-            return [w[0][0] + t * (w[1][0] - w[0][0]), w[0][1] + t * (w[1][1] - w[0][1])];
-        }
-        left -= d;
-    }
-    *route.last().expect("a start")
-}
-
 #[test]
 fn the_shortest_routes_sides_are_a_first_incumbent_and_change_no_optimum() {
     // Two boxes across the way: the path MIQP has a side to choose for
@@ -968,7 +955,7 @@ fn the_shortest_routes_sides_are_a_first_incumbent_and_change_no_optimum() {
             .route([start[0], start[1]], [goal[0], goal[1]], clearance)
             .expect("a route");
         let positions: Vec<[f64; 2]> = (0..=horizon.steps)
-            .map(|h| along(&route, horizon.rate[0] * horizon.dt * h as f64))
+            .map(|h| along(&route, horizon.rate[0] * horizon.dt * h as f64).expect("a route has its start"))
             .collect();
         let warm = built.warm_start_along(&positions);
         // The relaxation with the route's sides fixed is integral: the

@@ -190,3 +190,20 @@ fn a_start_and_goal_both_in_one_margin_still_go_round_the_obstacle() {
     // 0.25 m legs out to them and back.
     assert!(length(&path) > 1.2 + 2.0 * 0.25, "{path:?}");
 }
+
+#[test]
+fn along_walks_a_polyline_by_arc_length() {
+    let l_shape = [[0.0, 0.0], [3.0, 0.0], [3.0, 4.0]];
+    let at = |l: f64| caster_solver::route::along(&l_shape, l).expect("not empty");
+    assert_eq!(at(0.0), [0.0, 0.0]);
+    assert_eq!(at(1.5), [1.5, 0.0]);
+    assert_eq!(at(3.0), [3.0, 0.0]);
+    assert_eq!(at(5.0), [3.0, 2.0]);
+    // Past the end: the end.
+    assert_eq!(at(10.0), [3.0, 4.0]);
+    // A repeated point adds no length.
+    let doubled = [[0.0, 0.0], [0.0, 0.0], [0.0, 2.0]];
+    assert_eq!(caster_solver::route::along(&doubled, 1.0), Some([0.0, 1.0]));
+    assert_eq!(caster_solver::route::along(&[[1.0, 2.0]], 0.5), Some([1.0, 2.0]));
+    assert_eq!(caster_solver::route::along(&[], 0.5), None);
+}
