@@ -9,12 +9,12 @@ use caster_learner::{SamplerConfig, model_cli_name};
 use caster_model::ModelKind;
 use caster_trials::{Method, Outcome, PlantKind, TrialSpec};
 use indicatif::{ProgressBar, ProgressStyle};
-use rayon::prelude::*;
 use std::collections::{BTreeMap, HashSet};
 use std::fs;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// The phases, in the order they run.
 #[derive(
@@ -535,52 +535,51 @@ fn trials_phase(
     // (the report would otherwise run both again).
     let firsts: Mutex<BTreeMap<u32, [Option<Outcome>; 2]>> = Mutex::new(BTreeMap::new());
     let figure_of = |object: &str, k: usize| phase == Phase::Sim && object == "walker" && k == 0;
-    let results: Vec<Result<(String, String)>> = pool.install(|| {
-        todo.par_iter()
-            .map(|(object, task, method, k, key, config)| {
-                let cell = &cells[&(object.clone(), *task)];
-                let seed = trial_seed(o.seed, phase, object, *task, *k);
-                let spec = TrialSpec {
-                    method: *method,
-                    plant,
-                    seed,
-                    time_limit: TIME_LIMIT,
-                    latency,
-                    region,
-                };
-                let t = std::time::Instant::now();
-                let outcome = caster_trials::run_trial(cell, &spec, None)
-                    .with_context(|| format!("trial {key} (seed {seed})"))?;
-                if figure_of(object, *k) {
-                    let mut f = firsts.lock().map_err(|_| anyhow!("a trial thread panicked"))?;
-                    f.entry(*task).or_default()[usize::from(*method == Method::Lqr)] = Some(outcome.clone());
-                }
-                let record = Record {
-                    key: key.clone(),
-                    config: config.clone(),
-                    phase,
-                    object: object.clone(),
-                    task: *task,
-                    method: *method,
-                    plant,
-                    trial: *k,
-                    seed,
-                    wall_s: t.elapsed().as_secs_f64(),
-                    outcome,
-                };
-                let mut line = serde_json::to_string(&record)?;
-                line.push('\n');
-                {
-                    // One write per line, flushed before the next trial counts as done.
-                    let mut f = writer.lock().map_err(|_| anyhow!("a trial thread panicked"))?;
-                    f.write_all(line.as_bytes())
-                        .and_then(|()| f.flush())
-                        .with_context(|| format!("cannot append to {}", log.display()))?;
-                }
-                pb.inc(1);
-                Ok((key.clone(), config.clone()))
-            })
-            .collect()
+    // MPC trials take about twice as long as LQR's: start them first, so
+    // that the last trials to start are short ones.
+    todo.sort_by_key(|t| t.2 == Method::Lqr);
+    let results: Vec<Result<(String, String)>> = queued(pool, &todo, |(object, task, method, k, key, config)| {
+        let cell = &cells[&(object.clone(), *task)];
+        let seed = trial_seed(o.seed, phase, object, *task, *k);
+        let spec = TrialSpec {
+            method: *method,
+            plant,
+            seed,
+            time_limit: TIME_LIMIT,
+            latency,
+            region,
+        };
+        let t = std::time::Instant::now();
+        let outcome =
+            caster_trials::run_trial(cell, &spec, None).with_context(|| format!("trial {key} (seed {seed})"))?;
+        if figure_of(object, *k) {
+            let mut f = firsts.lock().map_err(|_| anyhow!("a trial thread panicked"))?;
+            f.entry(*task).or_default()[usize::from(*method == Method::Lqr)] = Some(outcome.clone());
+        }
+        let record = Record {
+            key: key.clone(),
+            config: config.clone(),
+            phase,
+            object: object.clone(),
+            task: *task,
+            method: *method,
+            plant,
+            trial: *k,
+            seed,
+            wall_s: t.elapsed().as_secs_f64(),
+            outcome,
+        };
+        let mut line = serde_json::to_string(&record)?;
+        line.push('\n');
+        {
+            // One write per line, flushed before the next trial counts as done.
+            let mut f = writer.lock().map_err(|_| anyhow!("a trial thread panicked"))?;
+            f.write_all(line.as_bytes())
+                .and_then(|()| f.flush())
+                .with_context(|| format!("cannot append to {}", log.display()))?;
+        }
+        pb.inc(1);
+        Ok((key.clone(), config.clone()))
     });
     pb.finish_with_message("done");
     for r in results {
@@ -602,6 +601,33 @@ fn trials_phase(
         }
     }
     Ok(())
+}
+
+/// `f` of every item on the pool's threads, each thread taking the next item
+/// in order as it comes free; the results in the items' order.
+///
+/// Rayon's `par_iter` splits a slice in halves and splits a half again only
+/// when another thread steals from it. A thread that ran out of its half
+/// found nothing left to steal while the other worked through its own last
+/// quarter item by item: in a `--quick` contact-plant phase one thread sat
+/// idle for the last 46 of 111 s.
+fn queued<T: Sync, R: Send>(pool: &rayon::ThreadPool, items: &[T], f: impl Fn(&T) -> R + Sync) -> Vec<R> {
+    let next = AtomicUsize::new(0);
+    let mut done: Vec<(usize, R)> = pool
+        .broadcast(|_| {
+            let mut mine = Vec::new();
+            loop {
+                let i = next.fetch_add(1, Ordering::Relaxed);
+                let Some(item) = items.get(i) else { break };
+                mine.push((i, f(item)));
+            }
+            mine
+        })
+        .into_iter()
+        .flatten()
+        .collect();
+    done.sort_by_key(|(i, _)| *i);
+    done.into_iter().map(|(_, r)| r).collect()
 }
 
 #[cfg(test)]
@@ -682,6 +708,27 @@ mod tests {
         run(&options(&b, 2)).expect("rerun without the figure");
         assert_eq!(figure(&b), drawn);
         let _ = fs::remove_dir_all(&base);
+    }
+
+    #[test]
+    fn the_queue_runs_every_item_once_and_keeps_their_order_on_any_number_of_threads() {
+        // Uneven work, heaviest first as the trial phases order it.
+        let items: Vec<u64> = (0..200).map(|i| (200 - i) * 1000).collect();
+        let counted = std::sync::atomic::AtomicUsize::new(0);
+        for threads in [1, 2, 5] {
+            counted.store(0, Ordering::Relaxed);
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let out = queued(&pool, &items, |&n| {
+                counted.fetch_add(1, Ordering::Relaxed);
+                (0..n).fold(n, |a, b| a.wrapping_mul(31).wrapping_add(b))
+            });
+            let expected: Vec<u64> = items
+                .iter()
+                .map(|&n| (0..n).fold(n, |a, b| a.wrapping_mul(31).wrapping_add(b)))
+                .collect();
+            assert_eq!(out, expected, "{threads} threads");
+            assert_eq!(counted.load(Ordering::Relaxed), items.len(), "{threads} threads");
+        }
     }
 
     #[test]
