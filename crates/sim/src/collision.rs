@@ -26,6 +26,24 @@ pub enum Body {
 pub struct RoomShapes {
     walls: caster_scenario::Rect,
     obstacles: Vec<(String, ConvexPolygon)>,
+    /// Each obstacle's bounding box, `[x_min, y_min, x_max, y_max]`.
+    boxes: Vec<[f64; 4]>,
+}
+
+/// The bounding box `[x_min, y_min, x_max, y_max]` of some points.
+fn bounds(points: impl Iterator<Item = Vector>) -> [f64; 4] {
+    points.fold(
+        [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY],
+        |b, p| [b[0].min(p.x), b[1].min(p.y), b[2].max(p.x), b[3].max(p.y)],
+    )
+}
+
+/// Whether two boxes come within `CONTACT_TOL` of each other. Shapes whose
+/// boxes do not are farther apart than that, so the exact distance query,
+/// run every physics substep, is needed only when they do (it was a sixth
+/// of the simulation trials' time).
+fn boxes_near(a: &[f64; 4], b: &[f64; 4]) -> bool {
+    a[0] <= b[2] + CONTACT_TOL && b[0] <= a[2] + CONTACT_TOL && a[1] <= b[3] + CONTACT_TOL && b[1] <= a[3] + CONTACT_TOL
 }
 
 fn pv(v: Vec2<f64>) -> Vector {
@@ -51,9 +69,14 @@ impl RoomShapes {
             .iter()
             .map(|o| polygon(&o.polygon).map(|p| (o.name.clone(), p)))
             .collect::<Option<Vec<_>>>()?;
+        let boxes = obstacles
+            .iter()
+            .map(|(_, o)| bounds(o.points().iter().copied()))
+            .collect();
         Some(RoomShapes {
             walls: room.walls,
             obstacles,
+            boxes,
         })
     }
 
@@ -71,8 +94,9 @@ impl RoomShapes {
         }) {
             hits.push(Body::Wall);
         }
-        for (name, obstacle) in &self.obstacles {
-            if touches(&p, shape, obstacle) {
+        let here = bounds(shape.points().iter().map(|v| p * *v));
+        for ((name, obstacle), near) in self.obstacles.iter().zip(&self.boxes) {
+            if boxes_near(&here, near) && touches(&p, shape, obstacle) {
                 hits.push(Body::Obstacle(name.clone()));
             }
         }
@@ -89,8 +113,14 @@ impl RoomShapes {
         }
         let p = Pose::new(pv(centre), 0.0);
         let ball = Ball::new(radius);
-        for (name, obstacle) in &self.obstacles {
-            if touches(&p, &ball, obstacle) {
+        let here = [
+            centre.x - radius,
+            centre.y - radius,
+            centre.x + radius,
+            centre.y + radius,
+        ];
+        for ((name, obstacle), near) in self.obstacles.iter().zip(&self.boxes) {
+            if boxes_near(&here, near) && touches(&p, &ball, obstacle) {
                 hits.push(Body::Obstacle(name.clone()));
             }
         }
@@ -173,6 +203,39 @@ mod tests {
             vec![Body::Obstacle("box".into())]
         );
         assert_eq!(room.disk_hits(Vec2::new(0.17, 3.0), 0.17), vec![Body::Wall]);
+    }
+
+    #[test]
+    fn the_bounding_boxes_change_no_answer_of_the_exact_query() {
+        use rand::{Rng, SeedableRng};
+        let room = room();
+        let square = polygon(&[[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]]).expect("convex");
+        let ball = Ball::new(0.17);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let (mut near, mut far) = (0, 0);
+        for _ in 0..20_000 {
+            // Around the box at (2..3, 1..2), so that many poses are within a
+            // few millimetres of touching it.
+            let at = [
+                rng.random_range(0.6..4.4),
+                rng.random_range(0.1..2.9),
+                rng.random_range(-3.2..3.2),
+            ];
+            let obstacle = &room.obstacles[0].1;
+            let exact = touches(&pose(at), &square, obstacle);
+            let hit = room.polygon_hits(&square, at).contains(&Body::Obstacle("box".into()));
+            assert_eq!(hit, exact, "square at {at:?}");
+            let c = Vec2::new(at[0], at[1]);
+            let exact = touches(&Pose::new(pv(c), 0.0), &ball, obstacle);
+            assert_eq!(
+                room.disk_hits(c, 0.17).contains(&Body::Obstacle("box".into())),
+                exact,
+                "disk at {c:?}"
+            );
+            if exact { near += 1 } else { far += 1 }
+        }
+        // Both answers occur often, so the check covers both sides.
+        assert!(near > 1000 && far > 1000, "{near} touching, {far} clear");
     }
 
     #[test]
