@@ -714,7 +714,7 @@ mod tests {
     fn the_queue_runs_every_item_once_and_keeps_their_order_on_any_number_of_threads() {
         // Uneven work, heaviest first as the trial phases order it.
         let items: Vec<u64> = (0..200).map(|i| (200 - i) * 1000).collect();
-        let counted = std::sync::atomic::AtomicUsize::new(0);
+        let counted = AtomicUsize::new(0);
         for threads in [1, 2, 5] {
             counted.store(0, Ordering::Relaxed);
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
