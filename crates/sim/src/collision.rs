@@ -96,7 +96,7 @@ impl RoomShapes {
         }
         let here = bounds(shape.points().iter().map(|v| p * *v));
         for ((name, obstacle), near) in self.obstacles.iter().zip(&self.boxes) {
-            if boxes_near(&here, near) && touches(&p, shape, obstacle) {
+            if boxes_near(&here, near) && polygons_touch(&p, shape, obstacle) {
                 hits.push(Body::Obstacle(name.clone()));
             }
         }
@@ -111,8 +111,6 @@ impl RoomShapes {
         if centre.x - r <= w.x_min || centre.x + r >= w.x_max || centre.y - r <= w.y_min || centre.y + r >= w.y_max {
             hits.push(Body::Wall);
         }
-        let p = Pose::new(pv(centre), 0.0);
-        let ball = Ball::new(radius);
         let here = [
             centre.x - radius,
             centre.y - radius,
@@ -120,7 +118,7 @@ impl RoomShapes {
             centre.y + radius,
         ];
         for ((name, obstacle), near) in self.obstacles.iter().zip(&self.boxes) {
-            if boxes_near(&here, near) && touches(&p, &ball, obstacle) {
+            if boxes_near(&here, near) && disk_touches(centre, radius, obstacle) {
                 hits.push(Body::Obstacle(name.clone()));
             }
         }
@@ -134,6 +132,60 @@ const CONTACT_TOL: f64 = 1e-9;
 /// Whether two shapes touch or overlap, by parry's exact distance.
 fn touches(p1: &Pose, s1: &dyn parry2d_f64::shape::Shape, s2: &dyn parry2d_f64::shape::Shape) -> bool {
     query::distance(p1, s1, &Pose::IDENTITY, s2).is_ok_and(|d| d.distance <= CONTACT_TOL)
+}
+
+/// Whether the convex polygon `shape` at `p` touches `obstacle`, as
+/// [`touches`] says, by separating axes first.
+///
+/// The widest gap between the two along either polygon's side normals is a
+/// lower bound on their distance, and no gap (≤ 0) means they overlap. Only
+/// a gap in (0, `CONTACT_TOL`] is left to parry's distance.
+fn polygons_touch(p: &Pose, shape: &ConvexPolygon, obstacle: &ConvexPolygon) -> bool {
+    let a: Vec<Vector> = shape.points().iter().map(|v| p * *v).collect();
+    let b = obstacle.points();
+    // How far the other polygon lies beyond the side through `q` with outward normal `n`.
+    let beyond =
+        |n: Vector, q: Vector, other: &[Vector]| other.iter().map(|v| n.dot(*v - q)).fold(f64::INFINITY, f64::min);
+    let gap_a = shape
+        .normals()
+        .iter()
+        .zip(&a)
+        .map(|(n, q)| beyond(p.rotation * *n, *q, b))
+        .fold(f64::NEG_INFINITY, f64::max);
+    let gap_b = obstacle
+        .normals()
+        .iter()
+        .zip(b)
+        .map(|(n, q)| beyond(*n, *q, &a))
+        .fold(f64::NEG_INFINITY, f64::max);
+    let gap = gap_a.max(gap_b);
+    if gap > CONTACT_TOL {
+        false
+    } else if gap <= 0.0 {
+        true
+    } else {
+        touches(p, shape, obstacle)
+    }
+}
+
+/// Whether a disk touches `obstacle`, as [`touches`] says: its centre's
+/// Euclidean distance to the polygon (zero inside) against the radius.
+fn disk_touches(centre: Vec2<f64>, radius: f64, obstacle: &ConvexPolygon) -> bool {
+    let c = pv(centre);
+    let points = obstacle.points();
+    let inside = obstacle.normals().iter().zip(points).all(|(n, q)| n.dot(c - *q) <= 0.0);
+    if inside {
+        return true;
+    }
+    let nearest = (0..points.len())
+        .map(|i| {
+            let (q, r) = (points[i], points[(i + 1) % points.len()]);
+            let edge = r - q;
+            let t = ((c - q).dot(edge) / edge.length_squared()).clamp(0.0, 1.0);
+            (c - (q + edge * t)).length()
+        })
+        .fold(f64::INFINITY, f64::min);
+    nearest - radius <= CONTACT_TOL
 }
 
 /// Penetration of two disks: the unit normal from `a` to `b` and the depth,
@@ -165,10 +217,16 @@ mod tests {
                 y_min: 0.0,
                 y_max: 4.0,
             },
-            obstacles: vec![Obstacle {
-                name: "box".into(),
-                polygon: vec![[2.0, 1.0], [3.0, 1.0], [3.0, 2.0], [2.0, 2.0]],
-            }],
+            obstacles: vec![
+                Obstacle {
+                    name: "box".into(),
+                    polygon: vec![[2.0, 1.0], [3.0, 1.0], [3.0, 2.0], [2.0, 2.0]],
+                },
+                Obstacle {
+                    name: "wedge".into(),
+                    polygon: vec![[3.5, 2.5], [4.5, 2.8], [3.8, 3.6]],
+                },
+            ],
         };
         RoomShapes::new(&r).expect("convex")
     }
@@ -206,36 +264,45 @@ mod tests {
     }
 
     #[test]
-    fn the_bounding_boxes_change_no_answer_of_the_exact_query() {
+    fn the_fast_checks_give_the_exact_querys_answer() {
         use rand::{Rng, SeedableRng};
         let room = room();
-        let square = polygon(&[[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]]).expect("convex");
+        let shapes = [
+            polygon(&[[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]]).expect("convex"),
+            polygon(&[[-0.3, -0.2], [0.4, -0.1], [0.0, 0.35]]).expect("convex"),
+        ];
         let ball = Ball::new(0.17);
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
-        let (mut near, mut far) = (0, 0);
-        for _ in 0..20_000 {
-            // Around the box at (2..3, 1..2), so that many poses are within a
-            // few millimetres of touching it.
+        let (mut touching, mut clear) = ([0; 2], [0; 2]);
+        for _ in 0..40_000 {
+            // Over the room, often within a few millimetres of an obstacle.
             let at = [
-                rng.random_range(0.6..4.4),
-                rng.random_range(0.1..2.9),
+                rng.random_range(0.6..4.9),
+                rng.random_range(0.1..3.9),
                 rng.random_range(-3.2..3.2),
             ];
-            let obstacle = &room.obstacles[0].1;
-            let exact = touches(&pose(at), &square, obstacle);
-            let hit = room.polygon_hits(&square, at).contains(&Body::Obstacle("box".into()));
-            assert_eq!(hit, exact, "square at {at:?}");
-            let c = Vec2::new(at[0], at[1]);
-            let exact = touches(&Pose::new(pv(c), 0.0), &ball, obstacle);
-            assert_eq!(
-                room.disk_hits(c, 0.17).contains(&Body::Obstacle("box".into())),
-                exact,
-                "disk at {c:?}"
-            );
-            if exact { near += 1 } else { far += 1 }
+            for (name, obstacle) in &room.obstacles {
+                let body = Body::Obstacle(name.clone());
+                for (k, shape) in shapes.iter().enumerate() {
+                    let exact = touches(&pose(at), shape, obstacle);
+                    assert_eq!(
+                        room.polygon_hits(shape, at).contains(&body),
+                        exact,
+                        "{name}, shape {k} at {at:?}"
+                    );
+                    if exact { touching[0] += 1 } else { clear[0] += 1 }
+                }
+                let c = Vec2::new(at[0], at[1]);
+                let exact = touches(&Pose::new(pv(c), 0.0), &ball, obstacle);
+                assert_eq!(room.disk_hits(c, 0.17).contains(&body), exact, "{name}, disk at {c:?}");
+                if exact { touching[1] += 1 } else { clear[1] += 1 }
+            }
         }
-        // Both answers occur often, so the check covers both sides.
-        assert!(near > 1000 && far > 1000, "{near} touching, {far} clear");
+        // Both answers occur often for polygons and disks alike.
+        assert!(
+            touching.iter().chain(&clear).all(|&n| n > 1000),
+            "{touching:?} touching, {clear:?} clear"
+        );
     }
 
     #[test]
