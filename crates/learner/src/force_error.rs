@@ -236,11 +236,9 @@ impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> ForceErrorPosterior<
         let inv_d = [inv_f, inv_f, inv_t];
         let mut sum = D::from(0.0);
         for s in &self.samples {
-            let x = s.x.map(D::from);
-            let rate = s.rate.map(D::from);
-            let r = M::force_residual(&x, &rate, &s.force.map(D::from), &s.leg, &seeded);
+            let r = M::force_residual(&s.x, &s.rate, &s.force, &s.leg, &seeded);
             // b = residual(F + e_⊥) − residual(F) = −Q_r(e_⊥).
-            let q = M::generalized_force(&x, &s.lateral.map(D::from), &s.leg, &seeded);
+            let q = M::generalized_force(&s.x, &s.lateral, &s.leg, &seeded);
             // Sherman–Morrison for Σ = D₀ + s b bᵀ: rᵀΣ⁻¹r = rᵀD₀⁻¹r − s (bᵀD₀⁻¹r)²/(1 + s bᵀD₀⁻¹b),
             // log det Σ = log det D₀ + log(1 + s bᵀD₀⁻¹b).
             let mut quad = D::from(0.0);

@@ -10,7 +10,7 @@
 //! equations out.
 
 use crate::error::ModelError;
-use crate::math::{Scalar, Vec2, Vector, c, cross, perp, rotate};
+use crate::math::{Scalar, Vec2, Vector, With, c, perp, rotate, rotate_by};
 use crate::params::{FrictionOnlyParams, ParamSet, PointMassWheelParams, TwoWheelParams};
 use serde::Deserialize;
 
@@ -137,10 +137,15 @@ pub trait Dynamics<const NX: usize, const NP: usize>: Copy + Send + Sync + 'stat
     /// under `force`, and it is affine in `force`. The learner's force-error
     /// likelihood compares the force a measured motion needs with the force
     /// measured, instead of the motion a measured force predicts.
+    ///
+    /// The state, its rate and the force are measured data, so they are
+    /// `f64` and only the parameters may be duals: the equations are the
+    /// same, but a product of data with data costs nothing extra, and a
+    /// product of data with a parameter one multiply per lane.
     fn force_residual<T: Scalar>(
-        x: &Vector<T, NX>,
-        rate: &Vector<T, NX>,
-        force: &Vec2<T>,
+        x: &Vector<f64, NX>,
+        rate: &Vector<f64, NX>,
+        force: &Vec2<f64>,
         leg: &Vec2<f64>,
         p: &Self::Params<T>,
     ) -> [T; 3];
@@ -151,8 +156,12 @@ pub trait Dynamics<const NX: usize, const NP: usize>: Copy + Send + Sync + 'stat
     /// residual(F + G) = residual(F) − Q_r(G), without evaluating the
     /// friction twice: the learner's force-error likelihood needs Q_r of the
     /// unmeasured lateral direction at every sample.
-    fn generalized_force<T: Scalar>(x: &Vector<T, NX>, force: &Vec2<T>, leg: &Vec2<f64>, p: &Self::Params<T>)
-    -> [T; 3];
+    fn generalized_force<T: Scalar>(
+        x: &Vector<f64, NX>,
+        force: &Vec2<f64>,
+        leg: &Vec2<f64>,
+        p: &Self::Params<T>,
+    ) -> [T; 3];
 
     /// The discrete step x_{i+1} = f(x_i, u_i, δt, Φ): the force is held over
     /// the step (zero-order hold) and the substeps run in sequence.
@@ -220,22 +229,26 @@ struct Terms<T> {
 /// with Q the wheel frame's world rotation, acts on the body as Bᵀ(−K v).
 /// So D = Σ Bᵀ K B, symmetric and positive semidefinite, which is what makes
 /// friction dissipative whatever the parameters.
-fn terms<T: Scalar, const W: usize>(
-    heading: &Heading<T>,
+///
+/// The heading is of type `H`: the state's own scalar when the state carries
+/// derivatives (simulation, MPC Jacobians), plain `f64` when it is data
+/// (the learner's inverse dynamics).
+fn terms<T: With<H>, H: Scalar, const W: usize>(
+    heading: &Heading<H>,
     com: Vec2<T>,
     wheels: &[Wheel<T>; W],
     leg: &Vec2<f64>,
-    force: &Vec2<T>,
+    force: &Vec2<H>,
 ) -> Terms<T> {
     let (theta, s, co) = (heading.theta, heading.s, heading.c);
     let zero = c::<T>(0.0);
     let mut d = [[zero; 3]; 3];
     for w in wheels {
-        let (sw, cw) = (theta + w.angle).sin_cos();
+        let (sw, cw) = (w.angle + theta).sin_cos();
         let k11 = w.mu_x * cw * cw + w.mu_y * sw * sw;
         let k22 = w.mu_x * sw * sw + w.mu_y * cw * cw;
         let k12 = (w.mu_x - w.mu_y) * sw * cw;
-        let ja = perp(rotate(s, co, w.position - com));
+        let ja = perp(rotate_by(s, co, w.position - com));
         let kja = Vec2::new(k11 * ja.x + k12 * ja.y, k12 * ja.x + k22 * ja.y);
         d[0][0] += k11;
         d[0][1] += k12;
@@ -254,10 +267,11 @@ fn terms<T: Scalar, const W: usize>(
 }
 
 /// Q_r: a force at `leg` as a world-frame force and its torque about `com`.
-fn robot_force<T: Scalar>(heading: &Heading<T>, com: Vec2<T>, leg: &Vec2<f64>, force: &Vec2<T>) -> [T; 3] {
+fn robot_force<T: With<H>, H: Scalar>(heading: &Heading<H>, com: Vec2<T>, leg: &Vec2<f64>, force: &Vec2<H>) -> [T; 3] {
     let leg_t = Vec2::new(c::<T>(leg.x), c::<T>(leg.y));
-    let arm = rotate(heading.s, heading.c, leg_t - com);
-    [force.x, force.y, cross(arm, *force)]
+    let arm = rotate_by(heading.s, heading.c, leg_t - com);
+    // The planar cross product arm × F, each product written `T * H`.
+    [T::from(force.x), T::from(force.y), arm.x * force.y - arm.y * force.x]
 }
 
 /// Solves the 3×3 system A y = b by the adjugate; A here is always M + hD or D
@@ -289,19 +303,22 @@ struct Heading<T> {
     c: T,
 }
 
-impl<T: Scalar> Heading<T> {
-    fn new(theta: T) -> Self {
+impl<H: Scalar> Heading<H> {
+    fn new(theta: H) -> Self {
         let (s, c) = theta.sin_cos();
         Heading { theta, s, c }
     }
 }
 
 /// COM position and generalized velocity ν = (ċ, ω) from the origin state.
-fn to_com<T: Scalar>(x: &Vector<T, 6>, heading: &Heading<T>, com: Vec2<T>) -> (Vec2<T>, [T; 3]) {
-    let a = rotate(heading.s, heading.c, com);
+fn to_com<T: With<H>, H: Scalar>(x: &Vector<H, 6>, heading: &Heading<H>, com: Vec2<T>) -> (Vec2<T>, [T; 3]) {
+    let a = rotate_by(heading.s, heading.c, com);
     let w = x[5];
     let ja = perp(a);
-    (Vec2::new(x[0] + a.x, x[1] + a.y), [x[3] + w * ja.x, x[4] + w * ja.y, w])
+    (
+        Vec2::new(a.x + x[0], a.y + x[1]),
+        [ja.x * w + x[3], ja.y * w + x[4], T::from(w)],
+    )
 }
 
 /// The origin state from the COM position, heading and generalized velocity.
@@ -347,17 +364,20 @@ impl<T: Scalar, const W: usize> Body<T, W> {
 
     /// M ν̇ + D ν − Q_r about the COM, with ν̇ from the origin's acceleration
     /// by c̈ = p̈ + α J a − ω² a (the inverse of [`Body::derivative`]'s map).
-    fn force_residual(&self, x: &Vector<T, 6>, rate: &Vector<T, 6>, force: &Vec2<T>, leg: &Vec2<f64>) -> [T; 3] {
+    fn force_residual(&self, x: &Vector<f64, 6>, rate: &Vector<f64, 6>, force: &Vec2<f64>, leg: &Vec2<f64>) -> [T; 3]
+    where
+        T: With<f64>,
+    {
         let heading = Heading::new(x[2]);
         let (_, nu) = to_com(x, &heading, self.com);
         let t = terms(&heading, self.com, &self.wheels, leg, force);
-        let a = rotate(heading.s, heading.c, self.com);
+        let a = rotate_by(heading.s, heading.c, self.com);
         let ja = perp(a);
         let (w2, alpha) = (x[5] * x[5], rate[5]);
         let nu_dot = [
-            rate[3] + alpha * ja.x - w2 * a.x,
-            rate[4] + alpha * ja.y - w2 * a.y,
-            alpha,
+            ja.x * alpha + rate[3] - a.x * w2,
+            ja.y * alpha + rate[4] - a.y * w2,
+            T::from(alpha),
         ];
         let mass = [self.m, self.m, self.inertia];
         std::array::from_fn(|i| {
@@ -448,16 +468,21 @@ impl Dynamics<6, 7> for PointMassWheel {
     }
 
     fn force_residual<T: Scalar>(
-        x: &Vector<T, 6>,
-        rate: &Vector<T, 6>,
-        force: &Vec2<T>,
+        x: &Vector<f64, 6>,
+        rate: &Vector<f64, 6>,
+        force: &Vec2<f64>,
         leg: &Vec2<f64>,
         p: &Self::Params<T>,
     ) -> [T; 3] {
         point_mass_body(p).force_residual(x, rate, force, leg)
     }
 
-    fn generalized_force<T: Scalar>(x: &Vector<T, 6>, force: &Vec2<T>, leg: &Vec2<f64>, p: &Self::Params<T>) -> [T; 3] {
+    fn generalized_force<T: Scalar>(
+        x: &Vector<f64, 6>,
+        force: &Vec2<f64>,
+        leg: &Vec2<f64>,
+        p: &Self::Params<T>,
+    ) -> [T; 3] {
         robot_force(&Heading::new(x[2]), Vec2::new(p.x_c, p.y_c), leg, force)
     }
 }
@@ -485,16 +510,21 @@ impl Dynamics<6, 11> for TwoWheel {
     }
 
     fn force_residual<T: Scalar>(
-        x: &Vector<T, 6>,
-        rate: &Vector<T, 6>,
-        force: &Vec2<T>,
+        x: &Vector<f64, 6>,
+        rate: &Vector<f64, 6>,
+        force: &Vec2<f64>,
         leg: &Vec2<f64>,
         p: &Self::Params<T>,
     ) -> [T; 3] {
         two_wheel_body(p).force_residual(x, rate, force, leg)
     }
 
-    fn generalized_force<T: Scalar>(x: &Vector<T, 6>, force: &Vec2<T>, leg: &Vec2<f64>, p: &Self::Params<T>) -> [T; 3] {
+    fn generalized_force<T: Scalar>(
+        x: &Vector<f64, 6>,
+        force: &Vec2<f64>,
+        leg: &Vec2<f64>,
+        p: &Self::Params<T>,
+    ) -> [T; 3] {
         robot_force(&Heading::new(x[2]), Vec2::new(p.x_c, p.y_c), leg, force)
     }
 }
@@ -508,7 +538,12 @@ impl FrictionOnly {
     }
 
     /// D = blockdiag(K, μ_θ) and Q_r about the centre of resistance.
-    fn terms<T: Scalar>(heading: &Heading<T>, force: &Vec2<T>, leg: &Vec2<f64>, p: &FrictionOnlyParams<T>) -> Terms<T> {
+    fn terms<T: With<H>, H: Scalar>(
+        heading: &Heading<H>,
+        force: &Vec2<H>,
+        leg: &Vec2<f64>,
+        p: &FrictionOnlyParams<T>,
+    ) -> Terms<T> {
         let com = Vec2::new(p.x_c, p.y_c);
         let wheel = Wheel {
             position: com,
@@ -556,22 +591,27 @@ impl Dynamics<3, 6> for FrictionOnly {
 
     /// D ν − Q_r at the centre of resistance, ν = (ṗ + ω J a, ω) from the pose rate.
     fn force_residual<T: Scalar>(
-        x: &Vector<T, 3>,
-        rate: &Vector<T, 3>,
-        force: &Vec2<T>,
+        x: &Vector<f64, 3>,
+        rate: &Vector<f64, 3>,
+        force: &Vec2<f64>,
         leg: &Vec2<f64>,
         p: &Self::Params<T>,
     ) -> [T; 3] {
         let heading = Heading::new(x[2]);
         let t = Self::terms(&heading, force, leg, p);
-        let ja = perp(rotate(heading.s, heading.c, Vec2::new(p.x_c, p.y_c)));
-        let nu = [rate[0] + rate[2] * ja.x, rate[1] + rate[2] * ja.y, rate[2]];
+        let ja = perp(rotate_by(heading.s, heading.c, Vec2::new(p.x_c, p.y_c)));
+        let nu = [ja.x * rate[2] + rate[0], ja.y * rate[2] + rate[1], T::from(rate[2])];
         std::array::from_fn(|i| {
             t.damping[i][0] * nu[0] + t.damping[i][1] * nu[1] + t.damping[i][2] * nu[2] - t.robot[i]
         })
     }
 
-    fn generalized_force<T: Scalar>(x: &Vector<T, 3>, force: &Vec2<T>, leg: &Vec2<f64>, p: &Self::Params<T>) -> [T; 3] {
+    fn generalized_force<T: Scalar>(
+        x: &Vector<f64, 3>,
+        force: &Vec2<f64>,
+        leg: &Vec2<f64>,
+        p: &Self::Params<T>,
+    ) -> [T; 3] {
         robot_force(&Heading::new(x[2]), Vec2::new(p.x_c, p.y_c), leg, force)
     }
 }

@@ -2,11 +2,19 @@
 
 use nalgebra::{SVector, Vector2};
 use num_dual::DualNum;
+use std::ops::{Add, Mul, Sub};
 
 /// The scalar every equation is written in: `f64` for simulation, a num-dual
 /// vector dual for exact Jacobians. Nothing else about the type is assumed.
 pub trait Scalar: DualNum<Primitive = f64> + Copy + Send + Sync {}
 impl<T: DualNum<Primitive = f64> + Copy + Send + Sync> Scalar for T {}
+
+/// A scalar `T` that combines with values of type `H`: `H` is `T` itself,
+/// or plain `f64` data. On dual numbers a product with `f64` data costs one
+/// multiply per derivative lane, against the product rule's two multiplies
+/// and an add for data lifted to a dual, whose lanes are all zero.
+pub trait With<H>: Scalar + Add<H, Output = Self> + Sub<H, Output = Self> + Mul<H, Output = Self> + From<H> {}
+impl<T, H> With<H> for T where T: Scalar + Add<H, Output = T> + Sub<H, Output = T> + Mul<H, Output = T> + From<H> {}
 
 /// A planar vector over the scalar `T`.
 pub type Vec2<T> = Vector2<T>;
@@ -24,6 +32,13 @@ pub fn c<T: Scalar>(v: f64) -> T {
 #[inline(always)]
 pub fn rotate<T: Scalar>(sin: T, cos: T, v: Vec2<T>) -> Vec2<T> {
     Vec2::new(cos * v.x - sin * v.y, sin * v.x + cos * v.y)
+}
+
+/// [`rotate`] by an angle whose sine and cosine are of type `H` (data, or
+/// `T` itself); the same products, each written `T * H`.
+#[inline(always)]
+pub fn rotate_by<T: With<H>, H: Scalar>(sin: H, cos: H, v: Vec2<T>) -> Vec2<T> {
+    Vec2::new(v.x * cos - v.y * sin, v.x * sin + v.y * cos)
 }
 
 /// Rotates `v` by minus the angle whose sine and cosine are given.
