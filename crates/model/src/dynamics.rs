@@ -198,7 +198,8 @@ pub struct FrictionOnly;
 #[derive(Clone, Copy)]
 struct Wheel<T> {
     position: Vec2<T>,
-    angle: T,
+    /// `None`: aligned with the object frame (Φ2's wheels on their shaft).
+    angle: Option<T>,
     mu_x: T,
     mu_y: T,
 }
@@ -244,10 +245,15 @@ fn terms<T: With<H>, H: Scalar, const W: usize>(
     let zero = c::<T>(0.0);
     let mut d = [[zero; 3]; 3];
     for w in wheels {
-        let (sw, cw) = (w.angle + theta).sin_cos();
-        let k11 = w.mu_x * cw * cw + w.mu_y * sw * sw;
-        let k22 = w.mu_x * sw * sw + w.mu_y * cw * cw;
-        let k12 = (w.mu_x - w.mu_y) * sw * cw;
+        let [k11, k12, k22] = match w.angle {
+            Some(angle) => {
+                let (sw, cw) = (angle + theta).sin_cos();
+                wheel_friction::<T, T>(w, sw, cw)
+            }
+            // Aligned with the object frame, the wheel frame turns with the
+            // heading: on data, its sine and cosine stay plain numbers.
+            None => wheel_friction::<T, H>(w, s, co),
+        };
         let ja = perp(rotate_by(s, co, w.position - com));
         let kja = Vec2::new(k11 * ja.x + k12 * ja.y, k12 * ja.x + k22 * ja.y);
         d[0][0] += k11;
@@ -264,6 +270,17 @@ fn terms<T: With<H>, H: Scalar, const W: usize>(
         damping: d,
         robot: robot_force(heading, com, leg, force),
     }
+}
+
+/// K = Q diag(μ_x, μ_y) Qᵀ as [K₁₁, K₁₂, K₂₂], for the wheel frame at the
+/// world angle with sine `sw` and cosine `cw`.
+#[inline(always)]
+fn wheel_friction<T: With<A>, A: Scalar>(w: &Wheel<T>, sw: A, cw: A) -> [T; 3] {
+    [
+        w.mu_x * cw * cw + w.mu_y * sw * sw,
+        (w.mu_x - w.mu_y) * sw * cw,
+        w.mu_x * sw * sw + w.mu_y * cw * cw,
+    ]
 }
 
 /// Q_r: a force at `leg` as a world-frame force and its torque about `com`.
@@ -419,7 +436,7 @@ fn point_mass_body<T: Scalar>(p: &PointMassWheelParams<T>) -> Body<T, 1> {
         com,
         wheels: [Wheel {
             position: Vec2::new(c::<T>(0.0), c::<T>(0.0)),
-            angle: p.theta_mu,
+            angle: Some(p.theta_mu),
             mu_x: p.mu_x,
             mu_y: p.mu_y,
         }],
@@ -427,7 +444,6 @@ fn point_mass_body<T: Scalar>(p: &PointMassWheelParams<T>) -> Body<T, 1> {
 }
 
 fn two_wheel_body<T: Scalar>(p: &TwoWheelParams<T>) -> Body<T, 2> {
-    let zero = c::<T>(0.0);
     Body {
         m: p.m,
         inertia: p.inertia,
@@ -435,13 +451,13 @@ fn two_wheel_body<T: Scalar>(p: &TwoWheelParams<T>) -> Body<T, 2> {
         wheels: [
             Wheel {
                 position: Vec2::new(p.x_s + p.b, p.y_s),
-                angle: zero,
+                angle: None,
                 mu_x: p.mu_x_r,
                 mu_y: p.mu_y_r,
             },
             Wheel {
                 position: Vec2::new(p.x_s - p.b, p.y_s),
-                angle: zero,
+                angle: None,
                 mu_x: p.mu_x_l,
                 mu_y: p.mu_y_l,
             },
@@ -547,7 +563,7 @@ impl FrictionOnly {
         let com = Vec2::new(p.x_c, p.y_c);
         let wheel = Wheel {
             position: com,
-            angle: p.theta_mu,
+            angle: Some(p.theta_mu),
             mu_x: p.mu_x,
             mu_y: p.mu_y,
         };
