@@ -1,9 +1,9 @@
 //! The posterior log density of a model's parameters and noise scales, with its exact gradient, in the unconstrained sampling space.
 
 use crate::data::Trajectory;
-use crate::dual::GradDual;
 use crate::error::LearnError;
 use crate::transform::ParamTransform;
+use caster_model::GradDual;
 use caster_model::{
     Dynamics, FrictionOnly, ModelKind, ObjectSpec, ParamSet, PointMassWheel, Prior, Scalar, StepConfig, TwoWheel, Vec2,
     wrap_angle,

@@ -12,13 +12,13 @@
 pub mod data;
 pub mod density;
 pub mod diagnostics;
-pub mod dual;
 pub mod error;
 pub mod evaluate;
 pub mod force_error;
 pub mod sampler;
 pub mod transform;
 
+pub use caster_model::GradDual;
 pub use data::{COLUMNS, Trajectory, parse_trajectory};
 pub use density::{
     DEFAULT_LEVELS, DEFAULT_SUBSTEPS, DensityError, ForceHold, GAIN_NAMES, Integrator, Interval, LogDensity,
@@ -26,7 +26,6 @@ pub use density::{
     posterior_with, transitions,
 };
 pub use diagnostics::{Summary, ebfmi, ess_bulk, ess_tail, hdi, mcse_mean, rhat, summarize};
-pub use dual::GradDual;
 pub use error::LearnError;
 pub use evaluate::{Prediction, Rollout, evaluate, predict};
 pub use force_error::{

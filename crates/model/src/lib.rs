@@ -19,6 +19,7 @@
 //! assert!(next[4] > 0.0); // pushed along +y, it starts rolling along +y
 //! ```
 
+pub mod dual;
 pub mod dynamics;
 pub mod error;
 pub mod linearize;
@@ -27,6 +28,7 @@ pub mod object;
 pub mod params;
 pub mod robot;
 
+pub use dual::GradDual;
 pub use dynamics::{Dynamics, FrictionOnly, ModelKind, PointMassWheel, StepConfig, TwoWheel};
 pub use error::ModelError;
 pub use linearize::{Jacobians, LinearStep, jacobians, linearize, param_jacobian};

@@ -1,5 +1,6 @@
 //! Exact Jacobians of the discrete step by forward-mode duals, and linearization along a nominal trajectory.
 
+use crate::dual::GradDual;
 use crate::dynamics::{Dynamics, StepConfig};
 use crate::error::ModelError;
 use crate::math::{Vec2, Vector};
@@ -38,6 +39,11 @@ where
 }
 
 /// f, ∂f/∂x and ∂f/∂u at (x, u), exact to rounding.
+///
+/// Two passes through the step, on [`GradDual`] lanes: NX seeded with x,
+/// then 2 with u. num-dual's `DualSVec64` gives the same numbers
+/// (`tests/jacobians.rs`), but its lanes are an `Option` every operation branches on, and
+/// this runs for every horizon step of every MPC solve.
 pub fn jacobians<M: Dynamics<NX, NP>, const NX: usize, const NP: usize>(
     x: &Vector<f64, NX>,
     u: &Vec2<f64>,
@@ -45,18 +51,18 @@ pub fn jacobians<M: Dynamics<NX, NP>, const NX: usize, const NP: usize>(
     p: &M::Params<f64>,
     cfg: &StepConfig,
 ) -> Jacobians<NX> {
-    let seeded_x: Vector<DualSVec64<NX>, NX> = Vector::from_fn(|i, _| DualSVec64::<NX>::from_re(x[i]).derivative(i));
-    let u_x = u.map(DualSVec64::<NX>::from_re);
+    let seeded_x: Vector<GradDual<NX>, NX> = Vector::from_fn(|i, _| GradDual::variable(x[i], i));
+    let u_x = u.map(GradDual::<NX>::constant);
     let out_x = M::step(&seeded_x, &u_x, leg, &lift_params::<M, _, NX, NP>(p), cfg);
 
-    let seeded_u: Vec2<DualSVec64<2>> = Vec2::from_fn(|i, _| DualSVec64::<2>::from_re(u[i]).derivative(i));
-    let x_u = x.map(DualSVec64::<2>::from_re);
+    let seeded_u: Vec2<GradDual<2>> = Vec2::from_fn(|i, _| GradDual::variable(u[i], i));
+    let x_u = x.map(GradDual::<2>::constant);
     let out_u = M::step(&x_u, &seeded_u, leg, &lift_params::<M, _, NX, NP>(p), cfg);
 
     Jacobians {
         f: out_x.map(|d| d.re),
-        a: SMatrix::from_fn(|r, col| out_x[r].eps.unwrap_generic(Const::<NX>, U1)[col]),
-        b: SMatrix::from_fn(|r, col| out_u[r].eps.unwrap_generic(Const::<2>, U1)[col]),
+        a: SMatrix::from_fn(|r, col| out_x[r].eps[col]),
+        b: SMatrix::from_fn(|r, col| out_u[r].eps[col]),
     }
 }
 

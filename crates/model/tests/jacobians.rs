@@ -1,4 +1,4 @@
-//! Dual-number Jacobians ∂f/∂x, ∂f/∂u, ∂f/∂Φ against central finite differences, for all three models.
+//! Dual-number Jacobians ∂f/∂x, ∂f/∂u, ∂f/∂Φ against central finite differences, and `jacobians` against num-dual's own duals, for all three models.
 
 mod common;
 
@@ -6,7 +6,8 @@ use caster_model::{
     Dynamics, FrictionOnly, ParamSet, PointMassWheel, StepConfig, TwoWheel, Vec2, jacobians, linearize, param_jacobian,
 };
 use common::*;
-use nalgebra::{DMatrix, SVector};
+use nalgebra::{Const, DMatrix, SMatrix, SVector, U1};
+use num_dual::DualSVec64;
 
 /// Largest entrywise error relative to the matrix's own scale (floored at 1
 /// so that exactly-zero blocks are compared absolutely).
@@ -90,6 +91,73 @@ fn two_wheel_jacobians_match_finite_differences() {
 #[test]
 fn friction_only_jacobians_match_finite_differences() {
     check_model::<FrictionOnly, 3, 6>(|r| (state3(r), friction_only(r)), 3);
+}
+
+/// ∂f/∂x and ∂f/∂u on num-dual's `DualSVec64`, the same two passes
+/// `jacobians` makes on `GradDual`: an independent implementation of the
+/// dual arithmetic.
+fn jacobians_on_num_dual<M: Dynamics<NX, NP>, const NX: usize, const NP: usize>(
+    x: &SVector<f64, NX>,
+    u: &Vec2<f64>,
+    leg: &Vec2<f64>,
+    p: &M::Params<f64>,
+    cfg: &StepConfig,
+) -> (SMatrix<f64, NX, NX>, SMatrix<f64, NX, 2>) {
+    let seeded_x: SVector<DualSVec64<NX>, NX> = SVector::from_fn(|i, _| DualSVec64::from_re(x[i]).derivative(i));
+    let out_x = M::step(
+        &seeded_x,
+        &u.map(DualSVec64::from_re),
+        leg,
+        &M::Params::from_array(p.to_array().map(DualSVec64::from_re)),
+        cfg,
+    );
+    let seeded_u: Vec2<DualSVec64<2>> = Vec2::from_fn(|i, _| DualSVec64::from_re(u[i]).derivative(i));
+    let out_u = M::step(
+        &x.map(DualSVec64::from_re),
+        &seeded_u,
+        leg,
+        &M::Params::from_array(p.to_array().map(DualSVec64::from_re)),
+        cfg,
+    );
+    (
+        SMatrix::from_fn(|r, c| out_x[r].eps.unwrap_generic(Const::<NX>, U1)[c]),
+        SMatrix::from_fn(|r, c| out_u[r].eps.unwrap_generic(Const::<2>, U1)[c]),
+    )
+}
+
+fn check_against_num_dual<M: Dynamics<NX, NP>, const NX: usize, const NP: usize>(
+    draw: impl Fn(&mut rand::rngs::StdRng) -> (SVector<f64, NX>, M::Params<f64>),
+    seed: u64,
+) {
+    let cfg = StepConfig::PAPER;
+    let mut r = rng(seed);
+    for k in 0..200 {
+        let (mut x, p) = draw(&mut r);
+        // Every fourth velocity near rest: friction's smoothing near zero speed
+        // is where two dual implementations would part first.
+        if NX == 6 && k % 4 == 0 {
+            for v in x.iter_mut().skip(NX / 2) {
+                *v *= 1e-4;
+            }
+        }
+        let (u, leg) = (force(&mut r), leg(&mut r));
+        let j = jacobians::<M, NX, NP>(&x, &u, &leg, &p, &cfg);
+        let (a, b) = jacobians_on_num_dual::<M, NX, NP>(&x, &u, &leg, &p, &cfg);
+        let scale = a.amax().max(b.amax()).max(1.0);
+        let err = (j.a - a).amax().max((j.b - b).amax());
+        assert!(
+            err <= 1e-12 * scale,
+            "{:?} draw {k}: {err:e} against scale {scale}",
+            M::KIND
+        );
+    }
+}
+
+#[test]
+fn jacobians_equal_num_duals_for_every_model() {
+    check_against_num_dual::<PointMassWheel, 6, 7>(|r| (state6(r), point_mass(r)), 11);
+    check_against_num_dual::<TwoWheel, 6, 11>(|r| (state6(r), two_wheel(r)), 12);
+    check_against_num_dual::<FrictionOnly, 3, 6>(|r| (state3(r), friction_only(r)), 13);
 }
 
 #[test]

@@ -6,14 +6,16 @@
 //! density showed that machinery, not the equations, dominating the time
 //! (`docs/PERFORMANCE.md`). Here the lanes are a `[f64; N]` that the compiler
 //! unrolls and vectorizes. It implements num-dual's `DualNum`, so it is a
-//! `caster_model::Scalar` and runs the model crate's one copy of the equations
-//! unchanged.
+//! [`crate::Scalar`] and runs this crate's one copy of the equations
+//! unchanged: for the learner's ∂/∂Φ and the MPC's ∂f/∂x, ∂f/∂u
+//! ([`crate::jacobians`]).
 //!
 //! The only calculus written here is the definition of a dual number: the sum,
 //! product, quotient and remainder rules, and the chain rule. Every elementary function (sin, exp, …) takes
 //! its value and first derivative from num-dual's scalar `Dual64`, so no
 //! derivative formula is copied. The tests check the result against
-//! `caster_model::param_jacobian`, which stays the reference.
+//! num-dual's own: [`crate::param_jacobian`] in the learner's tests, and
+//! `jacobians_on_num_dual` in this crate's `linearize` tests.
 
 use num_dual::{Dual64, DualNum, DualStruct, Mappable};
 use num_traits::{FromPrimitive, Inv, Num, One, Signed, Zero};
