@@ -9,9 +9,9 @@
 
 use crate::data::Trajectory;
 use crate::density::{DensityError, LogDensity, ParamDual, prior_terms};
-use crate::dual::GradDual;
 use crate::error::LearnError;
 use crate::transform::ParamTransform;
+use caster_model::GradDual;
 use caster_model::{Dynamics, ParamSet, Prior, Vec2};
 use nalgebra::{DMatrix, SVector};
 use std::marker::PhantomData;
@@ -213,18 +213,98 @@ impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> ForceErrorPosterior<
         &self.samples
     }
 
-    /// The log density and its gradient with the dual type `D` of `NL` =
-    /// NP + 3 lanes (Φ, then the three log σ).
+    fn check_dimensions(&self, z: &[f64], grad: &[f64]) -> Result<(), DensityError> {
+        let dim = NP + 3;
+        if z.len() != dim || grad.len() != dim {
+            return Err(DensityError::Dimension {
+                got: z.len().min(grad.len()),
+                expected: dim,
+            });
+        }
+        Ok(())
+    }
+
+    /// The log density and its gradient: the model's equations on Φ's `NP`
+    /// [`GradDual`] lanes, and the Gaussian's derivatives with respect to
+    /// the residual, the lateral direction and the three log σ by hand.
+    ///
+    /// Why by hand: carried on dual lanes, this likelihood's 30 or so
+    /// operations per sample on NP + 3 lanes cost about as much as the
+    /// residual itself (a third of the learner's time in `perf`). By hand
+    /// it is six multiply-adds of NP lanes per sample. The formulas are
+    /// below; [`Self::log_density_reference`] computes the same on duals
+    /// throughout, and the tests hold the two together and against central
+    /// differences.
+    fn log_density_fast(&self, z: &[f64], grad: &mut [f64]) -> Result<f64, DensityError> {
+        self.check_dimensions(z, grad)?;
+        let phi = self.transform.forward(z);
+        let seeded = M::Params::<GradDual<NP>>::from_array(std::array::from_fn(|j| GradDual::variable(phi[j], j)));
+        let w = [z[NP], z[NP + 1], z[NP + 2]];
+        let (inv_f, inv_t, s_lat) = ((-2.0 * w[0]).exp(), (-2.0 * w[1]).exp(), (2.0 * w[2]).exp());
+        let d = [inv_f, inv_f, inv_t];
+        let mut value = 0.0;
+        let mut dphi = [0.0; NP];
+        // ∂/∂(1/σ_f²), ∂/∂(1/σ_τ²) and ∂/∂σ_lat² of the sum.
+        let (mut by_inv_f, mut by_inv_t, mut by_s) = (0.0, 0.0, 0.0);
+        for sample in &self.samples {
+            let r = M::force_residual(&sample.x, &sample.rate, &sample.force, &sample.leg, &seeded);
+            // b = residual(F + e_⊥) − residual(F) = −Q_r(e_⊥).
+            let q = M::generalized_force(&sample.x, &sample.lateral, &sample.leg, &seeded);
+            let rv = r.map(|v| v.re);
+            let b = q.map(|v| -v.re);
+            // Sherman–Morrison for Σ = D₀ + s b bᵀ, D₀ = diag(1/d):
+            // t = −½ (rᵀD₀⁻¹r − s (bᵀD₀⁻¹r)²/(1 + s bᵀD₀⁻¹b) + log(1 + s bᵀD₀⁻¹b)).
+            let (mut quad, mut br, mut bb) = (0.0, 0.0, 0.0);
+            for k in 0..3 {
+                quad += d[k] * rv[k] * rv[k];
+                br += d[k] * b[k] * rv[k];
+                bb += d[k] * b[k] * b[k];
+            }
+            let den = 1.0 + s_lat * bb;
+            value += -0.5 * (quad - s_lat * br * br / den + den.ln());
+            // ∂t/∂br = g and ∂t/∂bb = −h/2, with:
+            let g = s_lat * br / den;
+            let h = g * g + s_lat / den;
+            for k in 0..3 {
+                // ∂t/∂r_k = d_k (g b_k − r_k); ∂t/∂b_k = d_k (g r_k − h b_k), and ∂b_k = −∂q_k.
+                let by_r = d[k] * (g * b[k] - rv[k]);
+                let by_q = -d[k] * (g * rv[k] - h * b[k]);
+                for j in 0..NP {
+                    dphi[j] += by_r * r[k].eps[j] + by_q * q[k].eps[j];
+                }
+                let by_d = -0.5 * rv[k] * rv[k] + g * b[k] * rv[k] - 0.5 * h * b[k] * b[k];
+                if k < 2 {
+                    by_inv_f += by_d;
+                } else {
+                    by_inv_t += by_d;
+                }
+            }
+            by_s += -0.5 * (bb / den - br * br / (den * den));
+        }
+        // log det D₀ summed over samples: n (2 log σ_f + log σ_τ).
+        let n = self.samples.len() as f64;
+        value -= (2.0 * w[0] + w[1]) * n;
+        let mut lanes = [0.0; 3];
+        // 1/σ² = e^{−2w} and σ_lat² = e^{2w}.
+        lanes[0] = -2.0 * inv_f * by_inv_f - 2.0 * n;
+        lanes[1] = -2.0 * inv_t * by_inv_t - n;
+        lanes[2] = 2.0 * s_lat * by_s;
+        let all: Vec<f64> = dphi.iter().chain(&lanes).copied().collect();
+        self.finish(value, &phi, z, &all, grad)
+    }
+
+    /// The log density and its gradient on the dual type `D` of `NL` = NP +
+    /// 3 lanes (Φ, then the three log σ) throughout: the reference.
     fn log_density_with<D: ParamDual<NL>, const NL: usize>(
         &self,
         z: &[f64],
         grad: &mut [f64],
     ) -> Result<f64, DensityError> {
-        let dim = NP + 3;
-        if z.len() != dim || grad.len() != dim || NL != dim {
+        self.check_dimensions(z, grad)?;
+        if NL != NP + 3 {
             return Err(DensityError::Dimension {
-                got: z.len().min(grad.len()),
-                expected: dim,
+                got: NL,
+                expected: NP + 3,
             });
         }
         let phi = self.transform.forward(z);
@@ -237,10 +317,7 @@ impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> ForceErrorPosterior<
         let mut sum = D::from(0.0);
         for s in &self.samples {
             let r = M::force_residual(&s.x, &s.rate, &s.force, &s.leg, &seeded);
-            // b = residual(F + e_⊥) − residual(F) = −Q_r(e_⊥).
             let q = M::generalized_force(&s.x, &s.lateral, &s.leg, &seeded);
-            // Sherman–Morrison for Σ = D₀ + s b bᵀ: rᵀΣ⁻¹r = rᵀD₀⁻¹r − s (bᵀD₀⁻¹r)²/(1 + s bᵀD₀⁻¹b),
-            // log det Σ = log det D₀ + log(1 + s bᵀD₀⁻¹b).
             let mut quad = D::from(0.0);
             let mut br = D::from(0.0);
             let mut bb = D::from(0.0);
@@ -254,13 +331,22 @@ impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> ForceErrorPosterior<
             let denom = s_lat * bb + 1.0;
             sum += (quad - s_lat * br * br / denom + denom.ln()) * -0.5;
         }
-        // log det D₀ summed over samples: n (2 log σ_f + log σ_τ).
         let n = self.samples.len() as f64;
         sum -= (log_sigma[0] * 2.0 + log_sigma[1]) * n;
-        let mut lp = sum.value();
-        let lanes = sum.lanes();
+        self.finish(sum.value(), &phi, z, &sum.lanes(), grad)
+    }
 
-        lp += prior_terms(&self.priors, &self.transform, &phi, z, &lanes, grad);
+    /// Adds the priors to the likelihood's value and lanes (∂/∂Φ, then
+    /// ∂/∂log σ) and writes the gradient in the unconstrained coordinates.
+    fn finish(
+        &self,
+        likelihood: f64,
+        phi: &[f64; NP],
+        z: &[f64],
+        lanes: &[f64],
+        grad: &mut [f64],
+    ) -> Result<f64, DensityError> {
+        let mut lp = likelihood + prior_terms(&self.priors, &self.transform, phi, z, lanes, grad);
         // Half-normal priors on σ = e^w, with log-Jacobian w.
         for k in 0..3 {
             let w = z[NP + k];
@@ -276,8 +362,8 @@ impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> ForceErrorPosterior<
         }
     }
 
-    /// [`LogDensity::log_density`] with num-dual's `DualSVec64` lanes: the
-    /// reference the [`GradDual`] path is tested against.
+    /// [`LogDensity::log_density`] on num-dual's `DualSVec64` lanes
+    /// throughout: the reference the sampling path is tested against.
     pub fn log_density_reference(&self, z: &[f64], grad: &mut [f64]) -> Result<f64, DensityError> {
         match NP {
             6 => self.log_density_with::<num_dual::DualSVec64<9>, 9>(z, grad),
@@ -302,13 +388,7 @@ impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> LogDensity for Force
     }
 
     fn log_density(&self, z: &[f64], grad: &mut [f64]) -> Result<f64, DensityError> {
-        // The lane count is a compile-time constant per model family.
-        match NP {
-            6 => self.log_density_with::<GradDual<9>, 9>(z, grad),
-            7 => self.log_density_with::<GradDual<10>, 10>(z, grad),
-            11 => self.log_density_with::<GradDual<14>, 14>(z, grad),
-            _ => Err(DensityError::Dimension { got: NP, expected: 7 }),
-        }
+        self.log_density_fast(z, grad)
     }
 
     fn constrain(&self, z: &[f64]) -> Vec<f64> {
