@@ -28,14 +28,15 @@ pub fn c<T: Scalar>(v: f64) -> T {
     T::from(v)
 }
 
-/// Rotates `v` by the angle whose sine and cosine are given.
+/// Rotates `v` by the angle whose sine and cosine are given: [`rotate_by`]
+/// with all three of one scalar type.
 #[inline(always)]
 pub fn rotate<T: Scalar>(sin: T, cos: T, v: Vec2<T>) -> Vec2<T> {
-    Vec2::new(cos * v.x - sin * v.y, sin * v.x + cos * v.y)
+    rotate_by(sin, cos, v)
 }
 
-/// [`rotate`] by an angle whose sine and cosine are of type `H` (data, or
-/// `T` itself); the same products, each written `T * H`.
+/// Rotates `v` by an angle whose sine and cosine are of type `H` (data, or
+/// `T` itself), each product written `T * H`.
 #[inline(always)]
 pub fn rotate_by<T: With<H>, H: Scalar>(sin: H, cos: H, v: Vec2<T>) -> Vec2<T> {
     Vec2::new(v.x * cos - v.y * sin, v.x * sin + v.y * cos)
