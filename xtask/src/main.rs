@@ -13,6 +13,12 @@ mod simulate;
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 
+// The node solver and the problem builders allocate and free many short-lived
+// buffers per relaxation; glibc's allocator spent about a tenth of a trial
+// on them (docs/PERFORMANCE.md). Allocation never changes a result.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 /// Caster's tasks. Run `cargo xtask <task> --help` for a task's options.
 #[derive(Parser)]
 #[command(name = "cargo xtask", arg_required_else_help = true)]
