@@ -119,6 +119,9 @@ struct Constraint {
     source: Source,
     /// Whether it is expected inactive (checked once the others hold).
     lazy: bool,
+    /// Whether its normal is exactly the previous constraint's negated (the upper
+    /// bound after the lower), so a scan can reuse that product.
+    negates_previous: bool,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -249,16 +252,27 @@ impl Condensed {
         for &(i, j, v) in &m.p {
             let (ei, ej) = (&all[i], &all[j]);
             let w = if i == j { 0.5 * v } else { v };
-            // w (eiᵀy + ci)(ejᵀy + cj)
+            // w (eiᵀy + ci)(ejᵀy + cj). Each pair adds the same term to h[a][b] and
+            // h[b][a], so the two stay bitwise equal: only the upper one is summed
+            // (a diagonal cell takes the term twice, as before), and mirrored below.
             for &(a, va) in &ei.lin {
                 for &(b, vb) in &ej.lin {
-                    h[a * n + b] += w * va * vb;
-                    h[b * n + a] += w * va * vb;
+                    let t = w * va * vb;
+                    let cell = if a <= b { a * n + b } else { b * n + a };
+                    h[cell] += t;
+                    if a == b {
+                        h[cell] += t;
+                    }
                 }
                 g[a] += w * va * ej.constant;
             }
             for &(b, vb) in &ej.lin {
                 g[b] += w * vb * ei.constant;
+            }
+        }
+        for a in 0..n {
+            for b in a + 1..n {
+                h[b * n + a] = h[a * n + b];
             }
         }
         for j in 0..n_all {
@@ -323,6 +337,7 @@ impl Condensed {
                 normal,
                 source: Source::Row(r / norm),
                 lazy: false,
+                negates_previous: false,
             });
         }
         let mut bound_of = vec![None; n_all];
@@ -347,6 +362,7 @@ impl Condensed {
                     scale,
                 },
                 lazy: m.lazy[j].0,
+                negates_previous: false,
             });
             constraints.push(Constraint {
                 normal: e.lin.iter().map(|&(k, v)| (k, -v * scale)).collect(),
@@ -356,6 +372,7 @@ impl Condensed {
                     scale,
                 },
                 lazy: m.lazy[j].1,
+                negates_previous: true,
             });
             bound_of[j] = Some((lo, lo + 1));
         }
@@ -691,11 +708,19 @@ fn dual_solve(
             }
         });
         if worst.is_none() {
+            // The last product nᵀy computed, and for which constraint: an upper bound's
+            // is its lower bound's negated, exactly (negation commutes with rounding).
+            let mut last: Option<(usize, f64)> = None;
             for (i, c) in cd.constraints.iter().enumerate() {
                 if skip[i] || (c.lazy && !scan_lazy) {
                     continue;
                 }
-                let s = violation(i, &y);
+                let product = match last {
+                    Some((k, p)) if c.negates_previous && k + 1 == i => -p,
+                    _ => sparse_dot(&c.normal, &y),
+                };
+                last = Some((i, product));
+                let s = product - rhs[i];
                 if s < -FEASIBILITY_TOL {
                     candidates.push(i);
                     if worst.is_none_or(|(_, w)| s < w) {
