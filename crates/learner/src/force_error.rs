@@ -12,7 +12,7 @@ use crate::density::{DensityError, LogDensity, ParamDual, prior_terms};
 use crate::error::LearnError;
 use crate::transform::ParamTransform;
 use caster_model::GradDual;
-use caster_model::{Dynamics, ParamSet, Prior, Vec2};
+use caster_model::{DataState, Dynamics, ParamSet, Prior, Vec2};
 use nalgebra::{DMatrix, SVector};
 use std::marker::PhantomData;
 
@@ -61,7 +61,7 @@ impl Default for Smoother {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ForceSample<const NX: usize> {
     /// The state: pose for NX = 3, pose and velocity for NX = 6.
-    pub x: SVector<f64, NX>,
+    pub state: DataState<NX>,
     /// Its time derivative: pose rate for NX = 3, velocity and acceleration for NX = 6.
     pub rate: SVector<f64, NX>,
     /// The smoothed measured force on the leg, world frame [N].
@@ -138,7 +138,7 @@ pub fn force_samples<const NX: usize>(
                 )
             };
             out.push(ForceSample {
-                x,
+                state: DataState::new(x),
                 rate,
                 force,
                 lateral: Vec2::new(-heading.sin(), heading.cos()),
@@ -192,7 +192,7 @@ impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> ForceErrorPosterior<
         let means = M::Params::<f64>::from_array(priors.map(|p| p.mean));
         let (mut ss_f, mut ss_t) = (0.0, 0.0);
         for s in &post.samples {
-            let r = M::force_residual(&s.x, &s.rate, &s.force, &s.leg, &means);
+            let r = M::force_residual(&s.state, &s.rate, &s.force, &s.leg, &means);
             ss_f += r[0] * r[0] + r[1] * r[1];
             ss_t += r[2] * r[2];
         }
@@ -247,9 +247,9 @@ impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> ForceErrorPosterior<
         // ∂/∂(1/σ_f²), ∂/∂(1/σ_τ²) and ∂/∂σ_lat² of the sum.
         let (mut by_inv_f, mut by_inv_t, mut by_s) = (0.0, 0.0, 0.0);
         for sample in &self.samples {
-            let r = M::force_residual(&sample.x, &sample.rate, &sample.force, &sample.leg, &seeded);
+            let r = M::force_residual(&sample.state, &sample.rate, &sample.force, &sample.leg, &seeded);
             // b = residual(F + e_⊥) − residual(F) = −Q_r(e_⊥).
-            let q = M::generalized_force(&sample.x, &sample.lateral, &sample.leg, &seeded);
+            let q = M::generalized_force(&sample.state, &sample.lateral, &sample.leg, &seeded);
             let rv = r.map(|v| v.re);
             let b = q.map(|v| -v.re);
             // Sherman–Morrison for Σ = D₀ + s b bᵀ, D₀ = diag(1/d):
@@ -316,8 +316,8 @@ impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> ForceErrorPosterior<
         let inv_d = [inv_f, inv_f, inv_t];
         let mut sum = D::from(0.0);
         for s in &self.samples {
-            let r = M::force_residual(&s.x, &s.rate, &s.force, &s.leg, &seeded);
-            let q = M::generalized_force(&s.x, &s.lateral, &s.leg, &seeded);
+            let r = M::force_residual(&s.state, &s.rate, &s.force, &s.leg, &seeded);
+            let q = M::generalized_force(&s.state, &s.lateral, &s.leg, &seeded);
             let mut quad = D::from(0.0);
             let mut br = D::from(0.0);
             let mut bb = D::from(0.0);

@@ -107,7 +107,7 @@ fn smoother_is_exact_on_cubics() {
         let expect = [f(t), -f(t), 0.5 * f(t), df(t), -df(t), 0.5 * df(t)];
         let rate = [df(t), -df(t), 0.5 * df(t), ddf(t), -ddf(t), 0.5 * ddf(t)];
         for r in 0..6 {
-            assert!((sample.x[r] - expect[r]).abs() < 1e-9, "x[{r}] at {t}");
+            assert!((sample.state.x()[r] - expect[r]).abs() < 1e-9, "x[{r}] at {t}");
             assert!((sample.rate[r] - rate[r]).abs() < 1e-8, "rate[{r}] at {t}");
         }
         assert!((sample.force.x - f(t)).abs() < 1e-9);

@@ -139,11 +139,12 @@ pub trait Dynamics<const NX: usize, const NP: usize>: Copy + Send + Sync + 'stat
     /// measured, instead of the motion a measured force predicts.
     ///
     /// The state, its rate and the force are measured data, so they are
-    /// `f64` and only the parameters may be duals: the equations are the
+    /// `f64` (the state a [`DataState`], its heading's sine and cosine
+    /// computed once per sample, not per evaluation) and only the parameters may be duals: the equations are the
     /// same, but a product of data with data costs nothing extra, and a
     /// product of data with a parameter one multiply per lane.
     fn force_residual<T: Scalar>(
-        x: &Vector<f64, NX>,
+        x: &DataState<NX>,
         rate: &Vector<f64, NX>,
         force: &Vec2<f64>,
         leg: &Vec2<f64>,
@@ -157,7 +158,7 @@ pub trait Dynamics<const NX: usize, const NP: usize>: Copy + Send + Sync + 'stat
     /// friction twice: the learner's force-error likelihood needs Q_r of the
     /// unmeasured lateral direction at every sample.
     fn generalized_force<T: Scalar>(
-        x: &Vector<f64, NX>,
+        x: &DataState<NX>,
         force: &Vec2<f64>,
         leg: &Vec2<f64>,
         p: &Self::Params<T>,
@@ -314,10 +315,37 @@ fn solve3<T: Scalar>(a: &Mat3<T>, b: &[T; 3]) -> [T; 3] {
 
 /// A heading with its sine and cosine, computed once per evaluation: every
 /// term of the equations needs them, and on dual numbers they are not cheap.
+#[derive(Clone, Copy, Debug, PartialEq)]
 struct Heading<T> {
     theta: T,
     s: T,
     c: T,
+}
+
+/// A measured state (pose for NX = 3, pose and velocity for NX = 6) with its
+/// heading's sine and cosine, the inverse dynamics' input. The learner
+/// evaluates the same samples at every posterior point, so the
+/// trigonometry is done once, when the sample is made (it was a tenth of
+/// the sampler's time).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DataState<const NX: usize> {
+    x: Vector<f64, NX>,
+    heading: Heading<f64>,
+}
+
+impl<const NX: usize> DataState<NX> {
+    /// The state `x`, its heading `x[2]`.
+    pub fn new(x: Vector<f64, NX>) -> Self {
+        DataState {
+            x,
+            heading: Heading::new(x[2]),
+        }
+    }
+
+    /// The state.
+    pub fn x(&self) -> &Vector<f64, NX> {
+        &self.x
+    }
 }
 
 impl<H: Scalar> Heading<H> {
@@ -381,11 +409,11 @@ impl<T: Scalar, const W: usize> Body<T, W> {
 
     /// M ν̇ + D ν − Q_r about the COM, with ν̇ from the origin's acceleration
     /// by c̈ = p̈ + α J a − ω² a (the inverse of [`Body::derivative`]'s map).
-    fn force_residual(&self, x: &Vector<f64, 6>, rate: &Vector<f64, 6>, force: &Vec2<f64>, leg: &Vec2<f64>) -> [T; 3]
+    fn force_residual(&self, state: &DataState<6>, rate: &Vector<f64, 6>, force: &Vec2<f64>, leg: &Vec2<f64>) -> [T; 3]
     where
         T: With<f64>,
     {
-        let heading = Heading::new(x[2]);
+        let (x, heading) = (&state.x, state.heading);
         let (_, nu) = to_com(x, &heading, self.com);
         let t = terms(&heading, self.com, &self.wheels, leg, force);
         let a = rotate_by(heading.s, heading.c, self.com);
@@ -484,7 +512,7 @@ impl Dynamics<6, 7> for PointMassWheel {
     }
 
     fn force_residual<T: Scalar>(
-        x: &Vector<f64, 6>,
+        x: &DataState<6>,
         rate: &Vector<f64, 6>,
         force: &Vec2<f64>,
         leg: &Vec2<f64>,
@@ -494,12 +522,12 @@ impl Dynamics<6, 7> for PointMassWheel {
     }
 
     fn generalized_force<T: Scalar>(
-        x: &Vector<f64, 6>,
+        x: &DataState<6>,
         force: &Vec2<f64>,
         leg: &Vec2<f64>,
         p: &Self::Params<T>,
     ) -> [T; 3] {
-        robot_force(&Heading::new(x[2]), Vec2::new(p.x_c, p.y_c), leg, force)
+        robot_force(&x.heading, Vec2::new(p.x_c, p.y_c), leg, force)
     }
 }
 
@@ -526,7 +554,7 @@ impl Dynamics<6, 11> for TwoWheel {
     }
 
     fn force_residual<T: Scalar>(
-        x: &Vector<f64, 6>,
+        x: &DataState<6>,
         rate: &Vector<f64, 6>,
         force: &Vec2<f64>,
         leg: &Vec2<f64>,
@@ -536,12 +564,12 @@ impl Dynamics<6, 11> for TwoWheel {
     }
 
     fn generalized_force<T: Scalar>(
-        x: &Vector<f64, 6>,
+        x: &DataState<6>,
         force: &Vec2<f64>,
         leg: &Vec2<f64>,
         p: &Self::Params<T>,
     ) -> [T; 3] {
-        robot_force(&Heading::new(x[2]), Vec2::new(p.x_c, p.y_c), leg, force)
+        robot_force(&x.heading, Vec2::new(p.x_c, p.y_c), leg, force)
     }
 }
 
@@ -607,13 +635,13 @@ impl Dynamics<3, 6> for FrictionOnly {
 
     /// D ν − Q_r at the centre of resistance, ν = (ṗ + ω J a, ω) from the pose rate.
     fn force_residual<T: Scalar>(
-        x: &Vector<f64, 3>,
+        x: &DataState<3>,
         rate: &Vector<f64, 3>,
         force: &Vec2<f64>,
         leg: &Vec2<f64>,
         p: &Self::Params<T>,
     ) -> [T; 3] {
-        let heading = Heading::new(x[2]);
+        let heading = x.heading;
         let t = Self::terms(&heading, force, leg, p);
         let ja = perp(rotate_by(heading.s, heading.c, Vec2::new(p.x_c, p.y_c)));
         let nu = [ja.x * rate[2] + rate[0], ja.y * rate[2] + rate[1], T::from(rate[2])];
@@ -623,12 +651,12 @@ impl Dynamics<3, 6> for FrictionOnly {
     }
 
     fn generalized_force<T: Scalar>(
-        x: &Vector<f64, 3>,
+        x: &DataState<3>,
         force: &Vec2<f64>,
         leg: &Vec2<f64>,
         p: &Self::Params<T>,
     ) -> [T; 3] {
-        robot_force(&Heading::new(x[2]), Vec2::new(p.x_c, p.y_c), leg, force)
+        robot_force(&x.heading, Vec2::new(p.x_c, p.y_c), leg, force)
     }
 }
 

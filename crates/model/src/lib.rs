@@ -29,7 +29,7 @@ pub mod params;
 pub mod robot;
 
 pub use dual::GradDual;
-pub use dynamics::{Dynamics, FrictionOnly, ModelKind, PointMassWheel, StepConfig, TwoWheel};
+pub use dynamics::{DataState, Dynamics, FrictionOnly, ModelKind, PointMassWheel, StepConfig, TwoWheel};
 pub use error::ModelError;
 pub use linearize::{Jacobians, LinearStep, jacobians, linearize, param_jacobian};
 pub use math::{Scalar, Vec2, wrap_angle};

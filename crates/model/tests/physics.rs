@@ -5,7 +5,7 @@ mod common;
 
 use caster_model::dynamics::kinetic_energy;
 use caster_model::{
-    Dynamics, FrictionOnly, FrictionOnlyParams, PointMassWheel, PointMassWheelParams, StepConfig, TwoWheel,
+    DataState, Dynamics, FrictionOnly, FrictionOnlyParams, PointMassWheel, PointMassWheelParams, StepConfig, TwoWheel,
     TwoWheelParams, Vec2,
 };
 use common::*;
@@ -346,9 +346,9 @@ fn force_residual_inverts_the_derivative() {
         let x3 = SVector::<f64, 3>::new(x6[0], x6[1], x6[2]);
         let d3 = FrictionOnly::derivative(&x3, &f, &leg, &p3);
         for r0 in [
-            PointMassWheel::force_residual(&x6, &d1, &f, &leg, &p1),
-            TwoWheel::force_residual(&x6, &d2, &f, &leg, &p2),
-            FrictionOnly::force_residual(&x3, &d3, &f, &leg, &p3),
+            PointMassWheel::force_residual(&DataState::new(x6), &d1, &f, &leg, &p1),
+            TwoWheel::force_residual(&DataState::new(x6), &d2, &f, &leg, &p2),
+            FrictionOnly::force_residual(&DataState::new(x3), &d3, &f, &leg, &p3),
         ] {
             for v in r0 {
                 assert!(v.abs() < 1e-9, "residual {r0:?}");
@@ -358,15 +358,15 @@ fn force_residual_inverts_the_derivative() {
         // force row and nothing in the others.
         let mut wrong = d1;
         wrong[3] += 0.3;
-        let r1 = PointMassWheel::force_residual(&x6, &wrong, &f, &leg, &p1);
+        let r1 = PointMassWheel::force_residual(&DataState::new(x6), &wrong, &f, &leg, &p1);
         assert!((r1[0] - p1.m * 0.3).abs() < 1e-9 && r1[1].abs() < 1e-9 && r1[2].abs() < 1e-9);
         // Affine in the force: r(F + e) − r(F) = −Q_r(e), whatever F.
         let e = Vec2::new(0.0, 1.0);
         let g = Vec2::new(1.5, -2.0);
-        let a = PointMassWheel::force_residual(&x6, &d1, &(f + e), &leg, &p1);
-        let b = PointMassWheel::force_residual(&x6, &d1, &f, &leg, &p1);
-        let c = PointMassWheel::force_residual(&x6, &d1, &(g + e), &leg, &p1);
-        let d = PointMassWheel::force_residual(&x6, &d1, &g, &leg, &p1);
+        let a = PointMassWheel::force_residual(&DataState::new(x6), &d1, &(f + e), &leg, &p1);
+        let b = PointMassWheel::force_residual(&DataState::new(x6), &d1, &f, &leg, &p1);
+        let c = PointMassWheel::force_residual(&DataState::new(x6), &d1, &(g + e), &leg, &p1);
+        let d = PointMassWheel::force_residual(&DataState::new(x6), &d1, &g, &leg, &p1);
         for k in 0..3 {
             assert!(((a[k] - b[k]) - (c[k] - d[k])).abs() < 1e-9);
         }
@@ -375,21 +375,21 @@ fn force_residual_inverts_the_derivative() {
         // torque is the lever arm's cross product with it by hand.
         let pairs = [
             (
-                PointMassWheel::force_residual(&x6, &d1, &(f + g), &leg, &p1),
-                PointMassWheel::force_residual(&x6, &d1, &f, &leg, &p1),
-                PointMassWheel::generalized_force(&x6, &g, &leg, &p1),
+                PointMassWheel::force_residual(&DataState::new(x6), &d1, &(f + g), &leg, &p1),
+                PointMassWheel::force_residual(&DataState::new(x6), &d1, &f, &leg, &p1),
+                PointMassWheel::generalized_force(&DataState::new(x6), &g, &leg, &p1),
                 (p1.x_c, p1.y_c),
             ),
             (
-                TwoWheel::force_residual(&x6, &d2, &(f + g), &leg, &p2),
-                TwoWheel::force_residual(&x6, &d2, &f, &leg, &p2),
-                TwoWheel::generalized_force(&x6, &g, &leg, &p2),
+                TwoWheel::force_residual(&DataState::new(x6), &d2, &(f + g), &leg, &p2),
+                TwoWheel::force_residual(&DataState::new(x6), &d2, &f, &leg, &p2),
+                TwoWheel::generalized_force(&DataState::new(x6), &g, &leg, &p2),
                 (p2.x_c, p2.y_c),
             ),
             (
-                FrictionOnly::force_residual(&x3, &d3, &(f + g), &leg, &p3),
-                FrictionOnly::force_residual(&x3, &d3, &f, &leg, &p3),
-                FrictionOnly::generalized_force(&x3, &g, &leg, &p3),
+                FrictionOnly::force_residual(&DataState::new(x3), &d3, &(f + g), &leg, &p3),
+                FrictionOnly::force_residual(&DataState::new(x3), &d3, &f, &leg, &p3),
+                FrictionOnly::generalized_force(&DataState::new(x3), &g, &leg, &p3),
                 (p3.x_c, p3.y_c),
             ),
         ];
@@ -441,8 +441,8 @@ fn two_wheel_axle_frictions_enter_only_through_their_sum() {
             (TwoWheel::step(&x, &f, &leg, &q, &cfg) - TwoWheel::step(&x, &f, &leg, &p, &cfg)).norm() <= 1e-12 * scale
         );
         let (a, b) = (
-            TwoWheel::force_residual(&x, &rate, &f, &leg, &p),
-            TwoWheel::force_residual(&x, &rate, &f, &leg, &q),
+            TwoWheel::force_residual(&DataState::new(x), &rate, &f, &leg, &p),
+            TwoWheel::force_residual(&DataState::new(x), &rate, &f, &leg, &q),
         );
         for k in 0..3 {
             assert!(
@@ -453,7 +453,7 @@ fn two_wheel_axle_frictions_enter_only_through_their_sum() {
             );
         }
         let s = moved(&p, 5, 7, 0.4 * p.mu_y_l);
-        let c = TwoWheel::force_residual(&x, &rate, &f, &leg, &s);
+        let c = TwoWheel::force_residual(&DataState::new(x), &rate, &f, &leg, &s);
         if (0..3).any(|k| (a[k] - c[k]).abs() > 1e-6 * (1.0 + a[k].abs())) {
             rolling_changed += 1;
         }
