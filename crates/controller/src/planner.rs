@@ -25,7 +25,9 @@ pub struct LegCosts {
     /// c_grasp: zero for the leg held, else the scheduled re-grasp cost.
     pub grasp: f64,
     /// The solver's status on the manipulation problem; `None` when it was
-    /// not solved, because the robot cannot stand at the leg's grasp.
+    /// not solved: the robot cannot stand at the leg's grasp (`motion` is
+    /// infinite), or its motion and grasp costs alone exceed another leg's
+    /// total, so it cannot be chosen.
     pub status: Option<Status>,
 }
 
@@ -523,8 +525,8 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
         }
         let cache_x = self.cache.as_ref().map_or(*x, |c| c.x);
         let s = self.far(&cache_x, goal);
-        let mut costs = Vec::new();
-        let mut plans = Vec::new();
+        // Each leg's motion and grasp costs first: they need no plan.
+        let mut legs = Vec::new();
         for leg in 0..self.object.legs.len() {
             if !self.object.graspable[leg] || exclude == Some(leg) {
                 continue;
@@ -550,7 +552,28 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
                 let d = (robot_pose[0] - grasp_pose[0]).hypot(robot_pose[1] - grasp_pose[1]);
                 self.config.motion_cost_per_metre * d
             };
-            let plan = if motion.is_finite() {
+            let grasp = if current == Some(leg) {
+                0.0
+            } else {
+                self.config.regrasp_cost.at(s)
+            };
+            legs.push((leg, relative, motion, grasp));
+        }
+        // The cheapest to reach first, so that a leg whose motion and grasp
+        // alone cost more than a total already found need not be planned: its
+        // manipulation objective (squares and penalties) is never below zero,
+        // so it cannot win, and skipping it changes no choice. A third of
+        // Algorithm 1's time went to such legs (docs/controller.md).
+        let mut order: Vec<usize> = (0..legs.len()).collect();
+        order.sort_by(|&a, &b| (legs[a].2 + legs[a].3).total_cmp(&(legs[b].2 + legs[b].3)));
+        let mut best_total = f64::INFINITY;
+        let mut costs = Vec::with_capacity(legs.len());
+        let mut plans = Vec::with_capacity(legs.len());
+        for k in order {
+            let (leg, relative, motion, grasp) = legs[k];
+            let x = &cache_x;
+            let solve = motion.is_finite() && motion + grasp <= best_total;
+            let plan = if solve {
                 let cached = self
                     .cache
                     .as_ref()
@@ -595,27 +618,28 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
             let (manipulation, status) = match &plan {
                 Some(p) if !p.states.is_empty() => (p.objective, Some(p.status)),
                 Some(p) => (f64::INFINITY, Some(p.status)),
-                None if motion.is_finite() => (f64::INFINITY, Some(Status::NumericalFailure)),
+                None if solve => (f64::INFINITY, Some(Status::NumericalFailure)),
                 None => (f64::INFINITY, None),
             };
             let reposition = plan.as_ref().filter(|p| !p.states.is_empty()).map_or(0.0, |p| {
                 self.count_repositions(p, leg, relative) as f64 * self.config.reposition_cost
             });
-            let grasp = if current == Some(leg) {
-                0.0
-            } else {
-                self.config.regrasp_cost.at(s)
-            };
-            costs.push(LegCosts {
+            let c = LegCosts {
                 leg,
                 manipulation,
                 motion,
                 reposition,
                 grasp,
                 status,
-            });
+            };
+            if c.total() < best_total {
+                best_total = c.total();
+            }
+            costs.push(c);
             plans.push((leg, relative, plan));
         }
+        // In leg order again, so that a tie goes to the lower leg as before.
+        costs.sort_by_key(|c| c.leg);
         self.costs = costs.clone();
         let best = select(&costs)?;
         let (_, relative_heading, plan) = plans.into_iter().find(|(l, _, _)| *l == best)?;
