@@ -195,10 +195,9 @@ impl Footprint<'_> {
 /// Each vertex's term is A cos θ + B sin θ = r cos(θ − φ): its most is r if
 /// φ lies in the band, else at an end of it.
 pub(crate) fn extent(vertices: &[[f64; 2]], theta: f64, band: f64, n: [f64; 2]) -> f64 {
-    let at = |t: f64, v: &[f64; 2]| {
-        let (s, c) = t.sin_cos();
-        -(n[0] * (c * v[0] - s * v[1]) + n[1] * (s * v[0] + c * v[1]))
-    };
+    // The band's ends are the same for every vertex.
+    let ends = [(theta - band).sin_cos(), (theta + band).sin_cos()];
+    let at = |(s, c): (f64, f64), v: &[f64; 2]| -(n[0] * (c * v[0] - s * v[1]) + n[1] * (s * v[0] + c * v[1]));
     vertices
         .iter()
         .map(|v| {
@@ -206,7 +205,7 @@ pub(crate) fn extent(vertices: &[[f64; 2]], theta: f64, band: f64, n: [f64; 2]) 
             if wrap_angle(b.atan2(a) - theta).abs() <= band {
                 a.hypot(b)
             } else {
-                at(theta - band, v).max(at(theta + band, v))
+                at(ends[0], v).max(at(ends[1], v))
             }
         })
         .fold(f64::NEG_INFINITY, f64::max)
