@@ -53,7 +53,11 @@ pub struct BodyState {
 }
 
 pub(crate) fn rot(theta: f64, v: Vec2<f64>) -> Vec2<f64> {
-    let (s, c) = theta.sin_cos();
+    rot_by(theta.sin_cos(), v)
+}
+
+/// [`rot`] by an angle given as its (sine, cosine), for several vectors turned by one angle.
+pub(crate) fn rot_by((s, c): (f64, f64), v: Vec2<f64>) -> Vec2<f64> {
     Vec2::new(c * v.x - s * v.y, s * v.x + c * v.y)
 }
 
@@ -168,13 +172,23 @@ impl PlantObject {
 
     /// The origin pose (x, y, θ) of a body state.
     pub fn pose(&self, s: &BodyState) -> [f64; 3] {
-        let p = s.com - rot(s.theta, self.com);
+        self.pose_by(s, s.theta.sin_cos())
+    }
+
+    /// [`PlantObject::pose`] with the heading's (sine, cosine) given.
+    pub(crate) fn pose_by(&self, s: &BodyState, sc: (f64, f64)) -> [f64; 3] {
+        let p = s.com - rot_by(sc, self.com);
         [p.x, p.y, s.theta]
     }
 
     /// The origin's velocity (ẋ, ẏ, θ̇) of a body state.
     pub fn velocity(&self, s: &BodyState) -> [f64; 3] {
-        let v = s.com_velocity - perp(rot(s.theta, self.com)) * s.omega;
+        self.velocity_by(s, s.theta.sin_cos())
+    }
+
+    /// [`PlantObject::velocity`] with the heading's (sine, cosine) given.
+    pub(crate) fn velocity_by(&self, s: &BodyState, sc: (f64, f64)) -> [f64; 3] {
+        let v = s.com_velocity - perp(rot_by(sc, self.com)) * s.omega;
         [v.x, v.y, s.omega]
     }
 

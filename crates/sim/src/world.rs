@@ -1,6 +1,6 @@
 //! The simulation: object, robot, grasp, body contact, room collisions and sensors, stepped at the control rate.
 
-use crate::body::{BodyState, PlantObject, cross, perp, rot};
+use crate::body::{BodyState, PlantObject, cross, perp, rot, rot_by};
 use crate::collision::{Body, RoomShapes, disk_contact, polygon};
 use crate::config::SimConfig;
 use crate::error::SimError;
@@ -102,6 +102,13 @@ pub struct Truth {
     pub body_force: Vec2<f64>,
     /// The command the robot executed last, after clipping.
     pub command: Twist,
+}
+
+/// The object's origin pose and velocity at one instant, with its heading's (sine, cosine).
+struct ObjectFrame {
+    pose: [f64; 3],
+    velocity: [f64; 3],
+    sc: (f64, f64),
 }
 
 /// The object's dynamic state under either plant.
@@ -274,10 +281,36 @@ impl Sim {
         }
     }
 
+    /// The object's pose, velocity and heading's (sine, cosine): what every
+    /// leg's kinematics needs, computed once for all of them (the sines and
+    /// cosines of one heading were a twentieth of a contact-plant trial).
+    fn object_frame(&self) -> ObjectFrame {
+        match &self.obj {
+            ObjectState::Hifi(s) => {
+                let sc = s.theta.sin_cos();
+                ObjectFrame {
+                    pose: self.object.pose_by(s, sc),
+                    velocity: self.object.velocity_by(s, sc),
+                    sc,
+                }
+            }
+            ObjectState::Model(x) => ObjectFrame {
+                pose: [x[0], x[1], x[2]],
+                velocity: [x[3], x[4], x[5]],
+                sc: x[2].sin_cos(),
+            },
+        }
+    }
+
     /// World position and velocity of leg `i`.
     fn leg_kinematics(&self, i: usize) -> (Vec2<f64>, Vec2<f64>) {
-        let (pose, vel) = self.object_kinematics();
-        let arm = rot(pose[2], self.object.legs[i].position);
+        self.leg_in(&self.object_frame(), i)
+    }
+
+    /// World position and velocity of leg `i` in the object frame `f`.
+    fn leg_in(&self, f: &ObjectFrame, i: usize) -> (Vec2<f64>, Vec2<f64>) {
+        let (pose, vel) = (f.pose, f.velocity);
+        let arm = rot_by(f.sc, self.object.legs[i].position);
         (
             Vec2::new(pose[0], pose[1]) + arm,
             Vec2::new(vel[0], vel[1]) + perp(arm) * vel[2],
@@ -363,8 +396,9 @@ impl Sim {
         let (g, g_vel) = self.gripper_kinematics();
         // The grasp: a spring-damper pinning the leg's centre to the gripper
         // point, a revolute joint (force only).
+        let frame = self.object_frame();
         let grasp = self.grasped.map(|leg| {
-            let (p, v) = self.leg_kinematics(leg);
+            let (p, v) = self.leg_in(&frame, leg);
             let f = (g - p) * self.config.grasp.stiffness + (g_vel - v) * self.config.grasp.damping;
             (leg, f)
         });
@@ -379,7 +413,7 @@ impl Sim {
             if Some(i) == self.grasped || model_plant {
                 continue;
             }
-            let (p, v) = self.leg_kinematics(i);
+            let (p, v) = self.leg_in(&frame, i);
             if let Some((n, depth)) =
                 disk_contact(self.bot.position, self.robot.body_radius, p, self.object.legs[i].radius)
             {
@@ -509,8 +543,9 @@ impl Sim {
         for b in self.room.disk_hits(self.bot.position, self.robot.body_radius) {
             now.insert((Body::Robot, b));
         }
+        let frame = self.object_frame();
         for i in 0..self.object.legs.len() {
-            let (p, _) = self.leg_kinematics(i);
+            let (p, _) = self.leg_in(&frame, i);
             if Some(i) == self.grasped {
                 continue;
             }
