@@ -85,6 +85,8 @@ fn a_leg_left_unplanned_could_not_have_won() {
     every.config.regrasp_cost = Schedule { near: 0.0, far: 0.0 };
     let all = every.opt(&still(object), goal, robot, Some(0), None).expect("a plan");
     assert!(all.costs.iter().all(|c| c.status.is_some() || c.motion.is_infinite()));
+    // What the skipping rests on: no manipulation objective is negative.
+    assert!(all.costs.iter().all(|c| c.manipulation >= 0.0), "{:?}", all.costs);
     let totals: Vec<(usize, f64)> = choice
         .costs
         .iter()

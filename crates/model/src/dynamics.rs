@@ -140,9 +140,10 @@ pub trait Dynamics<const NX: usize, const NP: usize>: Copy + Send + Sync + 'stat
     ///
     /// The state, its rate and the force are measured data, so they are
     /// `f64` (the state a [`DataState`], its heading's sine and cosine
-    /// computed once per sample, not per evaluation) and only the parameters may be duals: the equations are the
-    /// same, but a product of data with data costs nothing extra, and a
-    /// product of data with a parameter one multiply per lane.
+    /// computed once per sample, not per evaluation) and only the
+    /// parameters may be duals: the equations are the same, but a product
+    /// of data with data costs nothing extra, and a product of data with a
+    /// parameter one multiply per lane.
     fn force_residual<T: Scalar>(
         x: &DataState<NX>,
         rate: &Vector<f64, NX>,
@@ -322,11 +323,12 @@ struct Heading<T> {
     c: T,
 }
 
-/// A measured state (pose for NX = 3, pose and velocity for NX = 6) with its
-/// heading's sine and cosine, the inverse dynamics' input. The learner
-/// evaluates the same samples at every posterior point, so the
-/// trigonometry is done once, when the sample is made (it was a tenth of
-/// the sampler's time).
+/// A measured state (pose for NX = 3, pose and velocity for NX = 6; the
+/// heading is always `x[2]`, so NX ≥ 3) with its heading's sine and
+/// cosine, the inverse dynamics' input. The learner evaluates the same
+/// samples at every posterior point, so the trigonometry is done once,
+/// when the sample is made, not at every evaluation (docs/learner.md
+/// measures what that saves).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DataState<const NX: usize> {
     x: Vector<f64, NX>,
