@@ -56,9 +56,10 @@ pub(crate) fn rot(theta: f64, v: Vec2<f64>) -> Vec2<f64> {
     rot_by(theta.sin_cos(), v)
 }
 
-/// [`rot`] by an angle given as its (sine, cosine), for several vectors turned by one angle.
+/// [`rot`] by an angle given as its (sine, cosine), for several vectors turned by one angle:
+/// the model crate's rotation.
 pub(crate) fn rot_by((s, c): (f64, f64), v: Vec2<f64>) -> Vec2<f64> {
-    Vec2::new(c * v.x - s * v.y, s * v.x + c * v.y)
+    caster_model::math::rotate(s, c, v)
 }
 
 pub(crate) fn perp(v: Vec2<f64>) -> Vec2<f64> {

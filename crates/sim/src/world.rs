@@ -275,10 +275,8 @@ impl Sim {
 
     /// Origin pose and velocity of the object.
     fn object_kinematics(&self) -> ([f64; 3], [f64; 3]) {
-        match &self.obj {
-            ObjectState::Hifi(s) => (self.object.pose(s), self.object.velocity(s)),
-            ObjectState::Model(x) => ([x[0], x[1], x[2]], [x[3], x[4], x[5]]),
-        }
+        let f = self.object_frame();
+        (f.pose, f.velocity)
     }
 
     /// The object's pose, velocity and heading's (sine, cosine): what every
