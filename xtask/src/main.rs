@@ -95,6 +95,14 @@ enum Task {
         /// Print every control step.
         #[arg(long)]
         verbose: bool,
+        /// Motion-capture latency [s]: the poses the controller gets are this
+        /// old (the physical-style trials of `reproduce` use 0.1).
+        #[arg(long, default_value_t = 0.0)]
+        latency: f64,
+        /// Success region, position [m] and heading [rad] (the physical-style
+        /// trials use 0.2,0.3).
+        #[arg(long, value_delimiter = ',', default_values_t = [0.1, 0.2])]
+        region: Vec<f64>,
         /// A `cargo xtask learn` output folder for the point-mass model: plan
         /// with its posterior mean, draw each model-plant trial's truth from it.
         #[arg(long)]
@@ -311,6 +319,8 @@ fn main() -> anyhow::Result<()> {
             seed,
             time_limit,
             verbose,
+            latency,
+            region,
             posterior,
             scenarios,
         } => simulate::run(
@@ -323,6 +333,11 @@ fn main() -> anyhow::Result<()> {
                 seed,
                 time_limit,
                 verbose,
+                latency,
+                region: match region[..] {
+                    [p, h] => [p, h],
+                    _ => anyhow::bail!("--region takes two numbers, position,heading; got {region:?}"),
+                },
                 method,
                 svg,
                 posterior: posterior.map(workspace_path),

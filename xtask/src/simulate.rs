@@ -23,6 +23,10 @@ pub struct Options {
     pub time_limit: f64,
     /// Print every step's mode and planning time.
     pub verbose: bool,
+    /// Motion-capture latency [s].
+    pub latency: f64,
+    /// Success region: position [m] and heading [rad].
+    pub region: [f64; 2],
     /// `mpc` (the paper's method) or `lqr` (its baseline).
     pub method: String,
     /// Draw each trial to this SVG (`FILE.k.svg` for trial k when several).
@@ -116,6 +120,15 @@ pub(crate) fn cell(
 
 /// Runs the trials and prints the results.
 pub fn run(scenario_dir: &Path, o: &Options) -> Result<()> {
+    if !(o.latency.is_finite() && o.latency >= 0.0) {
+        bail!(
+            "--latency is {}; it must be a finite number of seconds, 0 or more",
+            o.latency
+        );
+    }
+    if !o.region.iter().all(|r| r.is_finite() && *r > 0.0) {
+        bail!("--region is {:?}; both bounds must be finite and positive", o.region);
+    }
     let loaded = scenarios::load(scenario_dir)?;
     let draws = match &o.posterior {
         Some(dir) => Some(read_draws(dir)?),
@@ -134,8 +147,8 @@ pub fn run(scenario_dir: &Path, o: &Options) -> Result<()> {
             plant,
             seed,
             time_limit: o.time_limit,
-            latency: 0.0,
-            region: [0.1, 0.2],
+            latency: o.latency,
+            region: o.region,
         };
         let mut print = |line: String| report(&line);
         let trace: Option<&mut dyn FnMut(String)> = if o.verbose { Some(&mut print) } else { None };
