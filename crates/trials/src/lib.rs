@@ -382,7 +382,7 @@ pub fn run_trial(cell: &Cell, t: &TrialSpec, trace: Option<&mut dyn FnMut(String
     )?;
     let (run, log) = match t.method {
         Method::Mpc => {
-            let run = run_loop(&mut controller, &mut sim, t.time_limit, trace, &config)?;
+            let run = run_loop(&mut controller, &mut sim, t.time_limit, trace, &config, t.latency)?;
             (run, controller.planner.planner.log.clone())
         }
         Method::Lqr => {
@@ -400,7 +400,7 @@ pub fn run_trial(cell: &Cell, t: &TrialSpec, trace: Option<&mut dyn FnMut(String
                 cell.geometry.clone(),
                 cell.poses.object_goal,
             );
-            let run = run_loop(&mut c, &mut sim, t.time_limit, trace, &lqr_config)?;
+            let run = run_loop(&mut c, &mut sim, t.time_limit, trace, &lqr_config, t.latency)?;
             (run, c.planner.mpc.planner.log.clone())
         }
     };
@@ -497,10 +497,55 @@ pub fn mpc_controller(
 /// step 0.37 m from a chair's leg, which is ±10 N across a 2000 N/m grasp.
 /// The filter cuts the velocity noise about twelvefold and tracks a constant
 /// velocity without lag.
+///
+/// With a known motion-capture latency both poses are carried forward to
+/// the present at their tracked velocities before the controller sees
+/// them. A plan made from poses a period old acts a period late, and the
+/// one-period steering of the held leg becomes a loop with a period's
+/// delay in it (docs/controller.md, eighteenth pass). The robot's pose is
+/// carried on at its measured velocity, not through the twists it was
+/// sent: holding a leg, the robot does not move as commanded.
 #[derive(Clone, Debug)]
 pub struct PoseTracker {
     dt: f64,
-    state: Option<([f64; 3], [f64; 3])>,
+    latency: f64,
+    object: AlphaBeta,
+    robot: AlphaBeta,
+}
+
+/// An α–β filter's state on a pose: the filtered pose and velocity.
+#[derive(Clone, Debug, Default)]
+struct AlphaBeta(Option<([f64; 3], [f64; 3])>);
+
+impl AlphaBeta {
+    /// Folds in a measured pose `z` and returns the velocity.
+    fn fold(&mut self, z: [f64; 3], dt: f64) -> [f64; 3] {
+        let (pose, vel) = match self.0 {
+            None => (z, [0.0; 3]),
+            Some((p, v)) => {
+                let mut pose = [0.0; 3];
+                let mut vel = [0.0; 3];
+                for k in 0..3 {
+                    let predicted = p[k] + v[k] * dt;
+                    let r = if k == 2 {
+                        wrap_angle(z[k] - predicted)
+                    } else {
+                        z[k] - predicted
+                    };
+                    pose[k] = predicted + PoseTracker::ALPHA * r;
+                    vel[k] = v[k] + PoseTracker::BETA * r / dt;
+                }
+                (pose, vel)
+            }
+        };
+        self.0 = Some((pose, vel));
+        vel
+    }
+}
+
+/// `z` carried `l` seconds on at velocity `v`.
+fn ahead(z: [f64; 3], v: [f64; 3], l: f64) -> [f64; 3] {
+    [z[0] + v[0] * l, z[1] + v[1] * l, wrap_angle(z[2] + v[2] * l)]
 }
 
 impl PoseTracker {
@@ -509,37 +554,38 @@ impl PoseTracker {
     /// Gain on the velocity, per period.
     pub const BETA: f64 = 0.1;
 
-    /// A tracker for measurements `dt` apart, starting at rest.
+    /// A tracker for measurements `dt` apart, starting at rest, without latency.
     pub fn new(dt: f64) -> Self {
-        Self { dt, state: None }
+        Self::with_latency(dt, 0.0)
+    }
+
+    /// A tracker for measurements `dt` apart that are `latency` seconds old.
+    pub fn with_latency(dt: f64, latency: f64) -> Self {
+        Self {
+            dt,
+            latency,
+            object: AlphaBeta::default(),
+            robot: AlphaBeta::default(),
+        }
     }
 
     /// Folds in one measurement and returns the controller's input.
     pub fn update(&mut self, obs: &caster_sim::Observation) -> ControlInput {
         let z = obs.object_pose;
-        let (pose, vel) = match self.state {
-            None => (z, [0.0; 3]),
-            Some((p, v)) => {
-                let mut pose = [0.0; 3];
-                let mut vel = [0.0; 3];
-                for k in 0..3 {
-                    let predicted = p[k] + v[k] * self.dt;
-                    let r = if k == 2 {
-                        wrap_angle(z[k] - predicted)
-                    } else {
-                        z[k] - predicted
-                    };
-                    pose[k] = predicted + Self::ALPHA * r;
-                    vel[k] = v[k] + Self::BETA * r / self.dt;
-                }
-                (pose, vel)
-            }
-        };
-        self.state = Some((pose, vel));
+        let vel = self.object.fold(z, self.dt);
+        if self.latency <= 0.0 {
+            return ControlInput {
+                object_pose: z,
+                object_velocity: vel,
+                robot_pose: obs.robot_pose,
+                grasped: obs.grasped,
+            };
+        }
+        let robot_vel = self.robot.fold(obs.robot_pose, self.dt);
         ControlInput {
-            object_pose: z,
+            object_pose: ahead(z, vel, self.latency),
             object_velocity: vel,
-            robot_pose: obs.robot_pose,
+            robot_pose: ahead(obs.robot_pose, robot_vel, self.latency),
             grasped: obs.grasped,
         }
     }
@@ -567,9 +613,10 @@ fn run_loop<P: Planner>(
     time_limit: f64,
     mut trace: Option<&mut dyn FnMut(String)>,
     config: &ControllerConfig,
+    latency: f64,
 ) -> Result<Run, TrialError> {
     let mut obs = sim.observe();
-    let mut tracker = PoseTracker::new(config.dt);
+    let mut tracker = PoseTracker::with_latency(config.dt, latency);
     let mut plan_ms = Vec::new();
     let mut opt_ms = Vec::new();
     let (mut regrasps, mut repositions) = (0, 0);

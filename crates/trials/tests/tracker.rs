@@ -56,3 +56,49 @@ fn velocity_noise_matches_the_alpha_beta_steady_state() {
     // Against the one-period difference it replaced, √2 σ / dt.
     assert!(sd < 0.1 * 2f64.sqrt() * sigma / dt);
 }
+
+#[test]
+fn poses_a_latency_old_are_carried_to_the_present() {
+    // Object and robot move at constant (different) velocities; the
+    // measurement at time t is the pose at t − L. Once the velocities are
+    // tracked, the controller's poses are the ones at t.
+    let (dt, latency) = (0.1, 0.1);
+    let vo = [0.2, -0.1, 0.3];
+    let vr = [-0.15, 0.25, -0.6];
+    let at = |v: [f64; 3], t: f64| [1.0 + v[0] * t, 2.0 + v[1] * t, caster_model::wrap_angle(3.0 + v[2] * t)];
+    let mut tracker = PoseTracker::with_latency(dt, latency);
+    let mut last = None;
+    for k in 0..200 {
+        let t = k as f64 * dt;
+        let obs = Observation {
+            robot_pose: at(vr, t - latency),
+            ..seen(at(vo, t - latency))
+        };
+        last = Some((t, tracker.update(&obs)));
+    }
+    let (t, input) = last.expect("ran");
+    for (name, got, want) in [
+        ("object", input.object_pose, at(vo, t)),
+        ("robot", input.robot_pose, at(vr, t)),
+    ] {
+        for k in 0..3 {
+            let e = caster_model::wrap_angle(got[k] - want[k]);
+            assert!(e.abs() < 1e-9, "{name} component {k}: {got:?} against {want:?}");
+        }
+    }
+}
+
+#[test]
+fn without_latency_the_measured_poses_pass_unchanged() {
+    let mut tracker = PoseTracker::new(0.1);
+    for k in 0..20 {
+        let z = [0.01 * k as f64, 0.5, 0.1 * k as f64];
+        let obs = Observation {
+            robot_pose: [2.0, -0.02 * k as f64, 1.0],
+            ..seen(z)
+        };
+        let input = tracker.update(&obs);
+        assert_eq!(input.object_pose, z);
+        assert_eq!(input.robot_pose, obs.robot_pose);
+    }
+}
