@@ -134,6 +134,14 @@ const MOTION_MARGIN: f64 = 0.005;
 /// How close to a leg the robot's body may drive [m] (`Controller::around_legs`).
 const LEG_MARGIN: f64 = 0.01;
 
+/// The speed [m/s] at which the robot backs off a leg it lost hold of: the
+/// grasp primitive's creep, reversed.
+const RETREAT_SPEED: f64 = 0.1;
+
+/// How far [m] the robot's body and gripper point back off the legs after a
+/// lost grasp.
+const RETREAT_CLEARANCE: f64 = 0.03;
+
 /// Periods in a row the guard may stop the robot before Algorithm 1
 /// chooses again without the leg it holds or drives to.
 const BLOCKED_STEPS: usize = 10;
@@ -222,6 +230,10 @@ pub struct Controller<P: Planner> {
     /// A leg a stall test left out, and the period until which it stays
     /// out: left out for one run only, it was chosen again at the next.
     banned: Option<(usize, u64)>,
+    /// Whether the last period ended holding a leg with the gripper closed.
+    holding: bool,
+    /// Periods left of backing off a leg that slipped out of the gripper.
+    retreat: usize,
 }
 
 impl<P: Planner> Controller<P> {
@@ -252,6 +264,8 @@ impl<P: Planner> Controller<P> {
             approach_stall: None,
             driven_at: None,
             banned: None,
+            holding: false,
+            retreat: 0,
         }
     }
 
@@ -310,6 +324,20 @@ impl<P: Planner> Controller<P> {
 
     /// One control period.
     pub fn step(&mut self, input: &ControlInput) -> Decision {
+        if self.holding && input.grasped.is_none() {
+            // The leg slipped out. Turning or driving on from there put the
+            // body into the legs and shoved the chair into the bed (9 of the
+            // contact plant's 13 gray chair collisions in `results/full25`);
+            // back off it first, the grasp's creep reversed
+            // (docs/controller.md, eighteenth pass).
+            self.retreat = (self.config.pre_grasp_distance / (RETREAT_SPEED * self.config.dt)).ceil() as usize;
+        }
+        let d = self.decide(input);
+        self.holding = input.grasped.is_some() && d.gripper == GripperCommand::Close;
+        d
+    }
+
+    fn decide(&mut self, input: &ControlInput) -> Decision {
         self.opt_ms = None;
         self.steps += 1;
         if self.at_goal(input.object_pose) {
@@ -499,6 +527,19 @@ impl<P: Planner> Controller<P> {
             let gripper = self.release(input);
             return self.decision(STOP, gripper, costs, replanned);
         }
+        if self.retreat > 0 && !self.clear_of_legs(input, RETREAT_CLEARANCE) {
+            self.retreat -= 1;
+            self.mode = Mode::RobotMotion;
+            let back = Twist {
+                v: -RETREAT_SPEED,
+                omega: 0.0,
+            };
+            let twist = self.motion_guard(input.robot_pose, back);
+            if twist == back {
+                return self.decision(twist, GripperCommand::Open, costs, replanned);
+            }
+            self.retreat = 0;
+        }
         let pre = self.pre_grasp(input, &choice);
         if self.mode == Mode::Grasping || self.within(input.robot_pose, pre) {
             return self.grasp_primitive(input, &choice, costs, replanned);
@@ -579,6 +620,22 @@ impl<P: Planner> Controller<P> {
                 v: 0.0,
                 omega: if wanted.omega == 0.0 { 1.0 } else { wanted.omega },
             })
+    }
+
+    /// Whether the robot's body and its gripper point are both `margin`
+    /// clear of every leg.
+    fn clear_of_legs(&self, input: &ControlInput, margin: f64) -> bool {
+        let pose = input.robot_pose;
+        let body = self.object.leg_gap(
+            input.object_pose,
+            Vec2::new(pose[0], pose[1]),
+            self.robot.body_radius,
+            None,
+        );
+        let gripper = self
+            .object
+            .leg_gap(input.object_pose, self.robot.gripper_point(pose), 0.0, None);
+        body >= margin && gripper >= margin
     }
 
     /// The body's clearance of the legs after `t` held for two periods.

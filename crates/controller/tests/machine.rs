@@ -539,3 +539,55 @@ fn the_approach_clock_restarts_after_a_grasp() {
     }
     assert!(!c.planner.excludes.contains(&Some(1)), "{:?}", c.planner.excludes);
 }
+
+#[test]
+fn a_lost_grasp_backs_straight_off_the_leg_for_at_most_the_creep_distance() {
+    let object = [0.0, 0.0, 0.0];
+    let heading = chair().approach(2);
+    let on_leg = chair().grasp_pose(object, 2, heading, &robot(), 0.0);
+    let config = ControllerConfig::default();
+    let backing = Twist { v: -0.1, omega: 0.0 };
+    let holding = |c: &mut Controller<Scripted>| {
+        let d = c.step(&input(object, on_leg, Some(2)));
+        assert_eq!((d.mode, d.gripper), (Mode::Manipulation, GripperCommand::Close));
+    };
+    // The leg slips out: the robot backs off, gripper open, while its
+    // gripper point is within 3 cm of the leg.
+    let mut c = controller(Some(2));
+    holding(&mut c);
+    let d = c.step(&input(object, on_leg, None));
+    assert_eq!(
+        (d.mode, d.gripper, d.twist),
+        (Mode::RobotMotion, GripperCommand::Open, backing)
+    );
+    // 5 cm back (the gripper 3.1 cm from the leg's surface, the body
+    // further) it is clear and goes on as usual.
+    let back = |d: f64| {
+        [
+            on_leg[0] - d * on_leg[2].cos(),
+            on_leg[1] - d * on_leg[2].sin(),
+            on_leg[2],
+        ]
+    };
+    let d = c.step(&input(object, back(0.05), None));
+    assert_ne!(d.twist, backing, "clear of the legs, it stops backing off");
+    // Never clear (the object follows it): it backs off for the creep's
+    // distance at the creep's speed, 0.12 m at 0.1 m/s, and then stops.
+    let mut c = controller(Some(2));
+    holding(&mut c);
+    let periods = (config.pre_grasp_distance / (0.1 * config.dt)).ceil() as usize;
+    for k in 0..periods {
+        let d = c.step(&input(object, on_leg, None));
+        assert_eq!(d.twist, backing, "period {k}");
+    }
+    let d = c.step(&input(object, on_leg, None));
+    assert_ne!(d.twist, backing, "the retreat is bounded");
+    // A release the controller asked for is not a lost grasp.
+    let mut c = controller(Some(2));
+    holding(&mut c);
+    let swung = chair().grasp_pose(object, 2, std::f64::consts::PI, &robot(), 0.0);
+    let d = c.step(&input(object, swung, Some(2)));
+    assert_eq!(d.gripper, GripperCommand::Open);
+    let d = c.step(&input(object, swung, None));
+    assert_ne!(d.twist, backing);
+}
