@@ -22,7 +22,7 @@ pub mod route;
 pub use active_set::{ActiveSetCounts, ActiveSetNode};
 pub use bnb::{BnbSettings, Branching, Solution, Stats, Status, solve};
 pub use error::SolverError;
-pub use miqp::{Miqp, Name, NamePart, Row, Sense};
+pub use miqp::{Miqp, Row, Sense};
 pub use mpc::{
     Built, Footprint, ForceLimits, Horizon, ManipulationProblem, MotionProblem, Plan, Scene, SoftClearance, WarmStart,
     Weights, nominal_states, nominal_traj, nominal_traj_stepped, opt_manipulate, opt_motion,

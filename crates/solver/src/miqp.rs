@@ -1,110 +1,6 @@
 //! A mixed-integer quadratic program in one plain form: ½xᵀPx + qᵀx + c over bounded variables,
 //! some binary, subject to sparse linear rows.
 
-use std::fmt;
-use std::sync::Arc;
-
-/// One part of a [`Name`].
-#[derive(Clone, Debug, Default)]
-pub enum NamePart {
-    /// No part (the unused slots of a name).
-    #[default]
-    Empty,
-    /// A fixed word.
-    Text(&'static str),
-    /// A shared word (an obstacle's name).
-    Shared(Arc<str>),
-    /// A number (a step, a side, a component).
-    Index(usize),
-}
-
-impl From<&'static str> for NamePart {
-    fn from(s: &'static str) -> Self {
-        NamePart::Text(s)
-    }
-}
-
-impl From<usize> for NamePart {
-    fn from(i: usize) -> Self {
-        NamePart::Index(i)
-    }
-}
-
-impl From<&Arc<str>> for NamePart {
-    fn from(s: &Arc<str>) -> Self {
-        NamePart::Shared(Arc::clone(s))
-    }
-}
-
-/// A variable's or row's name: up to four parts, shown joined by `_`
-/// (`rate_2_7_hi`). The parts are kept and joined only when the name is
-/// shown (an MPS export, a message): formatting every name of every
-/// problem was 2.5 % of a `model`-plant trial's instructions and 4.8 % of a
-/// contact-plant one's, and almost none is ever read. Names compare by
-/// their text.
-#[derive(Clone, Debug, Default)]
-pub struct Name([NamePart; 4]);
-
-impl Name {
-    /// The name of up to four parts; more is a bug in the caller.
-    pub fn join<const N: usize>(parts: [NamePart; N]) -> Self {
-        const { assert!(N <= 4, "a name has at most four parts") };
-        let mut out: [NamePart; 4] = Default::default();
-        for (slot, p) in out.iter_mut().zip(parts) {
-            *slot = p;
-        }
-        Name(out)
-    }
-}
-
-impl fmt::Display for Name {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let mut first = true;
-        for p in &self.0 {
-            if matches!(p, NamePart::Empty) {
-                continue;
-            }
-            if !first {
-                f.write_str("_")?;
-            }
-            first = false;
-            match p {
-                NamePart::Empty => {}
-                NamePart::Text(s) => f.write_str(s)?,
-                NamePart::Shared(s) => f.write_str(s)?,
-                NamePart::Index(i) => write!(f, "{i}")?,
-            }
-        }
-        Ok(())
-    }
-}
-
-impl PartialEq for Name {
-    fn eq(&self, other: &Self) -> bool {
-        self.to_string() == other.to_string()
-    }
-}
-
-impl From<String> for Name {
-    fn from(s: String) -> Self {
-        Name::join([NamePart::Shared(s.into())])
-    }
-}
-
-impl From<&str> for Name {
-    fn from(s: &str) -> Self {
-        Name::join([NamePart::Shared(s.into())])
-    }
-}
-
-/// A [`Name`] from up to four parts: words, numbers, shared names.
-macro_rules! name {
-    ($($part:expr),+ $(,)?) => {
-        $crate::miqp::Name::join([$($crate::miqp::NamePart::from($part)),+])
-    };
-}
-pub(crate) use name;
-
 /// The sense of a linear row.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Sense {
@@ -120,7 +16,7 @@ pub enum Sense {
 #[derive(Clone, Debug, PartialEq)]
 pub struct Row {
     /// Name, for export and messages.
-    pub name: Name,
+    pub name: String,
     /// (variable index, coefficient), each variable at most once.
     pub terms: Vec<(usize, f64)>,
     /// Equality or inequality.
@@ -147,7 +43,7 @@ impl Row {
 #[derive(Clone, Debug, PartialEq, Default)]
 pub struct Miqp {
     /// Variable names.
-    pub names: Vec<Name>,
+    pub names: Vec<String>,
     /// Lower bounds.
     pub lb: Vec<f64>,
     /// Upper bounds.
@@ -179,7 +75,7 @@ impl Miqp {
     }
 
     /// Adds a variable and returns its index.
-    pub fn add_var(&mut self, name: impl Into<Name>, lb: f64, ub: f64, binary: bool) -> usize {
+    pub fn add_var(&mut self, name: impl Into<String>, lb: f64, ub: f64, binary: bool) -> usize {
         self.names.push(name.into());
         self.lb.push(lb);
         self.ub.push(ub);
@@ -198,7 +94,7 @@ impl Miqp {
     }
 
     /// Adds a row; terms on the same variable are summed.
-    pub fn add_row(&mut self, name: impl Into<Name>, terms: &[(usize, f64)], sense: Sense, rhs: f64) {
+    pub fn add_row(&mut self, name: impl Into<String>, terms: &[(usize, f64)], sense: Sense, rhs: f64) {
         let mut merged: Vec<(usize, f64)> = Vec::with_capacity(terms.len());
         for &(j, a) in terms {
             match merged.iter_mut().find(|(k, _)| *k == j) {

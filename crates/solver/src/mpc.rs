@@ -4,7 +4,7 @@
 
 use crate::bnb::{self, BnbSettings, Stats, Status};
 use crate::error::SolverError;
-use crate::miqp::{Miqp, Sense, name};
+use crate::miqp::{Miqp, Sense};
 use crate::node::NodeSolver;
 use crate::obstacles::{Bounds, HalfSpaces, Obstacle, Presolve, SideKey, WALL_NORMALS, add_outside, inflate};
 use caster_model::{Create2, LinearStep, wrap_angle};
@@ -429,7 +429,7 @@ impl Built {
 /// Pose variables (the first three state components) over the horizon with
 /// their reachable boxes, rate rows, obstacle rows and the path/terminal cost.
 fn pose_trajectory(
-    name: &'static str,
+    name: &str,
     x0: &[f64],
     extra_bounds: &[(f64, f64)],
     goal: [f64; 3],
@@ -546,19 +546,19 @@ fn pose_trajectory(
         let mut row = Vec::with_capacity(x0.len());
         if h == 0 {
             for (k, v) in x0.iter().enumerate() {
-                row.push(m.add_var(name!(name, k, 0usize), *v, *v, false));
+                row.push(m.add_var(format!("{name}_{k}_0"), *v, *v, false));
             }
         } else {
-            row.push(m.add_var(name!(name, "x", h), x_lo, x_hi, false));
-            row.push(m.add_var(name!(name, "y", h), y_lo, y_hi, false));
-            row.push(m.add_var(name!(name, "th", h), x0[2] - reach(2), x0[2] + reach(2), false));
+            row.push(m.add_var(format!("{name}_x_{h}"), x_lo, x_hi, false));
+            row.push(m.add_var(format!("{name}_y_{h}"), y_lo, y_hi, false));
+            row.push(m.add_var(format!("{name}_th_{h}"), x0[2] - reach(2), x0[2] + reach(2), false));
             // A bound that comes from the reachable box (not the walls) is
             // implied by the rate rows chained from the fixed start.
             m.set_lazy(row[0], x_lo == x0[0] - reach(0), x_hi == x0[0] + reach(0));
             m.set_lazy(row[1], y_lo == x0[1] - reach(1), y_hi == x0[1] + reach(1));
             m.set_lazy(row[2], true, true);
             for (k, &(lo, hi)) in extra_bounds.iter().enumerate() {
-                let j = m.add_var(name!(name, k + 3, h), lo, hi, false);
+                let j = m.add_var(format!("{name}_{}_{h}", k + 3), lo, hi, false);
                 m.set_lazy(j, true, true);
                 row.push(j);
             }
@@ -566,13 +566,13 @@ fn pose_trajectory(
             for k in 0..3 {
                 let lim = horizon.rate[k] * dt;
                 m.add_row(
-                    name!("rate", k, h, "hi"),
+                    format!("rate_{k}_{h}_hi"),
                     &[(row[k], 1.0), (prev[k], -1.0)],
                     Sense::Le,
                     lim,
                 );
                 m.add_row(
-                    name!("rate", k, h, "lo"),
+                    format!("rate_{k}_{h}_lo"),
                     &[(row[k], 1.0), (prev[k], -1.0)],
                     Sense::Ge,
                     -lim,
@@ -582,7 +582,7 @@ fn pose_trajectory(
             m.add_square(weights.path_position, row[1], Some(prev[1]), 0.0);
             m.add_square(weights.path_heading, row[2], Some(prev[2]), 0.0);
             let slack = soft.map(|soft| {
-                let s = m.add_var(name!(name, "slack", h), 0.0, soft.max_slack, false);
+                let s = m.add_var(format!("{name}_slack_{h}"), 0.0, soft.max_slack, false);
                 m.q[s] += soft.penalty;
                 slacks.push(s);
                 // The walls' clearance less the slack, as rows where the box
@@ -596,7 +596,7 @@ fn pose_trajectory(
                 ];
                 for (k, (j, sign, rhs, boxed)) in walls.into_iter().enumerate() {
                     if boxed < rhs {
-                        m.add_row(name!(name, "wall", k, h), &[(j, sign), (s, 1.0)], Sense::Ge, rhs);
+                        m.add_row(format!("{name}_wall_{k}_{h}"), &[(j, sign), (s, 1.0)], Sense::Ge, rhs);
                     }
                 }
                 (s, soft.max_slack)
@@ -635,8 +635,8 @@ fn pose_trajectory(
     m.add_square(weights.terminal_heading, last[2], None, goal[2]);
     if let Some(t) = horizon.terminal {
         for k in 0..3 {
-            m.add_row(name!("terminal", k, "hi"), &[(last[k], 1.0)], Sense::Le, goal[k] + t[k]);
-            m.add_row(name!("terminal", k, "lo"), &[(last[k], 1.0)], Sense::Ge, goal[k] - t[k]);
+            m.add_row(format!("terminal_{k}_hi"), &[(last[k], 1.0)], Sense::Le, goal[k] + t[k]);
+            m.add_row(format!("terminal_{k}_lo"), &[(last[k], 1.0)], Sense::Ge, goal[k] - t[k]);
         }
     }
     Ok(Built {
@@ -742,16 +742,16 @@ pub fn opt_manipulate<const NX: usize>(p: &ManipulationProblem<'_, NX>) -> Resul
     for h in 0..p.horizon.steps {
         // The gripper-frame box below implies |u_x|, |u_y| ≤ ‖(axial, lateral)‖.
         let reach = f.axial.hypot(f.lateral);
-        let ux = m.add_var(name!("u", "x", h), -reach, reach, false);
-        let uy = m.add_var(name!("u", "y", h), -reach, reach, false);
+        let ux = m.add_var(format!("u_x_{h}"), -reach, reach, false);
+        let uy = m.add_var(format!("u_y_{h}"), -reach, reach, false);
         m.set_lazy(ux, true, true);
         m.set_lazy(uy, true, true);
         let heading = f.headings[h.min(f.headings.len() - 1)];
         let (s, c) = heading.sin_cos();
-        m.add_row(name!("axial", h, "hi"), &[(ux, c), (uy, s)], Sense::Le, f.axial);
-        m.add_row(name!("axial", h, "lo"), &[(ux, c), (uy, s)], Sense::Ge, -f.axial);
-        m.add_row(name!("lateral", h, "hi"), &[(ux, -s), (uy, c)], Sense::Le, f.lateral);
-        m.add_row(name!("lateral", h, "lo"), &[(ux, -s), (uy, c)], Sense::Ge, -f.lateral);
+        m.add_row(format!("axial_{h}_hi"), &[(ux, c), (uy, s)], Sense::Le, f.axial);
+        m.add_row(format!("axial_{h}_lo"), &[(ux, c), (uy, s)], Sense::Ge, -f.axial);
+        m.add_row(format!("lateral_{h}_hi"), &[(ux, -s), (uy, c)], Sense::Le, f.lateral);
+        m.add_row(format!("lateral_{h}_lo"), &[(ux, -s), (uy, c)], Sense::Ge, -f.lateral);
         m.add_p(ux, ux, 2.0 * p.weights.effort);
         m.add_p(uy, uy, 2.0 * p.weights.effort);
         if p.force_rate > 0.0 {
@@ -777,7 +777,7 @@ pub fn opt_manipulate<const NX: usize>(p: &ManipulationProblem<'_, NX>) -> Resul
             }
             terms.push((ux, -step.b[(r, 0)]));
             terms.push((uy, -step.b[(r, 1)]));
-            m.add_row(name!("dyn", r, h), &terms, Sense::Eq, step.c[r]);
+            m.add_row(format!("dyn_{r}_{h}"), &terms, Sense::Eq, step.c[r]);
         }
         b.u.push([ux, uy]);
     }
@@ -886,63 +886,63 @@ pub fn opt_motion(p: &MotionProblem<'_>) -> Result<Built, SolverError> {
         let u_nom = p.nominal.get(h).copied().unwrap_or([0.0, 0.0]);
         let (f, jac) = robot_jacobian(p.robot, nominal_pose, u_nom, dt);
         // Both bounds are implied by the wheel-speed rows below.
-        let v = m.add_var(name!("v", h), -vmax, vmax, false);
-        let w = m.add_var(name!("w", h), -wmax, wmax, false);
+        let v = m.add_var(format!("v_{h}"), -vmax, vmax, false);
+        let w = m.add_var(format!("w_{h}"), -wmax, wmax, false);
         m.set_lazy(v, true, true);
         m.set_lazy(w, true, true);
-        let zl = m.add_var(name!("zl", h), 0.0, 1.0, true);
-        let zr = m.add_var(name!("zr", h), 0.0, 1.0, true);
-        m.add_row(name!("mode", h), &[(zl, 1.0), (zr, 1.0)], Sense::Le, 1.0);
+        let zl = m.add_var(format!("zl_{h}"), 0.0, 1.0, true);
+        let zr = m.add_var(format!("zr_{h}"), 0.0, 1.0, true);
+        m.add_row(format!("mode_{h}"), &[(zl, 1.0), (zr, 1.0)], Sense::Le, 1.0);
         // Straight unless turning: |ω| ≤ ω_max (zl + zr).
         m.add_row(
-            name!("straight", h, "hi"),
+            format!("straight_{h}_hi"),
             &[(w, 1.0), (zl, -wmax), (zr, -wmax)],
             Sense::Le,
             0.0,
         );
         m.add_row(
-            name!("straight", h, "lo"),
+            format!("straight_{h}_lo"),
             &[(w, 1.0), (zl, wmax), (zr, wmax)],
             Sense::Ge,
             0.0,
         );
         // Left: ω ≥ −ω_max (1 − zl), ±v − R ω ≤ M (1 − zl), M = v_max + R ω_max.
         let big = vmax + rmax * wmax;
-        m.add_row(name!("left", h, "w"), &[(w, 1.0), (zl, -wmax)], Sense::Ge, -wmax);
+        m.add_row(format!("left_{h}_w"), &[(w, 1.0), (zl, -wmax)], Sense::Ge, -wmax);
         m.add_row(
-            name!("left", h, "p"),
+            format!("left_{h}_p"),
             &[(v, 1.0), (w, -rmax), (zl, big)],
             Sense::Le,
             big,
         );
         m.add_row(
-            name!("left", h, "n"),
+            format!("left_{h}_n"),
             &[(v, -1.0), (w, -rmax), (zl, big)],
             Sense::Le,
             big,
         );
         // Right: ω ≤ ω_max (1 − zr), ±v + R ω ≤ M (1 − zr).
-        m.add_row(name!("right", h, "w"), &[(w, 1.0), (zr, wmax)], Sense::Le, wmax);
+        m.add_row(format!("right_{h}_w"), &[(w, 1.0), (zr, wmax)], Sense::Le, wmax);
         m.add_row(
-            name!("right", h, "p"),
+            format!("right_{h}_p"),
             &[(v, 1.0), (w, rmax), (zr, big)],
             Sense::Le,
             big,
         );
         m.add_row(
-            name!("right", h, "n"),
+            format!("right_{h}_n"),
             &[(v, -1.0), (w, rmax), (zr, big)],
             Sense::Le,
             big,
         );
         // Wheel speeds |v ± ω L/2| ≤ v_max.
-        for (sv, sw, a, b) in [
-            (1.0, 1.0, "1", "1"),
-            (1.0, -1.0, "1", "-1"),
-            (-1.0, 1.0, "-1", "1"),
-            (-1.0, -1.0, "-1", "-1"),
-        ] {
-            m.add_row(name!("wheel", h, a, b), &[(v, sv), (w, sw * half)], Sense::Le, vmax);
+        for (sv, sw) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
+            m.add_row(
+                format!("wheel_{h}_{sv}_{sw}"),
+                &[(v, sv), (w, sw * half)],
+                Sense::Le,
+                vmax,
+            );
         }
         // r_{h+1} = f(r̄, ū) + J_r (r_h − r̄) + J_u (u − ū)
         for i in 0..3 {
@@ -955,7 +955,7 @@ pub fn opt_motion(p: &MotionProblem<'_>) -> Result<Built, SolverError> {
             terms.push((v, -jac[(i, 3)]));
             terms.push((w, -jac[(i, 4)]));
             rhs -= jac[(i, 3)] * u_nom[0] + jac[(i, 4)] * u_nom[1];
-            m.add_row(name!("kin", i, h), &terms, Sense::Eq, rhs);
+            m.add_row(format!("kin_{i}_{h}"), &terms, Sense::Eq, rhs);
         }
         b.u.push([v, w]);
         nominal_pose = [f[0], f[1], f[2]];

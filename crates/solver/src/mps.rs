@@ -14,11 +14,8 @@ use std::fmt::Write as _;
 const OBJ: &str = "obj";
 
 /// A name with whitespace replaced, since MPS fields are whitespace-separated.
-fn clean(name: impl std::fmt::Display) -> String {
-    name.to_string()
-        .chars()
-        .map(|c| if c.is_whitespace() { '_' } else { c })
-        .collect()
+fn clean(name: &str) -> String {
+    name.chars().map(|c| if c.is_whitespace() { '_' } else { c }).collect()
 }
 
 /// The problem as free MPS text.

@@ -2,11 +2,10 @@
 //! "outside at least one side" rows with presolve.
 
 use crate::error::SolverError;
-use crate::miqp::{Miqp, Sense, name};
+use crate::miqp::{Miqp, Sense};
 use parry2d_f64::math::Vector;
 use parry2d_f64::query::PointQuery;
 use parry2d_f64::shape::ConvexPolygon;
-use std::sync::Arc;
 
 /// A convex obstacle in the world frame.
 #[derive(Clone, Debug)]
@@ -62,8 +61,8 @@ impl Obstacle {
 /// The inside of an inflated obstacle: n_i · p ≤ b_i for every side i.
 #[derive(Clone, Debug, PartialEq)]
 pub struct HalfSpaces {
-    /// Name of the obstacle (shared by the names of its rows).
-    pub name: Arc<str>,
+    /// Name of the obstacle.
+    pub name: String,
     /// Outward unit normals.
     pub normals: Vec<[f64; 2]>,
     /// Offsets.
@@ -89,7 +88,7 @@ pub fn inflate(obstacle: &Obstacle, clearance: f64) -> Result<HalfSpaces, Solver
         .map(|(n, p)| n[0] * p.x + n[1] * p.y)
         .collect();
     Ok(HalfSpaces {
-        name: obstacle.name.as_str().into(),
+        name: obstacle.name.clone(),
         normals,
         offsets,
     })
@@ -204,7 +203,7 @@ pub fn add_outside(
             let (i, n, b, _) = live[0];
             presolve.pairs_linear += 1;
             miqp.add_row(
-                name!("out", &h.name, step, i),
+                format!("out_{}_{step}_{i}", h.name),
                 &with_slack(vec![(px, n[0]), (py, n[1])]),
                 Sense::Ge,
                 b,
@@ -215,10 +214,10 @@ pub fn add_outside(
             let mut created = Vec::new();
             let mut sum = Vec::new();
             for (i, n, b, m) in live {
-                let v = miqp.add_var(name!("v", &h.name, step, i), 0.0, 1.0, true);
+                let v = miqp.add_var(format!("v_{}_{step}_{i}", h.name), 0.0, 1.0, true);
                 // n·p ≥ b − M (1 − v)  ⇔  n·p − M v ≥ b − M
                 miqp.add_row(
-                    name!("out", &h.name, step, i),
+                    format!("out_{}_{step}_{i}", h.name),
                     &with_slack(vec![(px, n[0]), (py, n[1]), (v, -m)]),
                     Sense::Ge,
                     b - m,
@@ -234,7 +233,7 @@ pub fn add_outside(
                 ));
                 presolve.binaries += 1;
             }
-            miqp.add_row(name!("any", &h.name, step), &sum, Sense::Ge, 1.0);
+            miqp.add_row(format!("any_{}_{step}", h.name), &sum, Sense::Ge, 1.0);
             created
         }
     }
