@@ -142,6 +142,11 @@ const RETREAT_SPEED: f64 = 0.1;
 /// lost grasp.
 const RETREAT_CLEARANCE: f64 = 0.03;
 
+/// How near the room [m] the held object's footprint, carried two periods
+/// on at its measured velocity, may come before the robot stops
+/// (`Controller::object_nearing`).
+const OBJECT_MARGIN: f64 = 0.03;
+
 /// Periods in a row the guard may stop the robot before Algorithm 1
 /// chooses again without the leg it holds or drives to.
 const BLOCKED_STEPS: usize = 10;
@@ -507,7 +512,7 @@ impl<P: Planner> Controller<P> {
             }
             // With nowhere to stand for it, stop; held back for a second,
             // another leg is chosen below.
-            let twist = if into_leg {
+            let twist = if into_leg || self.object_nearing(input, choice.leg) {
                 STOP
             } else {
                 self.guard(input.robot_pose, wanted)
@@ -620,6 +625,45 @@ impl<P: Planner> Controller<P> {
                 v: 0.0,
                 omega: if wanted.omega == 0.0 { 1.0 } else { wanted.omega },
             })
+    }
+
+    /// The object's footprint at `pose`: its least distance to the room,
+    /// over points 2 cm apart along its edges.
+    fn footprint_distance(&self, pose: [f64; 3]) -> f64 {
+        let fp = &self.object.footprint;
+        let mut least = f64::INFINITY;
+        for (i, &a) in fp.iter().enumerate() {
+            let b = fp[(i + 1) % fp.len()];
+            let n = ((b - a).norm() / 0.02).ceil().max(1.0) as usize;
+            for k in 0..n {
+                let w = to_world(pose, a + (b - a) * (k as f64 / n as f64));
+                least = least.min(self.planner.room_distance([w.x, w.y]));
+            }
+        }
+        least
+    }
+
+    /// Whether stopping is the safer move: the held object, moving on as it
+    /// moves now for three periods, would come within `OBJECT_MARGIN` of
+    /// the room, nearer than it is, and nearer than if the robot stopped
+    /// (the leg then held still, the object turning on about it at its
+    /// rate: the point-mass model's object does, with no friction against
+    /// that spin). The plan keeps its clearances for the planning model; on
+    /// the contact plant the walker, pushed past the bed's corner, turned
+    /// faster than any plan said (docs/controller.md, eighteenth pass).
+    fn object_nearing(&self, input: &ControlInput, leg: usize) -> bool {
+        let [vx, vy, w] = input.object_velocity;
+        let t = 3.0 * self.config.dt;
+        let p = input.object_pose;
+        let then = self.footprint_distance([p[0] + vx * t, p[1] + vy * t, p[2] + w * t]);
+        if !(then < OBJECT_MARGIN && then < self.footprint_distance(p)) {
+            return false;
+        }
+        let pivot = to_world(p, self.object.legs[leg]);
+        let (sin, cos) = (w * t).sin_cos();
+        let centre = pivot + caster_model::math::rotate(sin, cos, Vec2::new(p[0], p[1]) - pivot);
+        let stopped = self.footprint_distance([centre.x, centre.y, p[2] + w * t]);
+        stopped > then
     }
 
     /// Whether the robot's body and its gripper point are both `margin`

@@ -591,3 +591,26 @@ fn a_lost_grasp_backs_straight_off_the_leg_for_at_most_the_creep_distance() {
     let d = c.step(&input(object, swung, None));
     assert_ne!(d.twist, backing);
 }
+
+#[test]
+fn manipulation_stops_when_the_object_is_about_to_reach_the_room() {
+    // Holding leg 1 (at +x, +y), the robot is far from a wall at x = −0.30;
+    // the chair's footprint is 5 cm from it. Moving at 0.1 m/s towards the
+    // wall, in three periods it would be 2 cm from it: the robot stops.
+    let object = [0.0, 0.0, 0.0];
+    let g = chair();
+    let pose = g.grasp_pose(object, 1, object[2] + g.approach(1), &robot(), 0.0);
+    let step = |vx: f64| {
+        let mut c = controller(Some(1));
+        c.planner.wall = -0.30;
+        let mut i = input(object, pose, Some(1));
+        i.object_velocity = [vx, 0.0, 0.0];
+        c.step(&i)
+    };
+    let stop = Twist { v: 0.0, omega: 0.0 };
+    let nearing = step(-0.1);
+    assert_eq!((nearing.mode, nearing.twist), (Mode::Manipulation, stop));
+    // Moving away, or too slowly to come within 3 cm, it goes on.
+    assert_ne!(step(0.1).twist, stop);
+    assert_ne!(step(-0.05).twist, stop);
+}
