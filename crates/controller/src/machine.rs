@@ -142,7 +142,7 @@ const RETREAT_SPEED: f64 = 0.1;
 /// lost grasp.
 const RETREAT_CLEARANCE: f64 = 0.03;
 
-/// How near the room [m] the held object's footprint, carried two periods
+/// How near the room [m] the held object's footprint, carried three periods
 /// on at its measured velocity, may come before the robot stops
 /// (`Controller::object_nearing`).
 const OBJECT_MARGIN: f64 = 0.03;
@@ -532,7 +532,12 @@ impl<P: Planner> Controller<P> {
             let gripper = self.release(input);
             return self.decision(STOP, gripper, costs, replanned);
         }
-        if self.retreat > 0 && !self.clear_of_legs(input, RETREAT_CLEARANCE) {
+        if self.retreat > 0 && self.clear_of_legs(input, RETREAT_CLEARANCE) {
+            // Clear: done, so that the next approach to a leg is not taken
+            // for the same retreat.
+            self.retreat = 0;
+        }
+        if self.retreat > 0 {
             self.retreat -= 1;
             self.mode = Mode::RobotMotion;
             let back = Twist {

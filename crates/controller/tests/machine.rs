@@ -571,6 +571,10 @@ fn a_lost_grasp_backs_straight_off_the_leg_for_at_most_the_creep_distance() {
     };
     let d = c.step(&input(object, back(0.05), None));
     assert_ne!(d.twist, backing, "clear of the legs, it stops backing off");
+    // And that retreat is over: near the leg again (a new approach), the
+    // robot does not back off.
+    let d = c.step(&input(object, back(0.01), None));
+    assert_ne!(d.twist, backing, "a finished retreat does not come back");
     // Never clear (the object follows it): it backs off for the creep's
     // distance at the creep's speed, 0.12 m at 0.1 m/s, and then stops.
     let mut c = controller(Some(2));
