@@ -147,6 +147,11 @@ const RETREAT_CLEARANCE: f64 = 0.03;
 /// (`Controller::object_nearing`).
 const OBJECT_MARGIN: f64 = 0.03;
 
+/// How near the room [m] the held object, carried three periods on at its
+/// measured velocity, may come before a robot with no plan lets go of it
+/// (`Controller::hold_without_plan`).
+const LET_GO_MARGIN: f64 = 0.005;
+
 /// Periods in a row the guard may stop the robot before Algorithm 1
 /// chooses again without the leg it holds or drives to.
 const BLOCKED_STEPS: usize = 10;
@@ -396,11 +401,7 @@ impl<P: Planner> Controller<P> {
         self.steps_since_opt += 1;
         let Some(choice) = self.choice.clone() else {
             self.mode = Mode::StayPut;
-            let hold = if input.grasped.is_some() {
-                GripperCommand::Close
-            } else {
-                GripperCommand::Open
-            };
+            let hold = self.hold_without_plan(input);
             return self.decision(STOP, hold, costs, replanned);
         };
 
@@ -467,11 +468,11 @@ impl<P: Planner> Controller<P> {
             }
             let Some(plan) = self.planner.manipulate(input, self.goal, &choice) else {
                 self.mode = Mode::StayPut;
-                return self.decision(STOP, GripperCommand::Close, costs, replanned);
+                return self.decision(STOP, self.hold_without_plan(input), costs, replanned);
             };
             let Some(next) = plan.states.get(1) else {
                 self.mode = Mode::StayPut;
-                return self.decision(STOP, GripperCommand::Close, costs, replanned);
+                return self.decision(STOP, self.hold_without_plan(input), costs, replanned);
             };
             let target = to_world([next[0], next[1], next[2]], self.object.legs[choice.leg]);
             self.predicted = Some(Vec2::new(next[0], next[1]));
@@ -648,6 +649,31 @@ impl<P: Planner> Controller<P> {
         least
     }
 
+    /// The object's footprint distance to the room, carried three periods
+    /// on at its measured velocity, when that is within `margin` and nearer
+    /// than the distance now (else `None`).
+    fn object_closing(&self, input: &ControlInput, margin: f64) -> Option<f64> {
+        let [vx, vy, w] = input.object_velocity;
+        let t = 3.0 * self.config.dt;
+        let p = input.object_pose;
+        let then = self.footprint_distance([p[0] + vx * t, p[1] + vy * t, p[2] + w * t]);
+        (then < margin && then < self.footprint_distance(p)).then_some(then)
+    }
+
+    /// The gripper command of a robot with no plan for the leg it holds:
+    /// hold on, unless the object is about to touch the room
+    /// (`LET_GO_MARGIN`). Stopped dead, the held leg turns the object's
+    /// momentum into a spin about it, which swings the far corner on into
+    /// the furniture (the blue chair in task 3's corner: 14 of the `model`
+    /// plant's 15 MPC collisions in `results/full28`); let go, it coasts
+    /// and slows (docs/controller.md, nineteenth pass).
+    fn hold_without_plan(&self, input: &ControlInput) -> GripperCommand {
+        match input.grasped {
+            Some(_) if self.object_closing(input, LET_GO_MARGIN).is_none() => GripperCommand::Close,
+            _ => GripperCommand::Open,
+        }
+    }
+
     /// Whether stopping is the safer move: the held object, moving on as it
     /// moves now for three periods, would come within `OBJECT_MARGIN` of
     /// the room, nearer than it is, and nearer than if the robot stopped
@@ -657,13 +683,12 @@ impl<P: Planner> Controller<P> {
     /// the contact plant the walker, pushed past the bed's corner, turned
     /// faster than any plan said (docs/controller.md, eighteenth pass).
     fn object_nearing(&self, input: &ControlInput, leg: usize) -> bool {
-        let [vx, vy, w] = input.object_velocity;
+        let Some(then) = self.object_closing(input, OBJECT_MARGIN) else {
+            return false;
+        };
+        let [_, _, w] = input.object_velocity;
         let t = 3.0 * self.config.dt;
         let p = input.object_pose;
-        let then = self.footprint_distance([p[0] + vx * t, p[1] + vy * t, p[2] + w * t]);
-        if !(then < OBJECT_MARGIN && then < self.footprint_distance(p)) {
-            return false;
-        }
         let pivot = to_world(p, self.object.legs[leg]);
         let (sin, cos) = (w * t).sin_cos();
         let centre = pivot + caster_model::math::rotate(sin, cos, Vec2::new(p[0], p[1]) - pivot);

@@ -618,3 +618,31 @@ fn manipulation_stops_when_the_object_is_about_to_reach_the_room() {
     assert_ne!(step(0.1).twist, stop);
     assert_ne!(step(-0.05).twist, stop);
 }
+
+#[test]
+fn with_no_plan_a_held_object_about_to_touch_the_room_is_let_go() {
+    // Holding leg 1 with no plan (Algorithm 1 finds no leg), the chair's
+    // footprint 5 cm from a wall at x = −0.30. At 0.16 m/s towards it, in
+    // three periods it would be 2 mm from it: the robot lets go. At 0.1 m/s
+    // (2 cm), or moving away, it holds on.
+    let object = [0.0, 0.0, 0.0];
+    let g = chair();
+    let pose = g.grasp_pose(object, 1, object[2] + g.approach(1), &robot(), 0.0);
+    let step = |vx: f64| {
+        let mut c = controller(None);
+        c.planner.wall = -0.30;
+        let mut i = input(object, pose, Some(1));
+        i.object_velocity = [vx, 0.0, 0.0];
+        c.step(&i)
+    };
+    let stop = Twist { v: 0.0, omega: 0.0 };
+    let closing = step(-0.16);
+    assert_eq!(
+        (closing.mode, closing.twist, closing.gripper),
+        (Mode::StayPut, stop, GripperCommand::Open)
+    );
+    for vx in [-0.1, 0.16] {
+        let d = step(vx);
+        assert_eq!((d.mode, d.gripper), (Mode::StayPut, GripperCommand::Close), "vx = {vx}");
+    }
+}
