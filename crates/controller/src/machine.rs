@@ -605,6 +605,17 @@ impl<P: Planner> Controller<P> {
                 twist = t;
             }
         }
+        if self.shoving(input) {
+            // The body is pushing the object into the room (on the contact
+            // plant it shoves the legs it passes: 4 of the 8 MPC collisions
+            // of `results/full28` there were the object meeting the bed in
+            // RobotMotion). Stopping there leaves the body pressed into
+            // the leg, and the chair crept on into the bed; take the move
+            // nearest the wanted one that takes the body off the legs.
+            let now = self.leg_gap_after(input, STOP);
+            let away = |t: Twist| self.motion_guard(pose, t) == t && self.legs_allow(input, now, t);
+            twist = self.nearest_twist(pose, wanted, away).unwrap_or(STOP);
+        }
         let held = if twist == wanted { twist } else { STOP };
         if held_back(&mut self.motion_blocked, wanted, held) {
             self.choose_without(leg);
@@ -658,6 +669,19 @@ impl<P: Planner> Controller<P> {
         let p = input.object_pose;
         let then = self.footprint_distance([p[0] + vx * t, p[1] + vy * t, p[2] + w * t]);
         (then < margin && then < self.footprint_distance(p)).then_some(then)
+    }
+
+    /// Whether the robot's body, beside a leg it does not hold, is pushing
+    /// the object towards the room: the object moves, and would come within
+    /// `OBJECT_MARGIN` of it in three periods.
+    fn shoving(&self, input: &ControlInput) -> bool {
+        let body = self.object.leg_gap(
+            input.object_pose,
+            Vec2::new(input.robot_pose[0], input.robot_pose[1]),
+            self.robot.body_radius,
+            None,
+        );
+        body < RETREAT_CLEARANCE && self.object_closing(input, OBJECT_MARGIN).is_some()
     }
 
     /// The gripper command of a robot with no plan for the leg it holds:

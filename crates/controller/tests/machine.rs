@@ -646,3 +646,34 @@ fn with_no_plan_a_held_object_about_to_touch_the_room_is_let_go() {
         assert_eq!((d.mode, d.gripper), (Mode::StayPut, GripperCommand::Close), "vx = {vx}");
     }
 }
+
+#[test]
+fn a_robot_shoving_the_object_into_the_room_takes_its_body_off_the_legs() {
+    // Driving to a grasp, the robot's body stands 5 mm from leg 1 (at +x,
+    // +y), facing −x, and its path says drive on; the chair's footprint is
+    // 5 cm from a wall at x = −0.30.
+    let object = [0.0, 0.0, 0.0];
+    let g = chair();
+    let r = robot();
+    let now = 0.005;
+    let pose = [0.22 + g.leg_radius[1] + r.body_radius + now, 0.22, std::f64::consts::PI];
+    let step = |vx: f64| {
+        let mut c = controller(Some(1));
+        c.planner.wall = -0.30;
+        let mut i = input(object, pose, None);
+        i.object_velocity = [vx, 0.0, 0.0];
+        c.step(&i)
+    };
+    let wanted = Twist { v: 0.3, omega: 0.0 };
+    // The chair still: the robot drives on as its path says.
+    let still = step(0.0);
+    assert_eq!((still.mode, still.twist), (Mode::RobotMotion, wanted));
+    // The chair moving at 0.16 m/s towards the wall, 2 mm from it in three
+    // periods: the robot's move takes its body further from the legs.
+    let shoving = step(-0.16);
+    assert_eq!(shoving.mode, Mode::RobotMotion);
+    let t = shoving.twist;
+    let ahead = r.step(pose, t.v, t.omega, 0.2);
+    let gap = g.leg_gap(object, Vec2::new(ahead[0], ahead[1]), r.body_radius, None);
+    assert!(gap > now, "gap {gap} after {t:?}");
+}
