@@ -186,8 +186,68 @@ impl Footprint<'_> {
     /// outward unit normal `n`: max over vertices c and headings θ within
     /// the band of θ_h of −n·R(θ)c.
     pub fn extent(&self, h: usize, n: [f64; 2]) -> f64 {
-        let theta = self.headings[(h.max(1) - 1).min(self.headings.len() - 1)];
-        extent(self.vertices, theta, self.band, n)
+        extent(self.vertices, self.heading(h), self.band, n)
+    }
+
+    /// The heading step h ≥ 1 is taken at.
+    fn heading(&self, h: usize) -> f64 {
+        self.headings[(h.max(1) - 1).min(self.headings.len() - 1)]
+    }
+
+    /// The sines and cosines of the ends of step h's heading band.
+    fn band_ends(&self, h: usize) -> BandEnds {
+        band_ends(self.heading(h), self.band)
+    }
+}
+
+/// sin and cos of θ − band and θ + band.
+type BandEnds = [(f64, f64); 2];
+
+fn band_ends(theta: f64, band: f64) -> BandEnds {
+    [(theta - band).sin_cos(), (theta + band).sin_cos()]
+}
+
+/// The part of [`extent`] for one face normal that no heading changes:
+/// each vertex c with the angle φ and length r of its term's (A, B) =
+/// (−n·c, n×c). A plan's build takes the extent of every face at every
+/// step; computed once per face, these were most of that time.
+#[derive(Clone, Debug)]
+pub(crate) struct FaceReach {
+    n: [f64; 2],
+    terms: Vec<([f64; 2], f64, f64)>,
+}
+
+impl FaceReach {
+    pub(crate) fn new(vertices: &[[f64; 2]], n: [f64; 2]) -> Self {
+        let terms = vertices
+            .iter()
+            .map(|v| {
+                let (a, b) = (-(n[0] * v[0] + n[1] * v[1]), n[0] * v[1] - n[1] * v[0]);
+                (*v, b.atan2(a), a.hypot(b))
+            })
+            .collect();
+        FaceReach { n, terms }
+    }
+
+    /// [`extent`] at `theta`, with `ends` its band's.
+    fn at(&self, theta: f64, band: f64, ends: &BandEnds) -> f64 {
+        let n = self.n;
+        let at = |(s, c): (f64, f64), v: &[f64; 2]| -(n[0] * (c * v[0] - s * v[1]) + n[1] * (s * v[0] + c * v[1]));
+        self.terms
+            .iter()
+            .map(|(v, phi, r)| {
+                if wrap_angle(phi - theta).abs() <= band {
+                    *r
+                } else {
+                    at(ends[0], v).max(at(ends[1], v))
+                }
+            })
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
+
+    /// [`Footprint::extent`] at step h, with `ends` its band's.
+    fn at_step(&self, f: &Footprint, h: usize, ends: &BandEnds) -> f64 {
+        self.at(f.heading(h), f.band, ends)
     }
 }
 
@@ -195,20 +255,7 @@ impl Footprint<'_> {
 /// Each vertex's term is A cos θ + B sin θ = r cos(θ − φ): its most is r if
 /// φ lies in the band, else at an end of it.
 pub(crate) fn extent(vertices: &[[f64; 2]], theta: f64, band: f64, n: [f64; 2]) -> f64 {
-    // The band's ends are the same for every vertex.
-    let ends = [(theta - band).sin_cos(), (theta + band).sin_cos()];
-    let at = |(s, c): (f64, f64), v: &[f64; 2]| -(n[0] * (c * v[0] - s * v[1]) + n[1] * (s * v[0] + c * v[1]));
-    vertices
-        .iter()
-        .map(|v| {
-            let (a, b) = (-(n[0] * v[0] + n[1] * v[1]), n[0] * v[1] - n[1] * v[0]);
-            if wrap_angle(b.atan2(a) - theta).abs() <= band {
-                a.hypot(b)
-            } else {
-                at(ends[0], v).max(at(ends[1], v))
-            }
-        })
-        .fold(f64::NEG_INFINITY, f64::max)
+    FaceReach::new(vertices, n).at(theta, band, &band_ends(theta, band))
 }
 
 /// Horizon, step and the pose-rate limits ξ̇_max = (ẋ, ẏ, θ̇) of the planned body.
@@ -487,8 +534,19 @@ fn pose_trajectory(
     let w = &scene.walls;
     // Each step's clearance from the walls at x_lo, x_hi, y_lo and y_hi:
     // the margin, plus the footprint's extent towards each.
+    let wall_reach = footprint.map(|f| WALL_NORMALS.map(|n| FaceReach::new(f.vertices, n)));
     let wall_clearance: Vec<[f64; 4]> = (0..=horizon.steps)
-        .map(|h| WALL_NORMALS.map(|n| at(h) + footprint.map_or(0.0, |f| f.extent(h, n))))
+        .map(|h| match (footprint, &wall_reach) {
+            (Some(f), Some(reach)) => {
+                let ends = f.band_ends(h);
+                let mut c = [0.0; 4];
+                for (c, r) in c.iter_mut().zip(reach) {
+                    *c = at(h) + r.at_step(f, h, &ends);
+                }
+                c
+            }
+            _ => [at(h); 4],
+        })
         .collect();
     for (h, c) in wall_clearance.iter().enumerate().skip(1) {
         if !(w.x_lo + c[0] < w.x_hi - c[1] && w.y_lo + c[2] < w.y_hi - c[3]) {
@@ -509,6 +567,13 @@ fn pose_trajectory(
             .collect::<Result<_, _>>()?
     } else {
         Vec::new()
+    };
+    let bare_reach: Vec<Vec<FaceReach>> = match footprint {
+        Some(f) => bare
+            .iter()
+            .map(|h| h.normals.iter().map(|n| FaceReach::new(f.vertices, *n)).collect())
+            .collect(),
+        None => Vec::new(),
     };
     let mut moved = bare.clone();
     // One inflation per distinct clearance, shared by the steps that keep it.
@@ -604,9 +669,10 @@ fn pose_trajectory(
             let bounds = Bounds { x_lo, x_hi, y_lo, y_hi };
             let halves = match footprint {
                 Some(f) => {
-                    for (half, bare) in moved.iter_mut().zip(&bare) {
-                        for ((offset, b), n) in half.offsets.iter_mut().zip(&bare.offsets).zip(&bare.normals) {
-                            *offset = b + clearance + f.extent(h, *n);
+                    let ends = f.band_ends(h);
+                    for ((half, bare), reach) in moved.iter_mut().zip(&bare).zip(&bare_reach) {
+                        for ((offset, b), r) in half.offsets.iter_mut().zip(&bare.offsets).zip(reach) {
+                            *offset = b + clearance + r.at_step(f, h, &ends);
                         }
                     }
                     moved.as_slice()

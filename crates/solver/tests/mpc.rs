@@ -989,3 +989,39 @@ fn the_shortest_routes_sides_are_a_first_incumbent_and_change_no_optimum() {
         assert!(hot.stats.nodes <= cold.stats.nodes, "{goal:?}");
     }
 }
+
+#[test]
+fn a_footprints_extent_is_its_reach_maximised_over_the_heading_band() {
+    // Against brute force: the most over 4001 headings across the band of
+    // −n·R(θ)c over the vertices c.
+    let vertices = [[-0.3, -0.25], [0.35, -0.25], [0.35, 0.2], [-0.3, 0.25]];
+    for (k, theta) in [0.0, 0.4, 1.9, -2.8, 3.1].into_iter().enumerate() {
+        for band in [0.0, 0.1, 0.5] {
+            let headings = [theta, theta + 0.3];
+            let f = Footprint {
+                vertices: &vertices,
+                headings: &headings,
+                band,
+            };
+            for a in [0.0, 0.7, 1.6, 2.5, -1.2] {
+                let n = [f64::cos(a + k as f64), f64::sin(a + k as f64)];
+                for (h, th) in [(1, theta), (2, theta + 0.3), (5, theta + 0.3)] {
+                    let brute = (0..=4000)
+                        .map(|i| th - band + 2.0 * band * i as f64 / 4000.0)
+                        .flat_map(|t| {
+                            let (s, c) = t.sin_cos();
+                            vertices
+                                .iter()
+                                .map(move |v| -(n[0] * (c * v[0] - s * v[1]) + n[1] * (s * v[0] + c * v[1])))
+                        })
+                        .fold(f64::NEG_INFINITY, f64::max);
+                    let e = f.extent(h, n);
+                    assert!(
+                        e >= brute - 1e-12 && e <= brute + 1e-6,
+                        "θ {th}, band {band}, n {n:?}: {e} against {brute}"
+                    );
+                }
+            }
+        }
+    }
+}
