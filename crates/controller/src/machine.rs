@@ -667,7 +667,15 @@ impl<P: Planner> Controller<P> {
         let [vx, vy, w] = input.object_velocity;
         let t = 3.0 * self.config.dt;
         let p = input.object_pose;
-        let then = self.footprint_distance([p[0] + vx * t, p[1] + vy * t, p[2] + w * t]);
+        let ahead = [p[0] + vx * t, p[1] + vy * t, p[2] + w * t];
+        // Every footprint point is within `radius` of the origin, and the
+        // room's distance changes by at most as much as the point moves:
+        // far from the room, the scan along the edges cannot come within
+        // `margin` (it was 3 % of a trial's time, run every period).
+        if self.planner.room_distance([ahead[0], ahead[1]]) - self.object.radius > margin + 1e-6 {
+            return None;
+        }
+        let then = self.footprint_distance(ahead);
         (then < margin && then < self.footprint_distance(p)).then_some(then)
     }
 
