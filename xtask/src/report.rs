@@ -113,7 +113,13 @@ pub(crate) fn write(
     timings: &BTreeMap<&str, f64>,
     pool: &rayon::ThreadPool,
 ) -> Result<()> {
-    let records = read_records(&o.out.join("trials.jsonl"))?;
+    let mut records = read_records(&o.out.join("trials.jsonl"))?;
+    // trials.jsonl is in the order the trials finished, which the threads
+    // decide; sums and scatter plots are taken in the trials' order, so
+    // that one configuration gives the same report byte for byte.
+    records.sort_by(|a, b| {
+        (a.phase, &a.object, a.task, a.method, a.trial).cmp(&(b.phase, &b.object, b.task, b.method, b.trial))
+    });
     // Only the trials of the current configuration of each selected cell count.
     let mut configs = BTreeMap::new();
     for phase in [Phase::Sim, Phase::Physical, Phase::Hifi] {

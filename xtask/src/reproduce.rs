@@ -707,6 +707,23 @@ mod tests {
         fs::remove_file(report::trajectory_path(&b, 1)).expect("remove");
         run(&options(&b, 2)).expect("rerun without the figure");
         assert_eq!(figure(&b), drawn);
+        // The report takes the trials in their order, not the file's (the
+        // order they finished in): the same records reversed give the same
+        // scatter figure and cells.
+        let errors = |d: &Path| fs::read(d.join("figures").join("errors_walker.svg")).expect("errors figure");
+        let cells = |d: &Path| {
+            let v: serde_json::Value =
+                serde_json::from_str(&fs::read_to_string(d.join("report.json")).expect("report")).expect("json");
+            v["sim"].clone()
+        };
+        let (scatter, sim) = (errors(&b), cells(&b));
+        let log = b.join("trials.jsonl");
+        let text = fs::read_to_string(&log).expect("log");
+        let reversed: Vec<&str> = text.lines().rev().collect();
+        fs::write(&log, reversed.join("\n") + "\n").expect("reverse");
+        run(&options(&b, 2)).expect("rerun on the reversed log");
+        assert_eq!(errors(&b), scatter);
+        assert_eq!(cells(&b), sim);
         let _ = fs::remove_dir_all(&base);
     }
 
