@@ -210,7 +210,8 @@ fn band_ends(theta: f64, band: f64) -> BandEnds {
 /// The part of [`extent`] for one face normal that no heading changes:
 /// each vertex c with the angle φ and length r of its term's (A, B) =
 /// (−n·c, n×c). A plan's build takes the extent of every face at every
-/// step; computed once per face, these were most of that time.
+/// step, so these are computed once per face and build, not at every step
+/// (the extent was 4.5 % of a trial; docs/PERFORMANCE.md).
 #[derive(Clone, Debug)]
 pub(crate) struct FaceReach {
     n: [f64; 2],
