@@ -152,6 +152,11 @@ const OBJECT_MARGIN: f64 = 0.03;
 /// (`Controller::hold_without_plan`).
 const LET_GO_MARGIN: f64 = 0.005;
 
+/// How many control periods on the object guards carry the object at its
+/// measured velocity (`Controller::object_closing`, and the turn about the
+/// held leg it is weighed against in `Controller::object_nearing`).
+const AHEAD_PERIODS: f64 = 3.0;
+
 /// Periods in a row the guard may stop the robot before Algorithm 1
 /// chooses again without the leg it holds or drives to.
 const BLOCKED_STEPS: usize = 10;
@@ -665,7 +670,7 @@ impl<P: Planner> Controller<P> {
     /// than the distance now (else `None`).
     fn object_closing(&self, input: &ControlInput, margin: f64) -> Option<f64> {
         let [vx, vy, w] = input.object_velocity;
-        let t = 3.0 * self.config.dt;
+        let t = AHEAD_PERIODS * self.config.dt;
         let p = input.object_pose;
         let ahead = [p[0] + vx * t, p[1] + vy * t, p[2] + w * t];
         // Every footprint point is within `radius` of the origin, and the
@@ -719,7 +724,7 @@ impl<P: Planner> Controller<P> {
             return false;
         };
         let [_, _, w] = input.object_velocity;
-        let t = 3.0 * self.config.dt;
+        let t = AHEAD_PERIODS * self.config.dt;
         let p = input.object_pose;
         let pivot = to_world(p, self.object.legs[leg]);
         let (sin, cos) = (w * t).sin_cos();
