@@ -336,6 +336,18 @@ fn mps_round_trips_exactly() {
     let back = mps::read(&text).expect("parses");
     let m = &built.miqp;
     assert_eq!(back.names, m.names);
+    // The names are the solver's documented ones.
+    for expected in ["x_0_0", "x_x_1", "x_th_1", "u_x_0", "u_y_0"] {
+        assert!(
+            m.names.iter().any(|n| n == expected),
+            "no variable `{expected}` in {:?}",
+            m.names
+        );
+    }
+    let rows: Vec<&str> = m.rows.iter().map(|r| r.name.as_str()).collect();
+    for expected in ["rate_0_1_hi", "axial_0_lo", "dyn_0_0", "any_bed_3"] {
+        assert!(rows.contains(&expected), "no row `{expected}` in {rows:?}");
+    }
     assert_eq!((&back.lb, &back.ub, &back.q), (&m.lb, &m.ub, &m.q));
     assert_eq!(back.binaries, m.binaries);
     assert_eq!(back.constant, m.constant);
