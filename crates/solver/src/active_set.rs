@@ -540,7 +540,7 @@ impl Dual {
             if b == 0.0 {
                 continue;
             }
-            let h = a.hypot(b);
+            let h = givens_norm(a, b);
             let (c, s) = (a / h, b / h);
             d[k - 1] = h;
             d[k] = 0.0;
@@ -580,7 +580,7 @@ impl Dual {
             if b == 0.0 {
                 continue;
             }
-            let h = a.hypot(b);
+            let h = givens_norm(a, b);
             let (c, s) = (a / h, b / h);
             for col in k..q - 1 {
                 let (x, y) = (self.r[k * n + col], self.r[(k + 1) * n + col]);
@@ -591,6 +591,15 @@ impl Dual {
             self.rotate_j(k, k + 1, c, s);
         }
     }
+}
+
+/// √(a² + b²) for a Givens rotation. `f64::hypot` guards against overflow
+/// and underflow that the node's entries (a few orders of magnitude about 1)
+/// never reach, and took 4.6 % of a trial (docs/PERFORMANCE.md); where the
+/// plain form does fall outside the normal range, `hypot` is still used.
+fn givens_norm(a: f64, b: f64) -> f64 {
+    let h = (a * a + b * b).sqrt();
+    if h.is_normal() && h < 1e150 { h } else { a.hypot(b) }
 }
 
 /// Where a solved node's dual method ended: a child that only tightens bounds that are
