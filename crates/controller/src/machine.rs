@@ -147,6 +147,15 @@ const RETREAT_CLEARANCE: f64 = 0.03;
 /// (`Controller::object_nearing`).
 const OBJECT_MARGIN: f64 = 0.03;
 
+/// How near the room [m] an object's footprint may be for the grasp
+/// primitive to close on one of its legs. Held, an object takes the `model`
+/// plant's process noise, a turn about the leg of 0.013 rad (σ) a period,
+/// 6.5 mm at a corner 0.5 m from the leg: the walker of task 3, let go
+/// 5.1 mm from the wall and grasped again, met it in the first period
+/// (`results/full33`, docs/controller.md, twenty-first pass). An object
+/// that near the room is left where it is.
+const GRASP_MARGIN: f64 = 0.01;
+
 /// How near the room [m] the held object, carried three periods on at its
 /// measured velocity, may come before a robot with no plan lets go of it
 /// (`Controller::hold_without_plan`).
@@ -865,6 +874,11 @@ impl<P: Planner> Controller<P> {
                 self.config.dt,
             );
             return self.decision(twist, GripperCommand::Open, costs, replanned);
+        }
+        if input.grasped.is_none() && self.footprint_distance(input.object_pose) < GRASP_MARGIN {
+            // Too near the room to take hold of: wait, gripper open, until the
+            // grasp times out and Algorithm 1 chooses afresh.
+            return self.decision(STOP, GripperCommand::Open, costs, replanned);
         }
         self.decision(STOP, GripperCommand::Close, costs, replanned)
     }

@@ -206,6 +206,36 @@ fn motion_then_grasping_then_manipulation_then_repositioning_and_back() {
 }
 
 #[test]
+fn the_grasp_does_not_close_on_an_object_touching_close_to_the_room() {
+    // At leg 2 of the chair, its footprint's far side (x = 0.25) 8 mm from a
+    // wall: the gripper stays open; 15 mm from it, it closes.
+    let object = [0.0, 0.0, 0.0];
+    let heading = chair().approach(2);
+    let pre = chair().grasp_pose(
+        object,
+        2,
+        heading,
+        &robot(),
+        ControllerConfig::default().pre_grasp_distance,
+    );
+    let on_leg = chair().grasp_pose(object, 2, heading, &robot(), 0.0);
+    let close_at = |gap: f64| {
+        let mut c = controller(Some(2));
+        c.planner.wall = 0.25 + gap;
+        let d = c.step(&input(object, pre, None));
+        assert_eq!(d.mode, Mode::Grasping);
+        c.step(&input(object, on_leg, None))
+    };
+    let near = close_at(0.008);
+    assert_eq!(
+        (near.mode, near.gripper, near.twist),
+        (Mode::Grasping, GripperCommand::Open, Twist { v: 0.0, omega: 0.0 })
+    );
+    let clear = close_at(0.015);
+    assert_eq!((clear.mode, clear.gripper), (Mode::Grasping, GripperCommand::Close));
+}
+
+#[test]
 fn no_plan_means_stay_put_and_the_goal_means_done() {
     let mut c = controller(None);
     let d = c.step(&input([0.0, 0.0, 0.0], [-2.0, -2.0, 0.0], None));
