@@ -447,8 +447,11 @@ fn markdown(
     let _ = writeln!(s, "## 6. Planning time (simulation trials, MPC)\n");
     let _ = writeln!(
         s,
-        "Per control step, and on the steps where Algorithm 1 ran over every leg. Quantiles from 20-per-decade \
-         log bins (within 12% above the true value).\n"
+        "Per control step, in every mode (driving and grasping steps plan little or nothing), and on the steps \
+         where Algorithm 1 was called: it keeps its manipulation plans while the object stands still and skips \
+         the legs that cannot be reached or cannot win (docs/controller.md), so a call may solve nothing. One \
+         MPC step on its own: `cargo bench -p caster-solver --bench mpc_step` (docs/PERFORMANCE.md). Quantiles \
+         from 20-per-decade log bins (within 12% above the true value).\n"
     );
     let _ = writeln!(
         s,
