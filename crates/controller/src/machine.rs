@@ -875,7 +875,7 @@ impl<P: Planner> Controller<P> {
             );
             return self.decision(twist, GripperCommand::Open, costs, replanned);
         }
-        if input.grasped.is_none() && self.footprint_distance(input.object_pose) < GRASP_MARGIN {
+        if self.footprint_distance(input.object_pose) < GRASP_MARGIN {
             // Too near the room to take hold of: wait, gripper open, until the
             // grasp times out and Algorithm 1 chooses afresh.
             return self.decision(STOP, GripperCommand::Open, costs, replanned);

@@ -160,6 +160,17 @@ fn input(object: [f64; 3], robot: [f64; 3], grasped: Option<usize>) -> ControlIn
     }
 }
 
+/// The pre-grasp pose at `leg` (on its approach heading) and the pose
+/// holding it.
+fn grasp_poses(object: [f64; 3], leg: usize) -> ([f64; 3], [f64; 3]) {
+    let heading = chair().approach(leg);
+    let pre_grasp = ControllerConfig::default().pre_grasp_distance;
+    (
+        chair().grasp_pose(object, leg, heading, &robot(), pre_grasp),
+        chair().grasp_pose(object, leg, heading, &robot(), 0.0),
+    )
+}
+
 #[test]
 fn motion_then_grasping_then_manipulation_then_repositioning_and_back() {
     let mut c = controller(Some(2));
@@ -172,18 +183,10 @@ fn motion_then_grasping_then_manipulation_then_repositioning_and_back() {
     );
     assert!(d.replanned);
     // At the pre-grasp pose: the grasp primitive creeps forward, then closes.
-    let heading = chair().approach(2);
-    let pre = chair().grasp_pose(
-        object,
-        2,
-        heading,
-        &robot(),
-        ControllerConfig::default().pre_grasp_distance,
-    );
+    let (pre, on_leg) = grasp_poses(object, 2);
     let d = c.step(&input(object, pre, None));
     assert_eq!((d.mode, d.gripper), (Mode::Grasping, GripperCommand::Open));
     assert!(d.twist.v > 0.0, "creeps forward: {:?}", d.twist);
-    let on_leg = chair().grasp_pose(object, 2, heading, &robot(), 0.0);
     let d = c.step(&input(object, on_leg, None));
     assert_eq!((d.mode, d.gripper), (Mode::Grasping, GripperCommand::Close));
     // Grasped: manipulation, gripper stays closed.
@@ -210,15 +213,7 @@ fn the_grasp_does_not_close_on_an_object_touching_close_to_the_room() {
     // At leg 2 of the chair, its footprint's far side (x = 0.25) 8 mm from a
     // wall: the gripper stays open; 15 mm from it, it closes.
     let object = [0.0, 0.0, 0.0];
-    let heading = chair().approach(2);
-    let pre = chair().grasp_pose(
-        object,
-        2,
-        heading,
-        &robot(),
-        ControllerConfig::default().pre_grasp_distance,
-    );
-    let on_leg = chair().grasp_pose(object, 2, heading, &robot(), 0.0);
+    let (pre, on_leg) = grasp_poses(object, 2);
     let close_at = |gap: f64| {
         let mut c = controller(Some(2));
         c.planner.wall = 0.25 + gap;
