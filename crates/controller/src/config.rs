@@ -158,6 +158,14 @@ pub struct ControllerConfig {
     /// lateral limit, and a plan that uses all of it slips at the first
     /// error in the model or the force (docs/controller.md).
     pub force_fraction: f64,
+    /// The fraction in [0, 1] of the gripper's measured offset from the held
+    /// leg that one period's command corrects, on top of the planned leg
+    /// displacement. At 1 the whole offset, mostly mocap noise of a few
+    /// millimetres, is corrected in one 0.1 s period, which shakes the held
+    /// object. A lower gain succeeds more often on both plants, but the
+    /// contact plant's collisions rise with it, so 1 stays the default
+    /// (docs/controller.md, twenty-second pass).
+    pub grasp_gain: f64,
     /// Soft clearances: when a manipulation plan keeping every clearance
     /// exactly is infeasible, plan again letting each step come up to
     /// `clearance_slack` nearer the room, at this cost per metre per step
@@ -252,6 +260,7 @@ impl Default for ControllerConfig {
             measured_force_frame: false,
             avoid_legs: false,
             force_fraction: 0.6,
+            grasp_gain: 1.0,
             clearance_penalty: 1000.0,
             clearance_slack: 0.05,
             preferred_clearance: 0.07,
@@ -317,6 +326,9 @@ impl ControllerConfig {
                 self.disturbance_gain
             ));
         }
+        if !(0.0..=1.0).contains(&self.grasp_gain) {
+            return Err(format!("controller.grasp_gain = {} must be in [0, 1]", self.grasp_gain));
+        }
         if !(self.force_fraction > 0.0 && self.force_fraction <= 1.0) {
             return Err(format!(
                 "controller.force_fraction = {} must be in (0, 1]",
@@ -372,6 +384,13 @@ mod tests {
                 ..ControllerConfig::default()
             };
             assert!(c.validate().unwrap_err().contains("force_fraction"));
+        }
+        for bad in [-0.5, 1.01, f64::NAN] {
+            let c = ControllerConfig {
+                grasp_gain: bad,
+                ..ControllerConfig::default()
+            };
+            assert!(c.validate().unwrap_err().contains("grasp_gain"));
         }
         for (time, progress, field) in [
             (-1.0, 0.05, "stall_time"),

@@ -142,6 +142,16 @@ pub fn segment_distance(p: Vec2<f64>, a: Vec2<f64>, b: Vec2<f64>) -> f64 {
     (p - (a + ab * t)).norm()
 }
 
+/// Where the gripper should be one period on while it holds a leg: moved by
+/// the leg's planned displacement `now → next`, plus the fraction `gain` of
+/// its measured offset from the leg now. Gain 1 aims at the planned leg
+/// position itself; gain 0 follows the plan open loop.
+pub fn grasp_target(gripper: Vec2<f64>, now: Vec2<f64>, next: Vec2<f64>, gain: f64) -> Vec2<f64> {
+    // Written as the offset left over, so that gain 1 gives `next` to the
+    // last bit and the default reproduces the runs made before the gain.
+    next + (gripper - now) * (1.0 - gain)
+}
+
 /// The command that moves the gripper point from where it is to `target`
 /// in one period `dt`: the point `d` ahead of the axle moves as
 /// ġ = v e + ω d n, which is invertible for d > 0; then clipped to the limits.
@@ -182,6 +192,20 @@ pub fn go_to(robot: &Create2, pose: [f64; 3], target: [f64; 3]) -> Twist {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_grasp_target_interpolates_between_the_plan_and_the_planned_leg() {
+        let (gripper, now, next) = (Vec2::new(1.0, 2.0), Vec2::new(1.004, 1.997), Vec2::new(1.02, 2.01));
+        // Gain 1: the planned leg position exactly, whatever the offset.
+        assert_eq!(grasp_target(gripper, now, next, 1.0), next);
+        // Gain 0: the gripper moved by the planned displacement alone.
+        let open = grasp_target(gripper, now, next, 0.0);
+        assert!((open - gripper - (next - now)).norm() < 1e-15);
+        // Between: the offset that remains is (1 - gain) of the one now.
+        let half = grasp_target(gripper, now, next, 0.25);
+        let left = (next - half) - (now - gripper) * 0.75;
+        assert!(left.norm() < 1e-15, "{left}");
+    }
 
     fn robot() -> Create2 {
         Create2 {

@@ -16,7 +16,7 @@ pub mod planner;
 
 pub use baseline::LqrControl;
 pub use config::{ControllerConfig, NodeSolverChoice, Schedule};
-pub use geometry::{ObjectGeometry, go_to, segment_distance, steer_gripper};
+pub use geometry::{ObjectGeometry, go_to, grasp_target, segment_distance, steer_gripper};
 pub use lqr::{Tracker, tv_lqr};
 pub use machine::{ControlInput, Controller, Decision, GripperCommand, Mode, Planner};
 pub use mpc::MpcControl;

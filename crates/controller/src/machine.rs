@@ -2,7 +2,7 @@
 //! repositioning), over any [`Planner`], so the transitions can be tested without a solver.
 
 use crate::config::ControllerConfig;
-use crate::geometry::{ObjectGeometry, steer_gripper, to_world};
+use crate::geometry::{ObjectGeometry, grasp_target, steer_gripper, to_world};
 use crate::planner::{Choice, LegCosts};
 use caster_model::{Create2, Twist, Vec2, wrap_angle};
 use caster_solver::Plan;
@@ -488,7 +488,15 @@ impl<P: Planner> Controller<P> {
                 self.mode = Mode::StayPut;
                 return self.decision(STOP, self.hold_without_plan(input), costs, replanned);
             };
-            let target = to_world([next[0], next[1], next[2]], self.object.legs[choice.leg]);
+            let at = self.object.legs[choice.leg];
+            let leg = to_world([next[0], next[1], next[2]], at);
+            let now = plan.states.first().map_or(leg, |x| to_world([x[0], x[1], x[2]], at));
+            let target = grasp_target(
+                self.robot.gripper_point(input.robot_pose),
+                now,
+                leg,
+                self.config.grasp_gain,
+            );
             self.predicted = Some(Vec2::new(next[0], next[1]));
             let later = plan.states.get(2).unwrap_or(next);
             let later = [later[0], later[1], later[2]];

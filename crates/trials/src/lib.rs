@@ -640,7 +640,7 @@ fn run_loop<P: Planner>(
             let (s, c) = truth.robot_pose[2].sin_cos();
             let f = truth.grasp_force;
             trace(format!(
-                "  t {:.1} mode {:?} leg {:?} grasped {:?} plan {:.1} ms cmd ({:.2}, {:.2}) object ({:.2}, {:.2}, {:.2}) robot ({:.2}, {:.2}, {:.2}) force ({:.1}, {:.1})",
+                "  t {:.1} mode {:?} leg {:?} grasped {:?} plan {:.1} ms cmd ({:.2}, {:.2}) object ({:.2}, {:.2}, {:.2}) robot ({:.2}, {:.2}, {:.2}) force ({:.1}, {:.1}) object velocity ({:.3}, {:.3}, {:.3})",
                 sim.time(),
                 d.mode,
                 d.leg,
@@ -655,7 +655,10 @@ fn run_loop<P: Planner>(
                 obs.robot_pose[1],
                 obs.robot_pose[2],
                 c * f.x + s * f.y,
-                -s * f.x + c * f.y
+                -s * f.x + c * f.y,
+                truth.object_velocity[0],
+                truth.object_velocity[1],
+                truth.object_velocity[2]
             ));
         }
         if let Some(trace) = trace.as_deref_mut() {
