@@ -484,22 +484,20 @@ impl<P: Planner> Controller<P> {
                 self.mode = Mode::StayPut;
                 return self.decision(STOP, self.hold_without_plan(input), costs, replanned);
             };
-            let Some(next) = plan.states.get(1) else {
+            let [first, next, ..] = plan.states.as_slice() else {
                 self.mode = Mode::StayPut;
                 return self.decision(STOP, self.hold_without_plan(input), costs, replanned);
             };
+            let pose = |x: &[f64]| [x[0], x[1], x[2]];
             let at = self.object.legs[choice.leg];
-            let leg = to_world([next[0], next[1], next[2]], at);
-            let now = plan.states.first().map_or(leg, |x| to_world([x[0], x[1], x[2]], at));
             let target = grasp_target(
                 self.robot.gripper_point(input.robot_pose),
-                now,
-                leg,
+                to_world(pose(first), at),
+                to_world(pose(next), at),
                 self.config.grasp_gain,
             );
             self.predicted = Some(Vec2::new(next[0], next[1]));
-            let later = plan.states.get(2).unwrap_or(next);
-            let later = [later[0], later[1], later[2]];
+            let later = pose(plan.states.get(2).unwrap_or(next));
             if let Some(c) = self.choice.as_mut() {
                 c.plan = plan;
             }
