@@ -248,6 +248,11 @@ pub struct Outcome {
     /// The controller's mode when that depth was reached.
     #[serde(default)]
     pub leg_overlap_mode: Option<String>,
+    /// The `model` plant's true Φ1, the posterior draw this trial's seed
+    /// picked, by parameter name: what a failure analysis conditions on.
+    /// `None` on the contact plant and in trials recorded before it.
+    #[serde(default)]
+    pub truth: Option<std::collections::BTreeMap<String, f64>>,
     /// Per control step: time, true object pose, true robot pose, mode, held leg.
     #[serde(skip)]
     pub history: Vec<Sample>,
@@ -330,9 +335,12 @@ impl Cell {
 
 /// Runs one trial to its end; `trace`, when given, receives a line per control step.
 pub fn run_trial(cell: &Cell, t: &TrialSpec, trace: Option<&mut dyn FnMut(String)>) -> Result<Outcome, TrialError> {
-    let plant = match t.plant {
-        PlantKind::Model => {
-            let truth = cell.truth(t.seed);
+    let drawn = match t.plant {
+        PlantKind::Model => Some(cell.truth(t.seed)),
+        PlantKind::Hifi => None,
+    };
+    let plant = match drawn {
+        Some(truth) => {
             // The pose noise the regression learned per step, when it learned
             // one; else about what the prediction likelihood learned on the
             // walker (2.3 mm, 0.011 rad; docs/reproduce.md).
@@ -347,7 +355,7 @@ pub fn run_trial(cell: &Cell, t: &TrialSpec, trace: Option<&mut dyn FnMut(String
                 },
             }
         }
-        PlantKind::Hifi => Plant::Hifi,
+        None => Plant::Hifi,
     };
     let mut sim_config = SimConfig::default();
     sim_config.mocap.latency = t.latency;
@@ -427,6 +435,13 @@ pub fn run_trial(cell: &Cell, t: &TrialSpec, trace: Option<&mut dyn FnMut(String
         warm_start_hits: log.warm_start_hits,
         leg_overlap: Some(sim.leg_overlap()),
         leg_overlap_mode: run.overlap_mode.map(|m| format!("{m:?}")),
+        truth: drawn.map(|d| {
+            <PointMassWheelParams as ParamSet<f64, 7>>::NAMES
+                .iter()
+                .zip(d.params.to_array())
+                .map(|(n, v)| (n.to_string(), v))
+                .collect()
+        }),
         history: run.history,
     })
 }
