@@ -35,24 +35,18 @@ fn a_model_plant_trial_records_the_draw_its_seed_picked_and_a_contact_plant_tria
         })
         .collect();
     let cell = common::cell("walker", 1, Some(draws.clone()));
-    let names = <PointMassWheelParams as ParamSet<f64, 7>>::NAMES;
     let mut seen = Vec::new();
     for seed in 0..8 {
         let o = run_trial(&cell, &spec(PlantKind::Model, seed), None).unwrap_or_else(|e| panic!("{e}"));
         let truth = o.truth.unwrap_or_else(|| panic!("seed {seed}: no truth recorded"));
-        assert_eq!(truth.len(), names.len());
-        let m = truth["m"];
-        let draw = draws
-            .iter()
-            .find(|d| d.params.to_array()[0] == m)
-            .unwrap_or_else(|| panic!("seed {seed}: m = {m} is none of the draws"));
-        for (n, v) in names.iter().zip(draw.params.to_array()) {
-            assert_eq!(truth[*n], v, "seed {seed}: {n}");
-        }
+        assert!(
+            draws.iter().any(|d| d.params == truth),
+            "seed {seed}: {truth:?} is none of the draws"
+        );
         // The same seed runs on the same draw.
         let again = run_trial(&cell, &spec(PlantKind::Model, seed), None).unwrap_or_else(|e| panic!("{e}"));
-        assert_eq!(again.truth.as_ref().map(|t| t["m"]), Some(m), "seed {seed}");
-        seen.push(m);
+        assert_eq!(again.truth, Some(truth), "seed {seed}");
+        seen.push(truth.m);
     }
     seen.sort_by(f64::total_cmp);
     seen.dedup();

@@ -34,7 +34,8 @@ macro_rules! param_set {
         }
     ) => {
         $(#[$meta])*
-        #[derive(Clone, Copy, Debug, PartialEq)]
+        // Serde: a trial record names its true parameters by field.
+        #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
         pub struct $name<T = f64> {
             $( $(#[$fmeta])* pub $field: T, )+
         }

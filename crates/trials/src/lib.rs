@@ -249,10 +249,10 @@ pub struct Outcome {
     #[serde(default)]
     pub leg_overlap_mode: Option<String>,
     /// The `model` plant's true Φ1, the posterior draw this trial's seed
-    /// picked, by parameter name: what a failure analysis conditions on.
-    /// `None` on the contact plant and in trials recorded before it.
+    /// picked: what a failure analysis conditions on. `None` on the contact
+    /// plant and in trials recorded before it.
     #[serde(default)]
-    pub truth: Option<std::collections::BTreeMap<String, f64>>,
+    pub truth: Option<PointMassWheelParams>,
     /// Per control step: time, true object pose, true robot pose, mode, held leg.
     #[serde(skip)]
     pub history: Vec<Sample>,
@@ -435,13 +435,7 @@ pub fn run_trial(cell: &Cell, t: &TrialSpec, trace: Option<&mut dyn FnMut(String
         warm_start_hits: log.warm_start_hits,
         leg_overlap: Some(sim.leg_overlap()),
         leg_overlap_mode: run.overlap_mode.map(|m| format!("{m:?}")),
-        truth: drawn.map(|d| {
-            <PointMassWheelParams as ParamSet<f64, 7>>::NAMES
-                .iter()
-                .zip(d.params.to_array())
-                .map(|(n, v)| (n.to_string(), v))
-                .collect()
-        }),
+        truth: drawn.map(|d| d.params),
         history: run.history,
     })
 }
