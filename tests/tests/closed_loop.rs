@@ -1,7 +1,8 @@
 //! Closed-loop trials on the `model` plant: the walker's task 1 with MPC succeeds in at least 9 of
 //! 10 seeded trials, with each trial's truth drawn from a posterior learned from the committed data
 //! and the plan made with its mean (the protocol); LQR on the same seeds does no better
-//! there and succeeds in fewer on task 3; and a trial does not depend on the thread count.
+//! there and succeeds in fewer on task 3; a trial does not depend on the thread count; and a
+//! trial records the posterior draw it ran on (none on the contact plant).
 
 mod common;
 
@@ -171,4 +172,50 @@ fn a_trial_is_the_same_on_one_thread_or_two() {
             (b.success, b.pos_err, b.ori_err, b.time_s, b.repositions)
         );
     }
+}
+
+/// A one-second trial: the draw is fixed before the first step.
+fn short_spec(plant: PlantKind, seed: u64) -> TrialSpec {
+    TrialSpec {
+        plant,
+        time_limit: 1.0,
+        ..spec(Method::Mpc, seed)
+    }
+}
+
+#[test]
+fn a_model_plant_trial_records_the_draw_its_seed_picked_and_a_contact_plant_trial_none() {
+    let base = common::cell("walker", 1, None).params.to_array();
+    // Draws told apart by their mass alone.
+    let masses = [2.0, 2.5, 3.0, 3.5, 4.0];
+    let draws: Vec<Draw> = masses
+        .iter()
+        .map(|&m| {
+            let mut p = base;
+            p[0] = m;
+            Draw {
+                params: PointMassWheelParams::from_array(p),
+                sigma: None,
+            }
+        })
+        .collect();
+    let cell = common::cell("walker", 1, Some(draws.clone()));
+    let mut seen = Vec::new();
+    for seed in 0..8 {
+        let o = run_trial(&cell, &short_spec(PlantKind::Model, seed), None).unwrap_or_else(|e| panic!("{e}"));
+        let truth = o.truth.unwrap_or_else(|| panic!("seed {seed}: no truth recorded"));
+        assert!(
+            draws.iter().any(|d| d.params == truth),
+            "seed {seed}: {truth:?} is none of the draws"
+        );
+        // The same seed runs on the same draw.
+        let again = run_trial(&cell, &short_spec(PlantKind::Model, seed), None).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(again.truth, Some(truth), "seed {seed}");
+        seen.push(truth.m);
+    }
+    seen.sort_by(f64::total_cmp);
+    seen.dedup();
+    assert!(seen.len() > 1, "eight seeds all picked m = {seen:?}");
+    let hifi = run_trial(&cell, &short_spec(PlantKind::Hifi, 0), None).unwrap_or_else(|e| panic!("{e}"));
+    assert!(hifi.truth.is_none(), "{:?}", hifi.truth);
 }
