@@ -2,8 +2,8 @@
 
 use anyhow::{Context, Result, anyhow};
 use caster_learner::{
-    SamplerConfig, Samples, Smoother, Summary, Trajectory, ebfmi, force_error_posterior, model_cli_name, parse_model,
-    parse_trajectory, posterior, sample, summarize,
+    Bound, SamplerConfig, Samples, Smoother, Summary, Trajectory, at_bound, ebfmi, force_error_posterior,
+    model_cli_name, parse_model, parse_trajectory, posterior, sample, summarize,
 };
 use caster_model::{ModelKind, ObjectSpec};
 use plotters::prelude::*;
@@ -176,12 +176,13 @@ pub fn run(args: &LearnArgs) -> Result<()> {
             .collect::<Vec<_>>()
             .join(" ")
     ));
-    for w in warnings(&samples, &summaries) {
+    let support = density.support();
+    for w in warnings(&samples, &summaries, &support) {
         say(&format!("warning: {w}"));
     }
     fs::write(
         dir.join("summary.json"),
-        summary_json(args, kind, &samples, &summaries, wall)?,
+        summary_json(args, kind, &samples, &summaries, &support, wall)?,
     )?;
     fs::write(dir.join("draws.csv"), draws_csv(&samples))?;
     trace_svg(&dir.join("trace.svg"), &samples)?;
@@ -205,9 +206,18 @@ fn table(samples: &Samples, s: &[Summary]) -> String {
     t
 }
 
-fn warnings(samples: &Samples, s: &[Summary]) -> Vec<String> {
+fn warnings(samples: &Samples, s: &[Summary], support: &[(f64, f64)]) -> Vec<String> {
     let mut w = Vec::new();
-    for (name, s) in samples.names.iter().zip(s) {
+    for ((name, s), &(lower, upper)) in samples.names.iter().zip(s).zip(support) {
+        if let Some(b) = at_bound((s.hdi_3, s.hdi_97), (lower, upper)) {
+            let value = if b == Bound::Lower { lower } else { upper };
+            w.push(format!(
+                "{name}: the posterior is piled against its prior's {} bound {value} (94% HDI [{:.5}, {:.5}]); the data want a value the prior forbids: widen the prior if the bound is not physical, else read it as model error",
+                b.name(),
+                s.hdi_3,
+                s.hdi_97
+            ));
+        }
         if s.r_hat > 1.01 {
             w.push(format!(
                 "{name}: r_hat {:.3} > 1.01; the chains disagree: run longer (--tune, --draws) or check the priors",
@@ -236,14 +246,25 @@ fn warnings(samples: &Samples, s: &[Summary]) -> Vec<String> {
     w
 }
 
-fn summary_json(args: &LearnArgs, kind: ModelKind, samples: &Samples, s: &[Summary], wall: f64) -> Result<String> {
+fn summary_json(
+    args: &LearnArgs,
+    kind: ModelKind,
+    samples: &Samples,
+    s: &[Summary],
+    support: &[(f64, f64)],
+    wall: f64,
+) -> Result<String> {
     let mut params = serde_json::Map::new();
-    for (name, s) in samples.names.iter().zip(s) {
+    for ((name, s), &(lower, upper)) in samples.names.iter().zip(s).zip(support) {
+        // JSON has no infinity: an open end is null.
+        let end = |v: f64| v.is_finite().then_some(v);
         params.insert(
             name.clone(),
             serde_json::json!({
                 "mean": s.mean, "sd": s.sd, "hdi_3": s.hdi_3, "hdi_97": s.hdi_97, "mcse_mean": s.mcse_mean,
                 "ess_bulk": s.ess_bulk, "ess_tail": s.ess_tail, "r_hat": s.r_hat,
+                "lower": end(lower), "upper": end(upper),
+                "at_bound": at_bound((s.hdi_3, s.hdi_97), (lower, upper)).map(Bound::name),
             }),
         );
     }

@@ -8,7 +8,7 @@ use crate::reproduce::{
 use crate::scenarios;
 use crate::simulate;
 use anyhow::{Context, Result, anyhow};
-use caster_learner::model_cli_name;
+use caster_learner::{at_bound, model_cli_name};
 use caster_model::ModelKind;
 use caster_trials::{Histogram, Method, Outcome, TrialSpec};
 use plotters::prelude::*;
@@ -254,7 +254,15 @@ pub(crate) fn write(
     fs::write(&json_path, serde_json::to_string_pretty(&report)?)
         .with_context(|| format!("cannot write {}", json_path.display()))?;
 
-    let md = markdown(o, sel, &aggs, &report, &figure_errors);
+    // The priors' bounds, for the learning tables' bound marks: from the
+    // object files rather than summary.json, so posteriors cached before the
+    // summaries carried them are marked too.
+    let mut supports = BTreeMap::new();
+    for object in &sel.objects {
+        let spec = crate::learn::load_object(&o.scenarios.join("objects").join(format!("{object}.toml")))?;
+        supports.insert(object.clone(), prior_supports(&spec)?);
+    }
+    let md = markdown(o, sel, &aggs, &report, &supports, &figure_errors);
     let md_path = o.out.join("REPORT.md");
     fs::write(&md_path, md).with_context(|| format!("cannot write {}", md_path.display()))?;
     check(&json_path, sel, o)?;
@@ -300,11 +308,24 @@ fn check(path: &Path, sel: &Selection, o: &Options) -> Result<()> {
     Ok(())
 }
 
+/// Each model's Φ supports (lower, upper), in its parameters' order.
+type Supports = Vec<(ModelKind, Vec<(f64, f64)>)>;
+
+fn prior_supports(spec: &caster_model::ObjectSpec) -> Result<Supports> {
+    let ends = |p: &[caster_model::Prior]| p.iter().map(|p| (p.lower, p.upper)).collect::<Vec<_>>();
+    Ok(vec![
+        (ModelKind::PointMassWheel, ends(&spec.priors.point_mass_wheel()?)),
+        (ModelKind::TwoWheel, ends(&spec.priors.two_wheel()?)),
+        (ModelKind::FrictionOnly, ends(&spec.priors.friction_only()?)),
+    ])
+}
+
 fn markdown(
     o: &Options,
     sel: &Selection,
     aggs: &BTreeMap<Key, Agg>,
     report: &Value,
+    supports: &BTreeMap<String, Supports>,
     figure_errors: &[String],
 ) -> String {
     let mut s = String::new();
@@ -327,7 +348,9 @@ fn markdown(
         s,
         "Posterior mean and 94% HDI per parameter, with R̂ and bulk/tail ESS. The data come from the \
          contact plant (docs/datasets.md), which is not in any model's family: only mass, inertia and \
-         centre of mass have a ground truth to compare with (`datasets/<object>/truth.toml`).\n"
+         centre of mass have a ground truth to compare with (`datasets/<object>/truth.toml`). An HDI \
+         marked *at the lower (upper) bound* is piled against its prior's bound (docs/learner.md): the \
+         prior, not the data, ends it there.\n"
     );
     for object in &sel.objects {
         let truth = truth_of(&o.datasets, object);
@@ -349,13 +372,24 @@ fn markdown(
             );
             let _ = writeln!(s, "| parameter | mean | 94% HDI | R̂ | ESS bulk | ESS tail | truth |");
             let _ = writeln!(s, "|---|---|---|---|---|---|---|");
-            for name in kind.param_names() {
+            let support = supports
+                .get(object)
+                .and_then(|m| m.iter().find(|(k, _)| *k == kind))
+                .map(|(_, v)| v);
+            for (k, name) in kind.param_names().iter().enumerate() {
                 let p = &params[*name];
                 let f = |k: &str| p[k].as_f64().unwrap_or(f64::NAN);
                 let t = truth.get(*name).map_or("—".to_string(), |t| format!("{t:.3}"));
+                // Piled against a prior bound (`cargo xtask learn` warns of it):
+                // the HDI says where the prior stopped the data, not where they point.
+                let bound = match support.and_then(|v| v.get(k)) {
+                    Some(&ends) => at_bound((f("hdi_3"), f("hdi_97")), ends)
+                        .map_or(String::new(), |b| format!(" *at the {} bound*", b.name())),
+                    None => String::new(),
+                };
                 let _ = writeln!(
                     s,
-                    "| {name} | {:.3} | [{:.3}, {:.3}] | {:.3} | {:.0} | {:.0} | {t} |",
+                    "| {name} | {:.3} | [{:.3}, {:.3}]{bound} | {:.3} | {:.0} | {:.0} | {t} |",
                     f("mean"),
                     f("hdi_3"),
                     f("hdi_97"),

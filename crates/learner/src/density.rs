@@ -148,6 +148,13 @@ pub trait LogDensity: Sync {
     fn constrain(&self, z: &[f64]) -> Vec<f64>;
     /// A central starting point in the unconstrained space.
     fn initial_point(&self) -> Vec<f64>;
+    /// The support `(lower, upper)` of each natural-space quantity, in the
+    /// order of [`LogDensity::names`], infinite where unbounded; what
+    /// [`crate::at_bound`] tests a posterior against. By default every
+    /// quantity is unbounded, which no bound test can fire on.
+    fn support(&self) -> Vec<(f64, f64)> {
+        vec![(f64::NEG_INFINITY, f64::INFINITY); self.names().len()]
+    }
 }
 
 /// Why a log density could not be evaluated at a point.
@@ -752,6 +759,15 @@ impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> LogDensity for Poste
     fn constrain(&self, z: &[f64]) -> Vec<f64> {
         let (phi, gains, sigma) = self.split(z);
         phi.into_iter().chain(gains).chain(sigma).collect()
+    }
+
+    fn support(&self) -> Vec<(f64, f64)> {
+        self.priors
+            .iter()
+            .map(|p| (p.lower, p.upper))
+            .chain(std::iter::repeat_n((GAIN.lower, GAIN.upper), self.gains()))
+            .chain(std::iter::repeat_n((0.0, f64::INFINITY), self.noise.names.len()))
+            .collect()
     }
 
     fn initial_point(&self) -> Vec<f64> {

@@ -284,3 +284,54 @@ pub fn summarize(chains: &[Vec<f64>]) -> Result<Summary, LearnError> {
         r_hat: rhat(chains)?,
     })
 }
+
+/// The end of its support a marginal posterior is piled against.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Bound {
+    /// The lower end.
+    Lower,
+    /// The upper end.
+    Upper,
+}
+
+impl Bound {
+    /// `lower` or `upper`, as summary.json writes it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Bound::Lower => "lower",
+            Bound::Upper => "upper",
+        }
+    }
+}
+
+/// How near an end of the support, as a fraction of its own width, the
+/// 94% HDI may come before [`at_bound`] calls the posterior piled against it.
+pub const BOUND_FRACTION: f64 = 0.01;
+
+/// Whether a marginal posterior is piled against a finite end of its
+/// support `(lower, upper)`: its 94% HDI `(hdi_3, hdi_97)` comes nearer
+/// that end than [`BOUND_FRACTION`] of the HDI's width.
+///
+/// A posterior whose density is highest at a bound has an HDI that starts at
+/// the draw nearest the bound, a vanishing fraction of its width away; one
+/// whose mass lies inside keeps a gap of the order of its width. The
+/// test is relative to the HDI, not to the prior's range, so it works for
+/// one-sided supports (a noise scale on (0, ∞)) and tells a parameter the
+/// data pin to a truncation (the fit wants a value the prior forbids: widen
+/// the prior, or read it as model error) from one that is merely near it.
+/// Of two ends within reach, the nearer.
+pub fn at_bound(hdi: (f64, f64), support: (f64, f64)) -> Option<Bound> {
+    let (lo, hi) = hdi;
+    let (lower, upper) = support;
+    let reach = BOUND_FRACTION * (hi - lo);
+    let gap_lower = lo - lower;
+    let gap_upper = upper - hi;
+    let near_lower = lower.is_finite() && gap_lower <= reach;
+    let near_upper = upper.is_finite() && gap_upper <= reach;
+    match (near_lower, near_upper) {
+        (true, true) if gap_upper < gap_lower => Some(Bound::Upper),
+        (true, _) => Some(Bound::Lower),
+        (false, true) => Some(Bound::Upper),
+        (false, false) => None,
+    }
+}

@@ -399,6 +399,14 @@ impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> LogDensity for Force
             .collect()
     }
 
+    fn support(&self) -> Vec<(f64, f64)> {
+        self.priors
+            .iter()
+            .map(|p| (p.lower, p.upper))
+            .chain(std::iter::repeat_n((0.0, f64::INFINITY), FORCE_NOISE_NAMES.len()))
+            .collect()
+    }
+
     fn initial_point(&self) -> Vec<f64> {
         let mut z = self.transform.start(&self.priors);
         z.extend(self.initial_sigma.iter().map(|s| s.ln()));

@@ -25,7 +25,9 @@ pub use density::{
     NoiseModel, ParamDual, Posterior, Transition, Velocity, force_profile, param_jacobian_with, posterior,
     posterior_with, transitions,
 };
-pub use diagnostics::{Summary, ebfmi, ess_bulk, ess_tail, hdi, mcse_mean, rhat, summarize};
+pub use diagnostics::{
+    BOUND_FRACTION, Bound, Summary, at_bound, ebfmi, ess_bulk, ess_tail, hdi, mcse_mean, rhat, summarize,
+};
 pub use error::LearnError;
 pub use evaluate::{Prediction, Rollout, evaluate, predict};
 pub use force_error::{

@@ -123,3 +123,30 @@ fn bad_settings_are_errors_not_panics() {
         );
     }
 }
+
+#[test]
+fn every_quantity_has_its_support_in_names_order() {
+    let spec = walker();
+    for kind in ModelKind::ALL {
+        let post = posterior(kind, &spec, &data(), 1).unwrap();
+        let (names, support) = (post.names(), post.support());
+        assert_eq!(names.len(), support.len(), "{kind:?}");
+        let priors: Vec<caster_model::Prior> = match kind {
+            ModelKind::PointMassWheel => spec.priors.point_mass_wheel().unwrap().to_vec(),
+            ModelKind::TwoWheel => spec.priors.two_wheel().unwrap().to_vec(),
+            ModelKind::FrictionOnly => spec.priors.friction_only().unwrap().to_vec(),
+        };
+        for (k, p) in priors.iter().enumerate() {
+            assert_eq!(support[k], (p.lower, p.upper), "{kind:?} {}", names[k]);
+        }
+        // The innovation gains on (0, 1), the noise scales on (0, ∞).
+        for (name, s) in names.iter().zip(&support).skip(priors.len()) {
+            let want = if name.starts_with("k_") {
+                (0.0, 1.0)
+            } else {
+                (0.0, f64::INFINITY)
+            };
+            assert_eq!(*s, want, "{kind:?} {name}");
+        }
+    }
+}

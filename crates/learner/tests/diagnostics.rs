@@ -1,9 +1,11 @@
-//! The diagnostics against known cases: iid normal, AR(1) with known ρ, shifted chains; HDI and E-BFMI.
+//! The diagnostics against known cases: iid normal, AR(1) with known ρ, shifted chains; HDI, E-BFMI, and the bound test
+//! on draws of analytic distributions.
 
-use caster_learner::{ebfmi, ess_bulk, ess_tail, hdi, mcse_mean, rhat};
+use caster_learner::{Bound, at_bound, ebfmi, ess_bulk, ess_tail, hdi, mcse_mean, rhat};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
+use statrs::distribution::{ContinuousCDF, Exp, Normal};
 
 fn normal_chains(chains: usize, n: usize, seed: u64) -> Vec<Vec<f64>> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -102,4 +104,43 @@ fn too_few_or_non_finite_draws_are_errors() {
     assert!(rhat(&[vec![1.0, 2.0]]).is_err());
     assert!(ess_bulk(&[vec![1.0, f64::NAN, 2.0, 3.0, 4.0]]).is_err());
     assert!(hdi(&[vec![1.0, 2.0, 3.0, 4.0], vec![1.0]], 0.9).is_err());
+}
+
+/// Four chains of draws at evenly spaced quantiles of `inverse_cdf`: an
+/// exact, seed-free stand-in for a posterior sample.
+fn quantile_chains(inverse_cdf: impl Fn(f64) -> f64) -> Vec<Vec<f64>> {
+    let n = 4000;
+    (0..4)
+        .map(|c| {
+            (0..n)
+                .map(|i| inverse_cdf(((i * 4 + c) as f64 + 0.5) / (4 * n) as f64))
+                .collect()
+        })
+        .collect()
+}
+
+#[test]
+fn a_posterior_piled_against_a_finite_bound_is_found_and_one_inside_is_not() {
+    let exp = Exp::new(1.0).unwrap();
+    let normal = Normal::new(0.0, 1.0).unwrap();
+    let hdi94 = |c: &[Vec<f64>]| hdi(c, 0.94).unwrap();
+    // An exponential's density is highest at 0: its HDI starts there.
+    let e = hdi94(&quantile_chains(|q| exp.inverse_cdf(q)));
+    assert!(e.0 < 1e-3 && (e.1 + 0.06f64.ln()).abs() < 0.01, "{e:?}");
+    assert_eq!(at_bound(e, (0.0, f64::INFINITY)), Some(Bound::Lower));
+    assert_eq!(at_bound((-e.1, -e.0), (f64::NEG_INFINITY, 0.0)), Some(Bound::Upper));
+    // The same draws with no finite end to be piled against.
+    assert_eq!(at_bound(e, (f64::NEG_INFINITY, f64::INFINITY)), None);
+    // A half-normal, the shape of a noise scale the data cannot tell from 0.
+    let half = hdi94(&quantile_chains(|q| normal.inverse_cdf(0.5 + q / 2.0)));
+    assert_eq!(at_bound(half, (0.0, 5.0)), Some(Bound::Lower));
+    // A normal 4 sd inside its truncation: its HDI keeps about 2 sd off.
+    let inside = hdi94(&quantile_chains(|q| 4.0 + normal.inverse_cdf(q)));
+    assert!((inside.0 - (4.0 - 1.881)).abs() < 0.01, "{inside:?}");
+    assert_eq!(at_bound(inside, (0.0, 8.0)), None);
+    // Nearer than 1 % of the HDI's width, and just farther.
+    assert_eq!(at_bound((0.009, 1.009), (0.0, 2.0)), Some(Bound::Lower));
+    assert_eq!(at_bound((0.011, 1.011), (0.0, 2.0)), None);
+    // An HDI filling its support names the nearer end.
+    assert_eq!(at_bound((0.002, 0.999), (0.0, 1.0)), Some(Bound::Upper));
 }

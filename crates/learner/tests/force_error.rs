@@ -140,3 +140,25 @@ fn bad_smoother_and_short_data_are_errors() {
         .unwrap();
     assert!(err.to_string().contains("no transitions"), "{err}");
 }
+
+#[test]
+fn every_quantity_has_its_support_in_names_order() {
+    let spec = walker();
+    for kind in ModelKind::ALL {
+        let post = force_error_posterior(kind, &spec, &data(), Smoother::DEFAULT).unwrap();
+        let (names, support) = (post.names(), post.support());
+        assert_eq!(names.len(), support.len(), "{kind:?}");
+        let priors: Vec<Prior> = match kind {
+            ModelKind::PointMassWheel => spec.priors.point_mass_wheel().unwrap().to_vec(),
+            ModelKind::TwoWheel => spec.priors.two_wheel().unwrap().to_vec(),
+            ModelKind::FrictionOnly => spec.priors.friction_only().unwrap().to_vec(),
+        };
+        let np = priors.len();
+        for (k, p) in priors.iter().enumerate() {
+            assert_eq!(support[k], (p.lower, p.upper), "{kind:?} {}", names[k]);
+        }
+        // The noise scales live on (0, ∞).
+        assert!(support[np..].iter().all(|&s| s == (0.0, f64::INFINITY)), "{kind:?}");
+        assert_eq!(names.len() - np, 3);
+    }
+}
