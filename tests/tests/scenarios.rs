@@ -178,3 +178,30 @@ fn every_override_is_needed() {
         }
     }
 }
+
+/// The README's walkthrough object (docs/examples/tea_cart.toml) parses,
+/// validates and suits every task as it stands, with a leg the robot can
+/// take at every start: the walkthrough copies it into a scenario folder
+/// and runs the tasks with it.
+#[test]
+fn the_walkthrough_object_suits_every_task() {
+    let path = dir().join("../docs/examples/tea_cart.toml");
+    let cart = parse_object(&read(&path), "docs/examples/tea_cart.toml").unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(cart.name, "tea_cart");
+    let room: Room = load("room.toml", parse_room);
+    let robot: Create2 = load("robot.toml", parse_robot);
+    let tasks: Vec<Task> = load("tasks.toml", parse_tasks);
+    for task in &tasks {
+        assert!(
+            task.overrides.iter().all(|o| o.object != cart.name),
+            "task {} overrides the example",
+            task.id
+        );
+        validate_task(&room, &robot, &cart, task).unwrap_or_else(|e| panic!("{e}"));
+        assert!(
+            some_leg_reachable(&room, &robot, &cart, task.object_start),
+            "task {}: no leg of the tea cart can be grasped at its start",
+            task.id
+        );
+    }
+}
