@@ -134,8 +134,8 @@ enum Task {
     /// Load and validate every scenario file (robot, room, objects, tasks) and
     /// check every task against every object for collisions.
     Scenarios {
-        /// The scenario folder.
-        #[arg(long, default_value = "scenarios")]
+        /// The scenario folder (`--scenarios`, as the other tasks call it, works too).
+        #[arg(long, visible_alias = "scenarios", default_value = "scenarios")]
         dir: PathBuf,
     },
     /// Regenerate the synthetic force/motion datasets from the scenario
