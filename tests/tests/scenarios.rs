@@ -1,7 +1,11 @@
 //! Every file in `scenarios/` parses and validates, and every task works with every object.
 
+mod common;
+
 use std::fs;
 use std::path::{Path, PathBuf};
+
+use caster_controller::can_grasp;
 
 use caster_model::{Create2, ObjectSpec};
 use caster_scenario::{
@@ -114,41 +118,14 @@ fn every_task_is_valid_for_every_object() {
     );
 }
 
-/// Whether the robot's body can stand at the grasp of some graspable leg of
-/// `object` at `pose`: the controller's grasp, approaching along the line from
-/// the centre of mass through the leg, the gripper point on the leg's axis.
+/// Whether the robot can take some graspable leg of `object` at `pose`, by
+/// Algorithm 1's own test (`caster_controller::can_grasp`: the body, grown by
+/// the stand margin, clear of the room at the grasp and pre-grasp poses).
 fn some_leg_reachable(room: &Room, robot: &Create2, object: &ObjectSpec, pose: [f64; 3]) -> bool {
-    let (s, c) = pose[2].sin_cos();
-    let world = |p: [f64; 2]| [pose[0] + c * p[0] - s * p[1], pose[1] + s * p[0] + c * p[1]];
-    let com = world(object.com);
-    object.legs.iter().filter(|l| l.graspable).any(|leg| {
-        let at = world(leg.position);
-        let (dx, dy) = (at[0] - com[0], at[1] - com[1]);
-        let n = dx.hypot(dy);
-        let body = [
-            at[0] + robot.gripper_offset * dx / n,
-            at[1] + robot.gripper_offset * dy / n,
-        ];
-        let r = robot.body_radius;
-        let w = &room.walls;
-        let inside = body[0] - r > w.x_min && body[0] + r < w.x_max && body[1] - r > w.y_min && body[1] + r < w.y_max;
-        inside && room.obstacles.iter().all(|o| polygon_distance(body, &o.polygon) > r)
-    })
-}
-
-/// Distance from `p` to a convex counter-clockwise polygon (0 inside).
-fn polygon_distance(p: [f64; 2], polygon: &[[f64; 2]]) -> f64 {
-    let mut inside = true;
-    let mut best = f64::INFINITY;
-    for (i, a) in polygon.iter().enumerate() {
-        let b = polygon[(i + 1) % polygon.len()];
-        let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
-        let (px, py) = (p[0] - a[0], p[1] - a[1]);
-        inside &= ex * py - ey * px >= 0.0;
-        let t = ((px * ex + py * ey) / (ex * ex + ey * ey)).clamp(0.0, 1.0);
-        best = best.min((px - t * ex).hypot(py - t * ey));
-    }
-    if inside { 0.0 } else { best }
+    let scene = caster_trials::scene(room).unwrap_or_else(|e| panic!("{e}"));
+    let geometry = caster_trials::geometry(object, robot);
+    let config = common::config(&object.name);
+    (0..object.legs.len()).any(|k| object.legs[k].graspable && can_grasp(&geometry, robot, &scene, &config, pose, k))
 }
 
 #[test]

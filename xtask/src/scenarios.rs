@@ -74,7 +74,7 @@ pub fn run(dir: &Path) -> Result<()> {
             failures.join("\n  ")
         );
     }
-    let report = summary(&loaded);
+    let report = summary(&loaded, &reach(&loaded)?);
     // Printing the summary is this command's whole output.
     #[allow(clippy::print_stdout)]
     {
@@ -179,7 +179,31 @@ fn extent(points: &[[f64; 2]], axis: usize) -> f64 {
     hi - lo
 }
 
-fn summary(l: &Loaded) -> String {
+/// For each task and object: how many graspable legs the robot can take at
+/// the task's start (`caster_controller::can_grasp`, Algorithm 1's own test),
+/// of how many. With none, Algorithm 1 finds no leg and the object stays put.
+fn reach(l: &Loaded) -> Result<Vec<Vec<(usize, usize)>>> {
+    let scene = caster_trials::scene(&l.room)?;
+    let mut table = Vec::with_capacity(l.tasks.len());
+    for task in &l.tasks {
+        let mut row = Vec::with_capacity(l.objects.len());
+        for o in &l.objects {
+            let config = l.controller.for_object(&o.name)?;
+            let geometry = caster_trials::geometry(o, &l.robot);
+            let start = task.poses_for(&o.name).object_start;
+            let graspable: Vec<usize> = (0..o.legs.len()).filter(|&k| o.legs[k].graspable).collect();
+            let can = graspable
+                .iter()
+                .filter(|&&k| caster_controller::can_grasp(&geometry, &l.robot, &scene, &config, start, k))
+                .count();
+            row.push((can, graspable.len()));
+        }
+        table.push(row);
+    }
+    Ok(table)
+}
+
+fn summary(l: &Loaded, reach: &[Vec<(usize, usize)>]) -> String {
     let mut out = String::new();
     let mut line = |s: String| {
         out.push_str(&s);
@@ -230,5 +254,29 @@ fn summary(l: &Loaded) -> String {
         "all {} task × object pairs valid",
         l.tasks.len() * l.objects.len()
     ));
+    line(String::new());
+    line("graspable legs the robot can stand at when each task starts:".to_string());
+    let names: Vec<String> = l.objects.iter().map(|o| format!("{:>12}", o.name)).collect();
+    line(format!("{:<3} {}", "id", names.join(" ")));
+    let mut stuck = Vec::new();
+    for (t, row) in l.tasks.iter().zip(reach) {
+        let cells: Vec<String> = row
+            .iter()
+            .map(|(can, of)| format!("{:>12}", format!("{can}/{of}")))
+            .collect();
+        line(format!("{:<3} {}", t.id, cells.join(" ")));
+        for (o, (can, _)) in l.objects.iter().zip(row) {
+            if *can == 0 {
+                stuck.push(format!("task {} × {}", t.id, o.name));
+            }
+        }
+    }
+    if !stuck.is_empty() {
+        line(format!(
+            "warning: no leg to take at the start of {}: Algorithm 1 finds none and the robot stays put; \
+             move the start with an override (docs/scenarios.md) if the object should be movable there",
+            stuck.join(", ")
+        ));
+    }
     out
 }

@@ -20,4 +20,4 @@ pub use geometry::{ObjectGeometry, go_to, grasp_target, segment_distance, steer_
 pub use lqr::{Tracker, tv_lqr};
 pub use machine::{ControlInput, Controller, Decision, GripperCommand, Mode, Planner};
 pub use mpc::MpcControl;
-pub use planner::{Choice, LegCosts, MpcPlanner, OptCache, SolveLog, select};
+pub use planner::{Choice, LegCosts, MpcPlanner, OptCache, SolveLog, can_grasp, select};

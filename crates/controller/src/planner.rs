@@ -51,6 +51,28 @@ pub struct Choice {
     pub costs: Vec<LegCosts>,
 }
 
+/// Whether the robot can take `leg` of the object standing at `object`: its
+/// body, grown by `config.stand_margin`, is clear of the room at the grasp
+/// pose (approaching along the leg's radial direction, `ObjectGeometry::approach`)
+/// and at the pre-grasp pose `config.pre_grasp_distance` behind it.
+/// Algorithm 1 gives every other leg an infinite motion cost, so an object
+/// with no such leg at a task's start is never moved (`cargo xtask
+/// scenarios` lists those pairs).
+pub fn can_grasp(
+    geometry: &ObjectGeometry,
+    robot: &Create2,
+    scene: &Scene,
+    config: &ControllerConfig,
+    object: [f64; 3],
+    leg: usize,
+) -> bool {
+    let heading = object[2] + geometry.approach(leg);
+    [0.0, config.pre_grasp_distance].iter().all(|&back| {
+        let pose = geometry.grasp_pose(object, leg, heading, robot, back);
+        clear_of(scene, pose, robot.body_radius + config.stand_margin)
+    })
+}
+
 /// Whether a disk of `radius` at `pose` is clear of the walls and every
 /// obstacle, by parry's exact distance.
 pub fn clear_of(scene: &Scene, pose: [f64; 3], radius: f64) -> bool {
@@ -534,16 +556,16 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
             let x = &cache_x;
             let relative = self.object.approach(leg);
             let grasp_pose = self.object_grasp_pose([x[0], x[1], x[2]], leg, relative);
-            let pre_grasp = self.object.grasp_pose(
-                [x[0], x[1], x[2]],
-                leg,
-                x[2] + relative,
-                &self.robot,
-                self.config.pre_grasp_distance,
-            );
             // A grasp the robot's body cannot stand at is no grasp, and its
             // plan is not worth solving (near furniture, most of opt's time).
-            let reachable = [grasp_pose, pre_grasp].iter().all(|p| self.can_stand(*p));
+            let reachable = can_grasp(
+                &self.object,
+                &self.robot,
+                &self.scene,
+                &self.config,
+                [x[0], x[1], x[2]],
+                leg,
+            );
             let motion = if current == Some(leg) {
                 0.0
             } else if !reachable {
@@ -649,5 +671,85 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
             relative_heading,
             costs,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use caster_solver::Bounds;
+
+    /// A one-leg object at (2, 2): the leg 0.3 m along the object's x axis
+    /// from the centre of mass.
+    fn stick() -> ObjectGeometry {
+        let square = vec![
+            Vec2::new(-0.35, -0.05),
+            Vec2::new(0.35, -0.05),
+            Vec2::new(0.35, 0.05),
+            Vec2::new(-0.35, 0.05),
+        ];
+        ObjectGeometry {
+            legs: vec![Vec2::new(0.3, 0.0)],
+            graspable: vec![true],
+            leg_radius: vec![0.02],
+            com: Vec2::zeros(),
+            radius: 0.36,
+            footprint: square,
+            lateral_force_max: 3.0,
+        }
+    }
+
+    fn robot() -> Create2 {
+        Create2 {
+            max_speed: 0.5,
+            max_radius: 2.0,
+            wheel_base: 0.235,
+            body_radius: 0.17,
+            gripper_offset: 0.25,
+            axial_force_max: 20.0,
+            lateral_force_max: 3.0,
+        }
+    }
+
+    fn room(x_hi: f64, y_hi: f64) -> Scene {
+        Scene {
+            walls: Bounds {
+                x_lo: 0.0,
+                x_hi,
+                y_lo: 0.0,
+                y_hi,
+            },
+            obstacles: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn a_leg_can_be_taken_only_where_the_body_fits_behind_it_at_the_pre_grasp_pose() {
+        let (g, r, c) = (stick(), robot(), ControllerConfig::default());
+        // Facing the centre of mass from outside, the body's centre stands
+        // at the leg plus the gripper offset plus the pre-grasp distance:
+        // x = 2.3 + 0.25 + 0.12, and needs the body radius and the stand
+        // margin beyond it, up to x = 2.89.
+        let need = 2.3 + r.gripper_offset + c.pre_grasp_distance + r.body_radius + c.stand_margin;
+        assert!((need - 2.89).abs() < 1e-12);
+        assert!(can_grasp(&g, &r, &room(need + 0.01, 5.0), &c, [2.0, 2.0, 0.0], 0));
+        assert!(!can_grasp(&g, &r, &room(need - 0.01, 5.0), &c, [2.0, 2.0, 0.0], 0));
+        // Turned a quarter, the leg points at +y: the x wall no longer matters.
+        let turned = [2.0, 2.0, std::f64::consts::FRAC_PI_2];
+        assert!(can_grasp(&g, &r, &room(need - 0.01, need + 0.01), &c, turned, 0));
+        assert!(!can_grasp(&g, &r, &room(5.0, need - 0.01), &c, turned, 0));
+        // The grasp pose alone would fit there; it is the pre-grasp that does not.
+        let at_grasp = ControllerConfig {
+            pre_grasp_distance: 1e-9,
+            ..c.clone()
+        };
+        assert!(can_grasp(
+            &g,
+            &r,
+            &room(need - 0.01, 5.0),
+            &at_grasp,
+            [2.0, 2.0, 0.0],
+            0
+        ));
     }
 }
