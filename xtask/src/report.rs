@@ -312,12 +312,10 @@ fn check(path: &Path, sel: &Selection, o: &Options) -> Result<()> {
 type Supports = Vec<(ModelKind, Vec<(f64, f64)>)>;
 
 fn prior_supports(spec: &caster_model::ObjectSpec) -> Result<Supports> {
-    let ends = |p: &[caster_model::Prior]| p.iter().map(|p| (p.lower, p.upper)).collect::<Vec<_>>();
-    Ok(vec![
-        (ModelKind::PointMassWheel, ends(&spec.priors.point_mass_wheel()?)),
-        (ModelKind::TwoWheel, ends(&spec.priors.two_wheel()?)),
-        (ModelKind::FrictionOnly, ends(&spec.priors.friction_only()?)),
-    ])
+    ModelKind::ALL
+        .into_iter()
+        .map(|kind| Ok((kind, spec.priors.of(kind)?.iter().map(|p| (p.lower, p.upper)).collect())))
+        .collect()
 }
 
 fn markdown(

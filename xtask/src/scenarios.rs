@@ -184,23 +184,36 @@ fn extent(points: &[[f64; 2]], axis: usize) -> f64 {
 /// of how many. With none, Algorithm 1 finds no leg and the object stays put.
 fn reach(l: &Loaded) -> Result<Vec<Vec<(usize, usize)>>> {
     let scene = caster_trials::scene(&l.room)?;
-    let mut table = Vec::with_capacity(l.tasks.len());
-    for task in &l.tasks {
-        let mut row = Vec::with_capacity(l.objects.len());
-        for o in &l.objects {
-            let config = l.controller.for_object(&o.name)?;
-            let geometry = caster_trials::geometry(o, &l.robot);
-            let start = task.poses_for(&o.name).object_start;
+    // Per object once: its configuration, geometry and graspable legs.
+    let objects = l
+        .objects
+        .iter()
+        .map(|o| {
             let graspable: Vec<usize> = (0..o.legs.len()).filter(|&k| o.legs[k].graspable).collect();
-            let can = graspable
+            Ok((
+                o,
+                l.controller.for_object(&o.name)?,
+                caster_trials::geometry(o, &l.robot),
+                graspable,
+            ))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    Ok(l.tasks
+        .iter()
+        .map(|task| {
+            objects
                 .iter()
-                .filter(|&&k| caster_controller::can_grasp(&geometry, &l.robot, &scene, &config, start, k))
-                .count();
-            row.push((can, graspable.len()));
-        }
-        table.push(row);
-    }
-    Ok(table)
+                .map(|(o, config, geometry, graspable)| {
+                    let start = task.poses_for(&o.name).object_start;
+                    let can = graspable
+                        .iter()
+                        .filter(|&&k| caster_controller::can_grasp(geometry, &l.robot, &scene, config, start, k))
+                        .count();
+                    (can, graspable.len())
+                })
+                .collect()
+        })
+        .collect())
 }
 
 fn summary(l: &Loaded, reach: &[Vec<(usize, usize)>]) -> String {

@@ -190,7 +190,7 @@ pub fn go_to(robot: &Create2, pose: [f64; 3], target: [f64; 3]) -> Twist {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     #[test]
@@ -207,7 +207,8 @@ mod tests {
         assert!(left.norm() < 1e-15, "{left}");
     }
 
-    fn robot() -> Create2 {
+    /// The Create2 of scenarios/robot.toml, for the crate's unit tests.
+    pub(crate) fn robot() -> Create2 {
         Create2 {
             max_speed: 0.5,
             max_radius: 2.0,

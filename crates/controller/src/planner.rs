@@ -677,12 +677,13 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::geometry::tests::robot;
     use caster_solver::Bounds;
 
     /// A one-leg object at (2, 2): the leg 0.3 m along the object's x axis
     /// from the centre of mass.
     fn stick() -> ObjectGeometry {
-        let square = vec![
+        let bar = vec![
             Vec2::new(-0.35, -0.05),
             Vec2::new(0.35, -0.05),
             Vec2::new(0.35, 0.05),
@@ -694,19 +695,7 @@ mod tests {
             leg_radius: vec![0.02],
             com: Vec2::zeros(),
             radius: 0.36,
-            footprint: square,
-            lateral_force_max: 3.0,
-        }
-    }
-
-    fn robot() -> Create2 {
-        Create2 {
-            max_speed: 0.5,
-            max_radius: 2.0,
-            wheel_base: 0.235,
-            body_radius: 0.17,
-            gripper_offset: 0.25,
-            axial_force_max: 20.0,
+            footprint: bar,
             lateral_force_max: 3.0,
         }
     }

@@ -131,11 +131,7 @@ fn every_quantity_has_its_support_in_names_order() {
         let post = posterior(kind, &spec, &data(), 1).unwrap();
         let (names, support) = (post.names(), post.support());
         assert_eq!(names.len(), support.len(), "{kind:?}");
-        let priors: Vec<caster_model::Prior> = match kind {
-            ModelKind::PointMassWheel => spec.priors.point_mass_wheel().unwrap().to_vec(),
-            ModelKind::TwoWheel => spec.priors.two_wheel().unwrap().to_vec(),
-            ModelKind::FrictionOnly => spec.priors.friction_only().unwrap().to_vec(),
-        };
+        let priors = spec.priors.of(kind).unwrap();
         for (k, p) in priors.iter().enumerate() {
             assert_eq!(support[k], (p.lower, p.upper), "{kind:?} {}", names[k]);
         }

@@ -148,11 +148,7 @@ fn every_quantity_has_its_support_in_names_order() {
         let post = force_error_posterior(kind, &spec, &data(), Smoother::DEFAULT).unwrap();
         let (names, support) = (post.names(), post.support());
         assert_eq!(names.len(), support.len(), "{kind:?}");
-        let priors: Vec<Prior> = match kind {
-            ModelKind::PointMassWheel => spec.priors.point_mass_wheel().unwrap().to_vec(),
-            ModelKind::TwoWheel => spec.priors.two_wheel().unwrap().to_vec(),
-            ModelKind::FrictionOnly => spec.priors.friction_only().unwrap().to_vec(),
-        };
+        let priors = spec.priors.of(kind).unwrap();
         let np = priors.len();
         for (k, p) in priors.iter().enumerate() {
             assert_eq!(support[k], (p.lower, p.upper), "{kind:?} {}", names[k]);

@@ -14,6 +14,7 @@ use std::fmt::Display;
 
 use serde::Deserialize;
 
+use crate::dynamics::ModelKind;
 use crate::params::{Domain, FrictionOnlyParams, ParamSet, PointMassWheelParams, TwoWheelParams};
 
 /// Why an object description is rejected: the offending field's path and the reason.
@@ -174,6 +175,16 @@ impl Priors {
             <FrictionOnlyParams as ParamSet<f64, 6>>::NAMES,
             FrictionOnlyParams::DOMAINS,
         )
+    }
+
+    /// The priors of model `kind`, validated, in the order of its parameter
+    /// names: for code that handles the three families alike.
+    pub fn of(&self, kind: ModelKind) -> Result<Vec<Prior>, SpecError> {
+        Ok(match kind {
+            ModelKind::PointMassWheel => self.point_mass_wheel()?.to_vec(),
+            ModelKind::TwoWheel => self.two_wheel()?.to_vec(),
+            ModelKind::FrictionOnly => self.friction_only()?.to_vec(),
+        })
     }
 }
 
