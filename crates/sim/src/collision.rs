@@ -191,6 +191,12 @@ fn disk_touches(centre: Vec2<f64>, radius: f64, obstacle: &ConvexPolygon) -> boo
 /// Penetration of two disks: the unit normal from `a` to `b` and the depth,
 /// or `None` if they do not overlap. Parry's ball–ball contact.
 pub fn disk_contact(a: Vec2<f64>, ra: f64, b: Vec2<f64>, rb: f64) -> Option<(Vec2<f64>, f64)> {
+    // Every physics substep asks this of every leg, and the disks are almost always
+    // apart: a margin wider than any rounding of parry's own test answers those
+    // without its dispatch, and leaves every other answer to it.
+    if (b - a).norm_squared() > (ra + rb).powi(2) * (1.0 + 1e-9) {
+        return None;
+    }
     let contact = query::contact(
         &Pose::new(pv(a), 0.0),
         &Ball::new(ra),
@@ -310,5 +316,37 @@ mod tests {
         assert!(disk_contact(Vec2::new(0.0, 0.0), 0.17, Vec2::new(0.2, 0.0), 0.02).is_none());
         let (n, depth) = disk_contact(Vec2::new(0.0, 0.0), 0.17, Vec2::new(0.18, 0.0), 0.02).expect("overlap");
         assert!((n - Vec2::new(1.0, 0.0)).norm() < 1e-12 && (depth - 0.01).abs() < 1e-12);
+    }
+
+    /// The early answer for disks apart is parry's own answer, at every separation
+    /// from a clear gap down to rounding either side of touching.
+    #[test]
+    fn disk_contact_agrees_with_parry_at_the_edge() {
+        let parry = |a: Vec2<f64>, ra: f64, b: Vec2<f64>, rb: f64| {
+            query::contact(
+                &Pose::new(pv(a), 0.0),
+                &Ball::new(ra),
+                &Pose::new(pv(b), 0.0),
+                &Ball::new(rb),
+                0.0,
+            )
+            .ok()
+            .flatten()
+            .filter(|c| c.dist < 0.0)
+            .map(|c| (Vec2::new(c.normal1.x, c.normal1.y), -c.dist))
+        };
+        let a = Vec2::new(1.3, -0.7);
+        let (ra, rb) = (0.17, 0.02);
+        let mut overlapping = 0;
+        for gap in [1e-2, 1e-6, 1e-9, 1e-12, 1e-15, 0.0, -1e-15, -1e-12, -1e-9, -1e-6, -1e-2] {
+            for k in 0..16 {
+                let angle = f64::from(k) * 0.4;
+                let b = a + Vec2::new(angle.cos(), angle.sin()) * (ra + rb + gap);
+                let ours = disk_contact(a, ra, b, rb);
+                assert_eq!(ours, parry(a, ra, b, rb), "gap {gap}, angle {angle}");
+                overlapping += usize::from(ours.is_some());
+            }
+        }
+        assert!(overlapping >= 4 * 16, "{overlapping} overlaps");
     }
 }

@@ -247,34 +247,7 @@ impl Condensed {
         };
         let all: Vec<Expr> = (0..n_all).map(expr_of).collect();
         // Objective in y: ½yᵀHy + gᵀy (+ constant, which the bound does not need).
-        let mut h = vec![0.0; n * n];
-        let mut g = vec![0.0; n];
-        for &(i, j, v) in &m.p {
-            let (ei, ej) = (&all[i], &all[j]);
-            let w = if i == j { 0.5 * v } else { v };
-            // w (eiᵀy + ci)(ejᵀy + cj). Each pair adds the same term to h[a][b] and
-            // h[b][a], so the two stay bitwise equal: only the upper one is summed
-            // (a diagonal cell takes the term twice, as before), and mirrored below.
-            for &(a, va) in &ei.lin {
-                for &(b, vb) in &ej.lin {
-                    let t = w * va * vb;
-                    let cell = if a <= b { a * n + b } else { b * n + a };
-                    h[cell] += t;
-                    if a == b {
-                        h[cell] += t;
-                    }
-                }
-                g[a] += w * va * ej.constant;
-            }
-            for &(b, vb) in &ej.lin {
-                g[b] += w * vb * ei.constant;
-            }
-        }
-        for a in 0..n {
-            for b in a + 1..n {
-                h[b * n + a] = h[a * n + b];
-            }
-        }
+        let (mut h, mut g) = quadratic_form(&all, &m.p, n);
         for j in 0..n_all {
             for &(k, v) in &all[j].lin {
                 g[k] += m.q[j] * v;
@@ -409,6 +382,63 @@ impl Condensed {
     }
 }
 
+/// ½yᵀHy + gᵀy (less a constant) of the objective's quadratic terms `p`, each variable
+/// an affine expression in y; H row-major and symmetric to the bit.
+fn quadratic_form(all: &[Expr], p: &[(usize, usize, f64)], n: usize) -> (Vec<f64>, Vec<f64>) {
+    let mut h = vec![0.0; n * n];
+    let mut g = vec![0.0; n];
+    for &(i, j, v) in p {
+        let (ei, ej) = (&all[i], &all[j]);
+        let w = if i == j { 0.5 * v } else { v };
+        // w (eiᵀy + ci)(ejᵀy + cj). Each pair adds the same term to h[a][b] and
+        // h[b][a], so the two stay bitwise equal: only the upper one is summed
+        // (a diagonal cell takes the term twice, as before), and mirrored below.
+        if i == j {
+            // A squared state: ei's terms sorted and distinct, so each upper cell
+            // takes its pair's two terms in the order the general loop adds them,
+            // (w va) vb and then (w vb) va, with no branch or index arithmetic in
+            // the way; the same sums to the bit, in the build's costliest loop.
+            debug_assert!(ei.lin.windows(2).all(|p| p[0].0 < p[1].0));
+            let wl: Vec<f64> = ei.lin.iter().map(|&(_, v)| w * v).collect();
+            for (ia, &(a, va)) in ei.lin.iter().enumerate() {
+                let wa = wl[ia];
+                let row = &mut h[a * n..(a + 1) * n];
+                let t = wa * va;
+                row[a] += t;
+                row[a] += t;
+                for (&(b, vb), &wb) in ei.lin[ia + 1..].iter().zip(&wl[ia + 1..]) {
+                    row[b] = (row[b] + wa * vb) + wb * va;
+                }
+                g[a] += wa * ej.constant;
+            }
+            for (&(b, _), &wb) in ej.lin.iter().zip(&wl) {
+                g[b] += wb * ei.constant;
+            }
+            continue;
+        }
+        for &(a, va) in &ei.lin {
+            for &(b, vb) in &ej.lin {
+                let t = w * va * vb;
+                let cell = if a <= b { a * n + b } else { b * n + a };
+                h[cell] += t;
+                if a == b {
+                    h[cell] += t;
+                }
+            }
+            g[a] += w * va * ej.constant;
+        }
+        for &(b, vb) in &ej.lin {
+            g[b] += w * vb * ei.constant;
+        }
+    }
+    for a in 0..n {
+        for b in a + 1..n {
+            h[b * n + a] = h[a * n + b];
+        }
+    }
+    (h, g)
+}
+
 /// Lower Cholesky factor of a row-major symmetric matrix, or `None` if it is not positive
 /// definite to working precision.
 fn cholesky(a: &[f64], n: usize) -> Option<Vec<f64>> {
@@ -509,7 +539,20 @@ impl Dual {
         let (n, q) = (self.n, self.active.len());
         z.clear();
         z.resize(n, 0.0);
-        for c in q..n {
+        // Four columns a pass: each z[i] takes its terms in the column order the plain
+        // column-by-column axpy gives, so the sums are the same to the bit, with a
+        // quarter of the passes over z (the method's costliest loop, docs/PERFORMANCE.md).
+        let mut c = q;
+        while c + 4 <= n {
+            let col = |k: usize| &self.j[k * n..(k + 1) * n];
+            let (j0, j1, j2, j3) = (col(c), col(c + 1), col(c + 2), col(c + 3));
+            let (d0, d1, d2, d3) = (d[c], d[c + 1], d[c + 2], d[c + 3]);
+            for ((((zi, a), b), e), f) in z.iter_mut().zip(j0).zip(j1).zip(j2).zip(j3) {
+                *zi = (((*zi + d0 * a) + d1 * b) + d2 * e) + d3 * f;
+            }
+            c += 4;
+        }
+        for c in c..n {
             axpy(d[c], &self.j[c * n..(c + 1) * n], z);
         }
         r.clear();
@@ -928,5 +971,119 @@ fn infeasible(iterations: u32) -> NodeSolution {
         objective: f64::INFINITY,
         bound: f64::INFINITY,
         iterations,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// `quadratic_form` without its fast path for squares: every term through the
+    /// general loop, the order the fast path must keep.
+    fn quadratic_form_plain(all: &[Expr], p: &[(usize, usize, f64)], n: usize) -> (Vec<f64>, Vec<f64>) {
+        let mut h = vec![0.0; n * n];
+        let mut g = vec![0.0; n];
+        for &(i, j, v) in p {
+            let (ei, ej) = (&all[i], &all[j]);
+            let w = if i == j { 0.5 * v } else { v };
+            for &(a, va) in &ei.lin {
+                for &(b, vb) in &ej.lin {
+                    let t = w * va * vb;
+                    let cell = if a <= b { a * n + b } else { b * n + a };
+                    h[cell] += t;
+                    if a == b {
+                        h[cell] += t;
+                    }
+                }
+                g[a] += w * va * ej.constant;
+            }
+            for &(b, vb) in &ej.lin {
+                g[b] += w * vb * ei.constant;
+            }
+        }
+        for a in 0..n {
+            for b in a + 1..n {
+                h[b * n + a] = h[a * n + b];
+            }
+        }
+        (h, g)
+    }
+
+    fn bits(v: &[f64]) -> Vec<u64> {
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+
+    #[test]
+    fn the_quadratic_form_is_the_general_loops_to_the_bit() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        for n in [1, 4, 9, 30] {
+            // Sparse sorted expressions, as condensing makes them, and some plain variables.
+            let all: Vec<Expr> = (0..2 * n)
+                .map(|_| {
+                    let mut lin = Vec::new();
+                    for k in 0..n {
+                        if rng.random_bool(0.6) {
+                            lin.push((k, rng.random_range(-3.0..3.0)));
+                        }
+                    }
+                    Expr {
+                        lin,
+                        constant: rng.random_range(-1.0..1.0),
+                    }
+                })
+                .collect();
+            let mut p: Vec<(usize, usize, f64)> = Vec::new();
+            for _ in 0..4 * n {
+                let i = rng.random_range(0..all.len());
+                let j = if rng.random_bool(0.5) {
+                    i
+                } else {
+                    rng.random_range(0..all.len())
+                };
+                p.push((i, j, rng.random_range(0.0..10.0)));
+            }
+            let (h, g) = quadratic_form(&all, &p, n);
+            let (h0, g0) = quadratic_form_plain(&all, &p, n);
+            assert_eq!(bits(&h), bits(&h0), "H, n {n}");
+            assert_eq!(bits(&g), bits(&g0), "g, n {n}");
+        }
+    }
+
+    #[test]
+    fn the_directions_are_the_column_by_column_sums_to_the_bit() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        for (n, q) in [(1, 0), (5, 0), (5, 2), (8, 3), (13, 13), (61, 20), (61, 57)] {
+            let j: Vec<f64> = (0..n * n).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let mut r = vec![0.0; n * n];
+            for i in 0..q {
+                r[i * n + i] = rng.random_range(0.5..2.0);
+                for c in i + 1..q {
+                    r[i * n + c] = rng.random_range(-1.0..1.0);
+                }
+            }
+            let dual = Dual {
+                n,
+                j: j.clone(),
+                r: r.clone(),
+                active: (0..q).collect(),
+                u: vec![0.0; q],
+                is_eq: vec![false; q],
+            };
+            let d: Vec<f64> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let (mut z, mut rr) = (Vec::new(), Vec::new());
+            dual.directions(&d, &mut z, &mut rr);
+            let mut z0 = vec![0.0; n];
+            for c in q..n {
+                axpy(d[c], &j[c * n..(c + 1) * n], &mut z0);
+            }
+            assert_eq!(bits(&z), bits(&z0), "z, n {n}, q {q}");
+            // And R r = d₁, as the back substitution promises.
+            for i in 0..q {
+                let back: f64 = (i..q).map(|c| r[i * n + c] * rr[c]).sum();
+                assert!((back - d[i]).abs() < 1e-9, "row {i}: {back} against {}", d[i]);
+            }
+        }
     }
 }
