@@ -427,10 +427,15 @@ impl<T: Scalar, const W: usize> Body<T, W> {
             T::from(alpha),
         ];
         let mass = [self.m, self.m, self.inertia];
-        std::array::from_fn(|i| {
+        // Not `std::array::from_fn`: on duals its per-element plumbing was not
+        // optimized away (half of the friction-only residual's time in the
+        // learner's profile, docs/PERFORMANCE.md). A closure called three times
+        // measured faster here than the three rows written out. Same arithmetic.
+        let row = |i: usize| {
             let friction = t.damping[i][0] * nu[0] + t.damping[i][1] * nu[1] + t.damping[i][2] * nu[2];
             mass[i] * nu_dot[i] + friction - t.robot[i]
-        })
+        };
+        [row(0), row(1), row(2)]
     }
 
     /// Semi-implicit Euler: velocity implicit through (M + hD) ν⁺ = M ν + h Q_r
@@ -647,9 +652,14 @@ impl Dynamics<3, 6> for FrictionOnly {
         let t = Self::terms(&heading, force, leg, p);
         let ja = perp(rotate_by(heading.s, heading.c, Vec2::new(p.x_c, p.y_c)));
         let nu = [ja.x * rate[2] + rate[0], ja.y * rate[2] + rate[1], T::from(rate[2])];
-        std::array::from_fn(|i| {
-            t.damping[i][0] * nu[0] + t.damping[i][1] * nu[1] + t.damping[i][2] * nu[2] - t.robot[i]
-        })
+        // Written out, not `std::array::from_fn` (above); here the rows written
+        // out measured faster than a closure. Same arithmetic.
+        let d = &t.damping;
+        [
+            d[0][0] * nu[0] + d[0][1] * nu[1] + d[0][2] * nu[2] - t.robot[0],
+            d[1][0] * nu[0] + d[1][1] * nu[1] + d[1][2] * nu[2] - t.robot[1],
+            d[2][0] * nu[0] + d[2][1] * nu[1] + d[2][2] * nu[2] - t.robot[2],
+        ]
     }
 
     fn generalized_force<T: Scalar>(
