@@ -8,6 +8,46 @@
 //! 94% HDI, MCSE, bulk and tail ESS and R̂; [`evaluate`] predicts held-out
 //! trajectories with and without feedback. No IO here: `cargo xtask learn`
 //! and `cargo xtask evaluate-models` read and write the files. See `docs/learner.md`.
+//!
+//! Your own object: its file (the schema of `docs/scenarios.md`, which sets
+//! the legs and the priors) and its force and motion logs (the CSV columns of
+//! `docs/datasets.md`), here the walker's first ten training trajectories,
+//! sampled with short chains (`cargo xtask learn` runs 4 × (1000 + 5000)):
+//!
+//! ```
+//! use caster_learner::{SamplerConfig, Smoother, force_error_posterior, parse_trajectory, sample, summarize};
+//! use caster_model::ModelKind;
+//!
+//! let spec = caster_scenario::parse_object(include_str!("../../../scenarios/objects/walker.toml"), "walker.toml")?;
+//! let logs = [
+//!     include_str!("../../../datasets/walker/train/000.csv"),
+//!     include_str!("../../../datasets/walker/train/001.csv"),
+//!     include_str!("../../../datasets/walker/train/002.csv"),
+//!     include_str!("../../../datasets/walker/train/003.csv"),
+//!     include_str!("../../../datasets/walker/train/004.csv"),
+//!     include_str!("../../../datasets/walker/train/005.csv"),
+//!     include_str!("../../../datasets/walker/train/006.csv"),
+//!     include_str!("../../../datasets/walker/train/007.csv"),
+//!     include_str!("../../../datasets/walker/train/008.csv"),
+//!     include_str!("../../../datasets/walker/train/009.csv"),
+//! ];
+//! let data = logs
+//!     .iter()
+//!     .enumerate()
+//!     .map(|(i, text)| parse_trajectory(text, &format!("{i:03}.csv"), spec.legs.len()))
+//!     .collect::<Result<Vec<_>, _>>()?;
+//! let density = force_error_posterior(ModelKind::PointMassWheel, &spec, &data, Smoother::DEFAULT)?;
+//! let config = SamplerConfig { chains: 2, tune: 300, draws: 300, ..SamplerConfig::default() };
+//! let samples = sample(density.as_ref(), &config)?;
+//! for (j, name) in samples.names.iter().enumerate() {
+//!     let s = summarize(&samples.column(j))?;
+//!     println!("{name}: mean {:.3}, 94% HDI [{:.3}, {:.3}], R-hat {:.3}", s.mean, s.hdi_3, s.hdi_97, s.r_hat);
+//! }
+//! let m = summarize(&samples.column(samples.names.iter().position(|n| n == "m").unwrap()))?;
+//! // The plant's walker is 2.5 kg; these ten logs and short chains give a mean of 3.1 kg, HDI [1.8, 4.4].
+//! assert!(m.r_hat < 1.05 && m.hdi_3 > 1.0 && m.hdi_97 < 6.0, "{m:?}");
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 pub mod data;
 pub mod density;
