@@ -197,6 +197,11 @@ pub fn disk_contact(a: Vec2<f64>, ra: f64, b: Vec2<f64>, rb: f64) -> Option<(Vec
     if (b - a).norm_squared() > (ra + rb).powi(2) * (1.0 + 1e-9) {
         return None;
     }
+    parry_disk_contact(a, ra, b, rb)
+}
+
+/// [`disk_contact`] by parry's ball–ball contact alone.
+fn parry_disk_contact(a: Vec2<f64>, ra: f64, b: Vec2<f64>, rb: f64) -> Option<(Vec2<f64>, f64)> {
     let contact = query::contact(
         &Pose::new(pv(a), 0.0),
         &Ball::new(ra),
@@ -322,19 +327,6 @@ mod tests {
     /// from a clear gap down to rounding either side of touching.
     #[test]
     fn disk_contact_agrees_with_parry_at_the_edge() {
-        let parry = |a: Vec2<f64>, ra: f64, b: Vec2<f64>, rb: f64| {
-            query::contact(
-                &Pose::new(pv(a), 0.0),
-                &Ball::new(ra),
-                &Pose::new(pv(b), 0.0),
-                &Ball::new(rb),
-                0.0,
-            )
-            .ok()
-            .flatten()
-            .filter(|c| c.dist < 0.0)
-            .map(|c| (Vec2::new(c.normal1.x, c.normal1.y), -c.dist))
-        };
         let a = Vec2::new(1.3, -0.7);
         let (ra, rb) = (0.17, 0.02);
         let mut overlapping = 0;
@@ -343,7 +335,7 @@ mod tests {
                 let angle = f64::from(k) * 0.4;
                 let b = a + Vec2::new(angle.cos(), angle.sin()) * (ra + rb + gap);
                 let ours = disk_contact(a, ra, b, rb);
-                assert_eq!(ours, parry(a, ra, b, rb), "gap {gap}, angle {angle}");
+                assert_eq!(ours, parry_disk_contact(a, ra, b, rb), "gap {gap}, angle {angle}");
                 overlapping += usize::from(ours.is_some());
             }
         }

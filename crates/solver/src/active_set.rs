@@ -416,27 +416,37 @@ fn quadratic_form(all: &[Expr], p: &[(usize, usize, f64)], n: usize) -> (Vec<f64
             }
             continue;
         }
-        for &(a, va) in &ei.lin {
-            for &(b, vb) in &ej.lin {
-                let t = w * va * vb;
-                let cell = if a <= b { a * n + b } else { b * n + a };
-                h[cell] += t;
-                if a == b {
-                    h[cell] += t;
-                }
-            }
-            g[a] += w * va * ej.constant;
-        }
-        for &(b, vb) in &ej.lin {
-            g[b] += w * vb * ei.constant;
-        }
+        add_product(&mut h, &mut g, ei, ej, w, n);
     }
+    mirror(&mut h, n);
+    (h, g)
+}
+
+/// w (eiᵀy + ci)(ejᵀy + cj) added to the upper triangle of H and to g, term by term.
+fn add_product(h: &mut [f64], g: &mut [f64], ei: &Expr, ej: &Expr, w: f64, n: usize) {
+    for &(a, va) in &ei.lin {
+        for &(b, vb) in &ej.lin {
+            let t = w * va * vb;
+            let cell = if a <= b { a * n + b } else { b * n + a };
+            h[cell] += t;
+            if a == b {
+                h[cell] += t;
+            }
+        }
+        g[a] += w * va * ej.constant;
+    }
+    for &(b, vb) in &ej.lin {
+        g[b] += w * vb * ei.constant;
+    }
+}
+
+/// H's lower triangle copied from its upper one.
+fn mirror(h: &mut [f64], n: usize) {
     for a in 0..n {
         for b in a + 1..n {
             h[b * n + a] = h[a * n + b];
         }
     }
-    (h, g)
 }
 
 /// Lower Cholesky factor of a row-major symmetric matrix, or `None` if it is not positive
@@ -980,34 +990,17 @@ mod tests {
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
-    /// `quadratic_form` without its fast path for squares: every term through the
-    /// general loop, the order the fast path must keep.
+    /// `quadratic_form` without its fast path for squares: every term through
+    /// `add_product`, the order the fast path must keep.
     fn quadratic_form_plain(all: &[Expr], p: &[(usize, usize, f64)], n: usize) -> (Vec<f64>, Vec<f64>) {
         let mut h = vec![0.0; n * n];
         let mut g = vec![0.0; n];
         for &(i, j, v) in p {
             let (ei, ej) = (&all[i], &all[j]);
             let w = if i == j { 0.5 * v } else { v };
-            for &(a, va) in &ei.lin {
-                for &(b, vb) in &ej.lin {
-                    let t = w * va * vb;
-                    let cell = if a <= b { a * n + b } else { b * n + a };
-                    h[cell] += t;
-                    if a == b {
-                        h[cell] += t;
-                    }
-                }
-                g[a] += w * va * ej.constant;
-            }
-            for &(b, vb) in &ej.lin {
-                g[b] += w * vb * ei.constant;
-            }
+            add_product(&mut h, &mut g, ei, ej, w, n);
         }
-        for a in 0..n {
-            for b in a + 1..n {
-                h[b * n + a] = h[a * n + b];
-            }
-        }
+        mirror(&mut h, n);
         (h, g)
     }
 
