@@ -2,7 +2,8 @@
 //! 10 seeded trials, with each trial's truth drawn from a posterior learned from the committed data
 //! and the plan made with its mean (the protocol); LQR on the same seeds does no better
 //! there and succeeds in fewer on task 3; a trial does not depend on the thread count; and a
-//! trial records the posterior draw it ran on (none on the contact plant).
+//! trial records the posterior draw it ran on (none on the contact plant); and a controller period
+//! the simulator does not run at is refused.
 
 mod common;
 
@@ -218,4 +219,22 @@ fn a_model_plant_trial_records_the_draw_its_seed_picked_and_a_contact_plant_tria
     assert!(seen.len() > 1, "eight seeds all picked m = {seen:?}");
     let hifi = run_trial(&cell, &short_spec(PlantKind::Hifi, 0), None).unwrap_or_else(|e| panic!("{e}"));
     assert!(hifi.truth.is_none(), "{:?}", hifi.truth);
+}
+
+#[test]
+fn a_controller_period_other_than_the_simulators_is_refused_by_name() {
+    let ok = walker_task_1();
+    let config = caster_controller::ControllerConfig {
+        dt: 0.5,
+        ..ok.config.clone()
+    };
+    let tasks = caster_scenario::parse_tasks(&common::read("tasks.toml"), "tasks.toml").expect("shipped");
+    let err = Cell::new(&ok.spec, &ok.robot, &ok.room, &tasks[0], config, None)
+        .err()
+        .expect("refused");
+    let text = err.to_string();
+    assert!(
+        text.contains("controller.dt") && text.contains("0.5 s") && text.contains("0.1 s"),
+        "{text}"
+    );
 }

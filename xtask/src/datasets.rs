@@ -195,23 +195,36 @@ fn summary(name: &str, seed: u64, physics_dt: f64, trials: &[Trial]) -> String {
     )
 }
 
-/// Every file under `dir` whose name ends in `.csv` or is `truth.toml`, relative to `dir`.
+/// Every file under `dir` laid out as the generator lays its files out, relative to `dir`:
+/// `<object>/truth.toml` and `<object>/{train,test}/<name>.csv`. Nothing else in the
+/// folder is the generator's to check or remove (`--dir results` holds posteriors too).
 fn existing(dir: &Path) -> Result<Vec<PathBuf>> {
     let mut found = Vec::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        let Ok(entries) = fs::read_dir(&d) else { continue };
-        for entry in entries {
-            let path = entry.with_context(|| format!("listing {}", d.display()))?.path();
-            if path.is_dir() {
-                stack.push(path);
-            } else if path.extension().is_some_and(|e| e == "csv")
-                || path.file_name().is_some_and(|n| n == "truth.toml")
-            {
-                found.push(path.strip_prefix(dir).unwrap_or(&path).to_path_buf());
+    let list = |d: &Path| -> Result<Vec<PathBuf>> {
+        match fs::read_dir(d) {
+            Ok(entries) => entries
+                .map(|e| Ok(e.with_context(|| format!("listing {}", d.display()))?.path()))
+                .collect(),
+            Err(_) => Ok(Vec::new()),
+        }
+    };
+    for object in list(dir)?.into_iter().filter(|p| p.is_dir()) {
+        let truth = object.join("truth.toml");
+        if truth.is_file() {
+            found.push(truth);
+        }
+        for split in ["train", "test"] {
+            for file in list(&object.join(split))? {
+                if file.is_file() && file.extension().is_some_and(|e| e == "csv") {
+                    found.push(file);
+                }
             }
         }
     }
+    let mut found: Vec<PathBuf> = found
+        .into_iter()
+        .map(|p| p.strip_prefix(dir).map(Path::to_path_buf).unwrap_or(p))
+        .collect();
     found.sort();
     Ok(found)
 }
@@ -252,7 +265,9 @@ pub fn run(scenario_dir: &Path, out_dir: &Path, check: bool, plot: bool, two_axi
     } else {
         for rel in existing(out_dir)? {
             if !files.contains_key(&rel) {
-                fs::remove_file(out_dir.join(&rel)).with_context(|| format!("removing stale {}", rel.display()))?;
+                let path = out_dir.join(&rel);
+                fs::remove_file(&path).with_context(|| format!("removing stale {}", path.display()))?;
+                report(&format!("removed {}: the generator no longer makes it", path.display()));
             }
         }
         let mut bytes = 0;
@@ -279,4 +294,35 @@ pub fn run(scenario_dir: &Path, out_dir: &Path, check: bool, plot: bool, two_axi
 #[allow(clippy::print_stdout)]
 fn report(line: &str) {
     println!("{line}");
+}
+
+#[cfg(test)]
+mod tests {
+    use super::existing;
+    use std::fs;
+    use std::path::PathBuf;
+
+    #[test]
+    fn only_files_laid_out_as_the_generators_are_its_to_check_or_remove() {
+        let dir = std::env::temp_dir().join(format!("caster-datasets-test-{}", std::process::id()));
+        let _ = fs::remove_dir_all(&dir);
+        let ours = ["walker/truth.toml", "walker/train/000.csv", "walker/test/003.csv"];
+        // A posterior and notes beside the datasets, as in `--dir results`.
+        let theirs = [
+            "notes.csv",
+            "walker/notes.csv",
+            "walker/preview.svg",
+            "learn/walker/point-mass/draws.csv",
+            "walker/train/old/000.csv",
+        ];
+        for rel in ours.iter().chain(&theirs) {
+            let path = dir.join(rel);
+            fs::create_dir_all(path.parent().expect("a parent")).expect("mkdir");
+            fs::write(&path, "x").expect("write");
+        }
+        let mut want: Vec<PathBuf> = ours.iter().map(PathBuf::from).collect();
+        want.sort();
+        assert_eq!(existing(&dir).expect("listed"), want);
+        let _ = fs::remove_dir_all(&dir);
+    }
 }

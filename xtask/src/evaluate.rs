@@ -2,7 +2,7 @@
 //! without feedback, and write errors.json, a grouped bar chart and trajectory overlays (the paper's figures).
 
 use crate::learn::{self, LearnArgs};
-use anyhow::{Context, Result, anyhow};
+use anyhow::{Context, Result, anyhow, bail};
 use caster_learner::{Rollout, SamplerConfig, evaluate, model_cli_name, predict};
 use caster_model::{ModelKind, Vec2};
 use plotters::prelude::*;
@@ -39,10 +39,22 @@ fn mean_sd(v: &[f64]) -> (f64, f64) {
     (m, var.sqrt())
 }
 
-fn posterior_means(path: &Path, kind: ModelKind) -> Result<Vec<f64>> {
+fn posterior_means(path: &Path, object: &str, kind: ModelKind) -> Result<Vec<f64>> {
     let text = fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
     let v: serde_json::Value =
         serde_json::from_str(&text).with_context(|| format!("{} is not JSON", path.display()))?;
+    // A summary copied into the wrong folder would evaluate another posterior under this name.
+    for (key, want) in [("object", object), ("model", model_cli_name(kind))] {
+        let got = v.get(key).and_then(|g| g.as_str());
+        if got != Some(want) {
+            bail!(
+                "{}: `{key}` is {}, but this folder is `{object}`'s {} posterior",
+                path.display(),
+                got.map_or("missing".to_string(), |g| format!("`{g}`")),
+                model_cli_name(kind)
+            );
+        }
+    }
     kind.param_names()
         .iter()
         .map(|n| {
@@ -110,8 +122,9 @@ pub fn run(args: &EvalArgs) -> Result<()> {
                     object_file: object_file.clone(),
                 })?;
             }
-            let means = posterior_means(&summary, kind)?;
-            let errors = evaluate(kind, &means, &legs, &test, FEEDBACK_S, args.substeps)?;
+            let means = posterior_means(&summary, object, kind)?;
+            let errors = evaluate(kind, &means, &legs, &test, FEEDBACK_S, args.substeps)
+                .with_context(|| format!("evaluating the posterior mean of {}", summary.display()))?;
             let open: Vec<f64> = errors.iter().map(|e| e.open_loop).collect();
             let fb: Vec<f64> = errors.iter().map(|e| e.feedback).collect();
             let row = Row {
@@ -138,6 +151,18 @@ pub fn run(args: &EvalArgs) -> Result<()> {
                 overlays.push((object.clone(), shown));
             }
         }
+    }
+    if rows.is_empty() {
+        bail!(
+            "no posterior to evaluate: none under {} for the objects with a test split in {}{}",
+            args.results.join("learn").display(),
+            args.datasets.display(),
+            if args.sampler.draws == 0 {
+                " (--draws 0 evaluates only posteriors already learned)"
+            } else {
+                ""
+            }
+        );
     }
     let json: Vec<serde_json::Value> = rows
         .iter()

@@ -1,6 +1,6 @@
 //! `cargo xtask learn`: sample a model's posterior for an object and write summary.json, draws.csv, trace.svg and pairs.svg.
 
-use anyhow::{Context, Result, anyhow};
+use anyhow::{Context, Result, anyhow, bail};
 use caster_learner::{
     Bound, SamplerConfig, Samples, Smoother, Summary, Trajectory, at_bound, ebfmi, force_error_posterior,
     model_cli_name, parse_model, parse_trajectory, posterior, sample, summarize,
@@ -112,6 +112,15 @@ pub fn run(args: &LearnArgs) -> Result<()> {
         )
     })?;
     let spec = load_object(&args.object_file)?;
+    if spec.name != args.object {
+        bail!(
+            "{} describes `{}`, not `{}`: the posterior would be written as `{}`'s",
+            args.object_file.display(),
+            spec.name,
+            args.object,
+            args.object
+        );
+    }
     let data = load_dir(&args.dataset, spec.legs.len())?;
     let (density, how) = match args.likelihood {
         Likelihood::Force => (
@@ -218,13 +227,20 @@ fn warnings(samples: &Samples, s: &[Summary], support: &[(f64, f64)]) -> Vec<Str
                 s.hdi_97
             ));
         }
-        if s.r_hat > 1.01 {
+        if s.sd == 0.0 {
+            w.push(format!(
+                "{name}: every draw is the same value {}; the chains never moved, so nothing here is a posterior",
+                s.mean
+            ));
+            continue;
+        }
+        if s.r_hat.is_nan() || s.r_hat > 1.01 {
             w.push(format!(
                 "{name}: r_hat {:.3} > 1.01; the chains disagree: run longer (--tune, --draws) or check the priors",
                 s.r_hat
             ));
         }
-        if s.ess_bulk < 400.0 || s.ess_tail < 400.0 {
+        if [s.ess_bulk, s.ess_tail].iter().any(|e| e.is_nan() || *e < 400.0) {
             w.push(format!(
                 "{name}: ess_bulk {:.0}, ess_tail {:.0} < 400; take more draws (--draws) or chains",
                 s.ess_bulk, s.ess_tail

@@ -179,7 +179,8 @@ pub(crate) fn read_records(path: &Path) -> Result<Vec<Record>> {
     let mut records = Vec::new();
     let mut dropped = 0;
     let mut seen = HashSet::new();
-    for line in text.lines() {
+    let last = text.lines().count();
+    for (k, line) in text.lines().enumerate() {
         match serde_json::from_str::<Record>(line) {
             Ok(r) => {
                 // A trial recorded twice (two runs sharing the folder) counts once.
@@ -189,7 +190,18 @@ pub(crate) fn read_records(path: &Path) -> Result<Vec<Record>> {
                     dropped += 1;
                 }
             }
-            Err(_) => dropped += 1,
+            Err(e) => {
+                dropped += 1;
+                // A run stopped mid-write leaves its last line cut off; any other bad line
+                // was edited or damaged, and is said.
+                if k + 1 < last || text.ends_with('\n') {
+                    eprintln!(
+                        "warning: {}:{}: not a trial record ({e}); dropped, and its trial runs again",
+                        path.display(),
+                        k + 1
+                    );
+                }
+            }
         }
     }
     if dropped > 0 || !text.is_empty() && !text.ends_with('\n') {
@@ -254,6 +266,9 @@ pub fn run(o: &Options) -> Result<()> {
                 );
             }
         }
+        if let Some(twice) = o.objects.iter().enumerate().find(|(i, n)| o.objects[..*i].contains(n)) {
+            bail!("--objects: `{}` is given twice", twice.1);
+        }
         o.objects.clone()
     };
     let all_tasks: Vec<u32> = loaded.tasks.iter().map(|t| t.id).collect();
@@ -264,6 +279,9 @@ pub fn run(o: &Options) -> Result<()> {
             if !all_tasks.contains(t) {
                 bail!("--tasks: no task {t} in {}", o.scenarios.join("tasks.toml").display());
             }
+        }
+        if let Some(twice) = o.tasks.iter().enumerate().find(|(i, t)| o.tasks[..*i].contains(t)) {
+            bail!("--tasks: task {} is given twice", twice.1);
         }
         o.tasks.clone()
     };
@@ -277,11 +295,14 @@ pub fn run(o: &Options) -> Result<()> {
     if trials == 0 {
         bail!("--trials must be at least 1");
     }
+    if o.jobs == Some(0) {
+        bail!("--jobs must be at least 1 (leave it out for one per core)");
+    }
     let jobs = o
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(jobs.max(1))
+        .num_threads(jobs)
         .build()
         .map_err(|e| anyhow!("cannot start {jobs} worker threads: {e}"))?;
     fs::create_dir_all(o.out.join("figures")).with_context(|| format!("cannot create {}", o.out.display()))?;
@@ -446,7 +467,7 @@ pub(crate) fn posterior(out: &Path, object: &str) -> Result<(Vec<caster_trials::
             file.display()
         )
     })?;
-    Ok((simulate::read_draws(&dir)?, fnv(&[&bytes])))
+    Ok((simulate::read_draws(&dir, object)?, fnv(&[&bytes])))
 }
 
 /// The protocol of a trial phase: plant, trials per cell, latency, region, methods.

@@ -30,7 +30,7 @@ pub(crate) struct ControllerFile {
     #[serde(default)]
     objects: std::collections::BTreeMap<String, toml::Table>,
     #[serde(skip)]
-    origin: String,
+    pub(crate) origin: String,
 }
 
 impl ControllerFile {
@@ -44,9 +44,14 @@ impl ControllerFile {
         let config: ControllerConfig = merged
             .try_into()
             .with_context(|| format!("{}: [objects.{object}] is not a valid override", self.origin))?;
+        let table = if self.objects.contains_key(object) {
+            format!("[controller] with [objects.{object}] over it")
+        } else {
+            "[controller]".to_string()
+        };
         config
             .validate()
-            .map_err(|e| anyhow::anyhow!("{}: for `{object}`: {e}", self.origin))?;
+            .map_err(|e| anyhow::anyhow!("{}: {table}, for `{object}`: {e}", self.origin))?;
         Ok(config)
     }
 }

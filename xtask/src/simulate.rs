@@ -37,8 +37,25 @@ pub struct Options {
     pub posterior: Option<std::path::PathBuf>,
 }
 
-/// Posterior draws of Φ1 from a `draws.csv` written by `cargo xtask learn`.
-pub(crate) fn read_draws(dir: &Path) -> Result<Vec<Draw>> {
+/// Posterior draws of `object`'s Φ1 from a `draws.csv` written by `cargo xtask learn`. When
+/// the folder has `learn`'s `summary.json`, it must be of that object and model: another
+/// object's posterior would plan with the wrong object without a word.
+pub(crate) fn read_draws(dir: &Path, object: &str) -> Result<Vec<Draw>> {
+    let summary = dir.join("summary.json");
+    if let Ok(text) = std::fs::read_to_string(&summary) {
+        let json: serde_json::Value =
+            serde_json::from_str(&text).with_context(|| format!("{} is not JSON", summary.display()))?;
+        for (key, want) in [("object", object), ("model", "point-mass")] {
+            let got = json.get(key).and_then(|v| v.as_str());
+            if got != Some(want) {
+                bail!(
+                    "{}: `{key}` is {}, but the trials need the point-mass posterior of `{object}`",
+                    summary.display(),
+                    got.map_or("missing".to_string(), |g| format!("`{g}`"))
+                );
+            }
+        }
+    }
     let path = dir.join("draws.csv");
     let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
     let mut lines = text.lines();
@@ -61,6 +78,15 @@ pub(crate) fn read_draws(dir: &Path) -> Result<Vec<Draw>> {
     let mut draws = Vec::new();
     for (k, line) in lines.enumerate() {
         let fields: Vec<&str> = line.split(',').collect();
+        if fields.len() != header.len() {
+            bail!(
+                "{}:{}: {} fields, but the header has {}",
+                path.display(),
+                k + 2,
+                fields.len(),
+                header.len()
+            );
+        }
         let value = |c: usize| -> Result<f64> {
             let f = fields
                 .get(c)
@@ -115,7 +141,12 @@ pub(crate) fn cell(
     // trial's failure.
     caster_scenario::validate_task(&loaded.room, &loaded.robot, spec, task)?;
     let config = loaded.controller.for_object(&spec.name)?;
-    Ok(Cell::new(spec, &loaded.robot, &loaded.room, task, config, draws)?)
+    Cell::new(spec, &loaded.robot, &loaded.room, task, config, draws).with_context(|| {
+        format!(
+            "the cell of `{object}` in task {} (controller settings from {})",
+            task.id, loaded.controller.origin
+        )
+    })
 }
 
 /// Runs the trials and prints the results.
@@ -129,9 +160,18 @@ pub fn run(scenario_dir: &Path, o: &Options) -> Result<()> {
     if !o.region.iter().all(|r| r.is_finite() && *r > 0.0) {
         bail!("--region is {:?}; both bounds must be finite and positive", o.region);
     }
+    if !(o.time_limit.is_finite() && o.time_limit > 0.0) {
+        bail!(
+            "--time-limit is {}; it must be a finite, positive number of seconds",
+            o.time_limit
+        );
+    }
+    if o.trials == 0 {
+        bail!("--trials is 0; a success rate needs at least one trial");
+    }
     let loaded = scenarios::load(scenario_dir)?;
     let draws = match &o.posterior {
-        Some(dir) => Some(read_draws(dir)?),
+        Some(dir) => Some(read_draws(dir, &o.object)?),
         None => None,
     };
     let cell = cell(&loaded, scenario_dir, &o.object, o.task, draws)?;

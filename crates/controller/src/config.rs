@@ -42,6 +42,10 @@ impl NodeSolverChoice {
     }
 }
 
+/// The longest MPC horizon a configuration may ask for, in steps: 20 s at the default
+/// period, thirteen times the default's 15 steps.
+pub const MAX_HORIZON: usize = 200;
+
 /// The controller's configuration (the `[controller]` table of a scenario).
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -340,6 +344,13 @@ impl ControllerConfig {
                 "controller.horizon, controller.replan_every and controller.node_limit must be at least 1".into(),
             );
         }
+        if self.horizon > MAX_HORIZON {
+            return Err(format!(
+                "controller.horizon = {} is more than {MAX_HORIZON} steps: the MIQP's dense condensed \
+                 Hessian grows as the square of it (5000 steps asked for 33 GB)",
+                self.horizon
+            ));
+        }
         if !(0.0..1.0).contains(&self.mip_gap) {
             return Err(format!("controller.mip_gap = {} must be in [0, 1)", self.mip_gap));
         }
@@ -392,6 +403,18 @@ mod tests {
             };
             assert!(c.validate().unwrap_err().contains("grasp_gain"));
         }
+        for horizon in [0, super::MAX_HORIZON + 1, 5000] {
+            let c = ControllerConfig {
+                horizon,
+                ..ControllerConfig::default()
+            };
+            assert!(c.validate().unwrap_err().contains("controller.horizon"));
+        }
+        let longest = ControllerConfig {
+            horizon: super::MAX_HORIZON,
+            ..ControllerConfig::default()
+        };
+        assert!(longest.validate().is_ok());
         for (time, progress, field) in [
             (-1.0, 0.05, "stall_time"),
             (f64::NAN, 0.05, "stall_time"),

@@ -43,13 +43,18 @@ fn data_err(origin: &str, line: usize, reason: impl Into<String>) -> LearnError 
     }
 }
 
+/// The longest time between two samples of a trajectory [s]. The datasets sample at
+/// 10 Hz; velocities and accelerations are fitted over a few neighbouring samples, which
+/// across a longer gap are not one motion.
+pub const MAX_SAMPLE_GAP: f64 = 1.0;
+
 /// Parses one dataset CSV. `origin` names it in errors; `legs` is how many
 /// legs the object has (a `leg` value must index one of them).
 ///
 /// Rejects, naming the line: a missing, unknown or repeated column, a row
 /// with the wrong number of fields, a field that is not a finite number, a
 /// `leg` that is not an index below `legs`, and a time that does not
-/// increase. A file with fewer than 3 samples is rejected as too short.
+/// increase or that jumps by more than [`MAX_SAMPLE_GAP`]. A file with fewer than 3 samples is rejected as too short.
 /// Headings are unwrapped: each is moved by a multiple of 2π to be within π
 /// of its predecessor, so a file whose headings were wrapped gives the same
 /// continuous series as one whose headings were not.
@@ -133,6 +138,18 @@ pub fn parse_trajectory(text: &str, origin: &str, legs: usize) -> Result<Traject
                 origin,
                 line_no,
                 format!("time {t} s does not increase (previous sample at {prev} s)"),
+            ));
+        }
+        if let Some(&prev) = traj.t.last()
+            && t - prev > MAX_SAMPLE_GAP
+        {
+            return Err(data_err(
+                origin,
+                line_no,
+                format!(
+                    "time jumps from {prev} s to {t} s; samples more than {MAX_SAMPLE_GAP} s apart \
+                     are not one motion (times in milliseconds, or two logs joined?)"
+                ),
             ));
         }
         let theta = match traj.pose.last() {

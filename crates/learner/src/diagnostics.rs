@@ -101,7 +101,9 @@ pub fn rhat_basic(chains: &[Vec<f64>]) -> f64 {
     let within = chains.iter().map(|c| var(c)).sum::<f64>() / chains.len() as f64;
     let between = n * var(&means);
     if within == 0.0 {
-        return if between == 0.0 { 1.0 } else { f64::INFINITY };
+        // Constant chains: nothing to compare, so no convergence to report (NaN, as
+        // ArviZ), where 1.0 read as converged.
+        return if between == 0.0 { f64::NAN } else { f64::INFINITY };
     }
     ((between / within + n - 1.0) / n).sqrt()
 }

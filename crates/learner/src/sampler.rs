@@ -10,6 +10,10 @@ use nuts_rs::{
 };
 use std::collections::HashMap;
 
+/// The fewest warm-up iterations [`sample`] accepts. With none, nuts-rs never adapts the
+/// step size, and on the walker every draw of a chain was its start.
+pub const MIN_TUNE: usize = 10;
+
 /// How to sample.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SamplerConfig {
@@ -349,6 +353,16 @@ pub fn sample(density: &dyn LogDensity, cfg: &SamplerConfig) -> Result<Samples, 
     }
     if cfg.max_depth == 0 {
         return Err(LearnError::Settings("max_depth must be at least 1".into()));
+    }
+    if cfg.tune < MIN_TUNE {
+        return Err(LearnError::Settings(format!(
+            "tune must be at least {MIN_TUNE}, got {}: the step size is adapted in warm-up, and \
+             without it every chain stood still at its start",
+            cfg.tune
+        )));
+    }
+    if cfg.threads == 0 {
+        return Err(LearnError::Settings("threads must be at least 1".into()));
     }
     let threads = cfg.threads.clamp(1, cfg.chains);
     let centre = find_start(density, cfg.start_iterations);

@@ -90,6 +90,21 @@ fn time_must_increase() {
 }
 
 #[test]
+fn time_must_not_jump_as_times_in_milliseconds_would() {
+    let ms: Vec<String> = GOOD
+        .iter()
+        .map(|r| {
+            let (t, rest) = r.split_once(',').expect("a row");
+            format!("{},{rest}", t.parse::<f64>().expect("a time") * 1000.0)
+        })
+        .collect();
+    let rows: Vec<&str> = ms.iter().map(String::as_str).collect();
+    let (_, line, reason) = line_of(parse_trajectory(&file(&rows), "ms.csv", 4).unwrap_err());
+    assert_eq!(line, 3);
+    assert!(reason.contains("jumps from 0 s to 100 s"), "{reason}");
+}
+
+#[test]
 fn leg_must_be_a_leg_of_the_object() {
     let (_, line, reason) = line_of(parse_trajectory(&file(&GOOD), "l.csv", 1).unwrap_err());
     assert_eq!(line, 2);

@@ -115,6 +115,18 @@ fn bad_settings_are_errors_not_panics() {
             max_depth: 0,
             ..SamplerConfig::default()
         },
+        SamplerConfig {
+            tune: 0,
+            ..SamplerConfig::default()
+        },
+        SamplerConfig {
+            tune: caster_learner::MIN_TUNE - 1,
+            ..SamplerConfig::default()
+        },
+        SamplerConfig {
+            threads: 0,
+            ..SamplerConfig::default()
+        },
     ];
     for cfg in bad {
         assert!(

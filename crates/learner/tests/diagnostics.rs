@@ -1,4 +1,4 @@
-//! The diagnostics against known cases: iid normal, AR(1) with known ρ, shifted chains; HDI, E-BFMI, and the bound test
+//! The diagnostics against known cases: iid normal, AR(1) with known ρ, constant and shifted chains; HDI, E-BFMI, and the bound test
 //! on draws of analytic distributions.
 
 use caster_learner::{Bound, at_bound, ebfmi, ess_bulk, ess_tail, hdi, mcse_mean, rhat};
@@ -58,6 +58,14 @@ fn ar1_chain_ess_matches_theory() {
         );
         assert!(rhat(&c).unwrap() < 1.01);
     }
+}
+
+#[test]
+fn constant_chains_report_no_convergence_and_no_sample_size() {
+    // Chains that never moved: ArviZ gives NaN for both, where R̂ = 1 would read as converged.
+    let c = vec![vec![2.5; 100]; 4];
+    assert!(rhat(&c).unwrap().is_nan());
+    assert!(ess_bulk(&c).unwrap().is_nan());
 }
 
 #[test]

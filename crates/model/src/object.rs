@@ -295,11 +295,34 @@ impl ObjectSpec {
         if let Some(f) = self.lateral_force_max {
             positive("lateral_force_max", f, "N")?;
         }
-        if self.legs.is_empty() {
-            return Err(SpecError::new("legs", "an object needs at least one leg"));
+        if self.legs.len() < 3 {
+            return Err(SpecError::new(
+                "legs",
+                format_args!(
+                    "{} legs cannot stand on their own; an object needs at least 3",
+                    self.legs.len()
+                ),
+            ));
         }
         for (i, leg) in self.legs.iter().enumerate() {
             self.check_leg(i, leg)?;
+        }
+        // Standing needs a support polygon with area: some three legs not on one line.
+        let p: Vec<[f64; 2]> = self.legs.iter().map(|l| l.position).collect();
+        let size = p.iter().flatten().fold(0.0_f64, |m, v| m.max(v.abs())).max(1e-3);
+        let spans = p.iter().enumerate().any(|(i, a)| {
+            p[i + 1..].iter().enumerate().any(|(j, b)| {
+                p[i + j + 2..].iter().any(|c| {
+                    let cross = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
+                    cross.abs() > 1e-6 * size * size
+                })
+            })
+        });
+        if !spans {
+            return Err(SpecError::new(
+                "legs",
+                "the legs are on one line, so the object cannot stand",
+            ));
         }
         if !self.legs.iter().any(|l| l.graspable) {
             return Err(SpecError::new(
@@ -666,6 +689,24 @@ mod tests {
     fn com_inside_footprint() {
         assert_eq!(rejects(|s| s.com = [0.0, 0.3]).field, "com");
         assert_eq!(rejects(|s| s.com = [f64::NAN, 0.0]).field, "com");
+    }
+
+    #[test]
+    fn an_object_stands_on_three_legs_not_on_one_line() {
+        let e = rejects(|s| s.legs.truncate(2));
+        assert_eq!(e.field, "legs");
+        assert!(e.reason.contains("at least 3"), "{e}");
+        let e = rejects(|s| {
+            for (k, l) in s.legs.iter_mut().enumerate() {
+                l.position = [-0.25 + 0.15 * k as f64, 0.1];
+            }
+        });
+        assert_eq!(e.field, "legs");
+        assert!(e.reason.contains("one line"), "{e}");
+        // Three legs of the four, off one line, stand.
+        let mut three = spec();
+        three.legs.truncate(3);
+        assert_eq!(three.validate(), Ok(()));
     }
 
     #[test]

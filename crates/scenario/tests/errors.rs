@@ -2,7 +2,7 @@
 
 use caster_scenario::{ScenarioError, parse_object, parse_robot, parse_room, parse_tasks, validate_task};
 
-/// A valid 0.4 m square object with two wheels and two glides.
+/// A valid 0.4 m square object with a wheel and two glides.
 const OBJECT: &str = r#"
 name = "box"
 mass = 3.0
@@ -22,6 +22,13 @@ name = "b"
 position = [0.18, -0.18]
 diameter = 0.04
 graspable = true
+contact = { kind = "glide", mu = 0.2, viscous = 1.0, v_reg = 0.02 }
+
+[[legs]]
+name = "c"
+position = [0.18, 0.18]
+diameter = 0.04
+graspable = false
 contact = { kind = "glide", mu = 0.2, viscous = 1.0, v_reg = 0.02 }
 
 [priors.point_mass_wheel]

@@ -26,4 +26,6 @@ pub use config::{BodyContact, ForceSensor, GraspConfig, Mocap, RobotPlant, SimCo
 pub use error::SimError;
 pub use filter::{Butterworth, FilterError};
 pub use plant::{LearnedParams, Plant, ProcessNoise};
-pub use world::{Event, EventKind, Gripper, MODEL_REST_TIME, Observation, Sim, Truth, physics_substeps};
+pub use world::{
+    Event, EventKind, Gripper, MAX_PHYSICS_SUBSTEPS, MODEL_REST_TIME, Observation, Sim, Truth, physics_substeps,
+};

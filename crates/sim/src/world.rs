@@ -174,6 +174,17 @@ impl Sim {
         let footprint = polygon(&object.footprint).ok_or_else(|| bad_geometry("its footprint is degenerate"))?;
         let room_shapes = RoomShapes::new(room).ok_or_else(|| bad_geometry("the room has a degenerate obstacle"))?;
         let substeps = physics_substeps(&object, &plant, &config);
+        if substeps > MAX_PHYSICS_SUBSTEPS {
+            return Err(bad_geometry(&format!(
+                "its mass {} kg, inertia {} kg m² and floor contacts give a damping rate of {:.3e}/s, \
+                 which needs {substeps} physics substeps per {} s control period, more than {MAX_PHYSICS_SUBSTEPS}: \
+                 check `mass`, `inertia` and the legs' contact values",
+                spec.mass,
+                spec.inertia,
+                stiffest_rate(&object, &plant, &config),
+                config.control_dt,
+            )));
+        }
         let h = config.control_dt / f64::from(substeps);
         let obj = match plant {
             Plant::Hifi => ObjectState::Hifi(object.at_rest(object_pose)),
@@ -625,13 +636,26 @@ impl Sim {
 /// contacts (`hifi` only) and of the grasp damper, so the explicit
 /// integration stays well inside its stability bound.
 pub fn physics_substeps(object: &PlantObject, plant: &Plant, config: &SimConfig) -> u32 {
+    let h_max = config
+        .max_physics_dt
+        .min(0.5 / stiffest_rate(object, plant, config).max(1e-9));
+    (config.control_dt / h_max).ceil().max(1.0) as u32
+}
+
+/// The most physics substeps a control period may take. The shipped objects need
+/// 100 (docs/sim.md); far beyond this the object's numbers are not a real object's
+/// (a 10 mg walker, a 1e300 N s/m damper), and a trial would run for days.
+pub const MAX_PHYSICS_SUBSTEPS: u32 = 10_000;
+
+/// The stiffest damping rate [1/s] the explicit integration has to follow: the floor
+/// contacts' (`hifi` only) or the grasp damper's.
+fn stiffest_rate(object: &PlantObject, plant: &Plant, config: &SimConfig) -> f64 {
     let rate = match plant {
         Plant::Hifi => object.stiffness_rate(),
         Plant::Model { .. } => 0.0,
     };
     let grasp_rate = config.grasp.damping / object.mass.min(config.robot.mass);
-    let h_max = config.max_physics_dt.min(0.5 / rate.max(grasp_rate).max(1e-9));
-    (config.control_dt / h_max).ceil().max(1.0) as u32
+    rate.max(grasp_rate)
 }
 
 fn zero_normal() -> Normal<f64> {

@@ -514,3 +514,44 @@ fn in_the_model_plant_the_body_passes_the_legs_it_does_not_hold() {
     assert_eq!(none, 0.0);
     assert!((overlap - 0.019).abs() < 1e-3, "overlap {overlap} m");
 }
+
+#[test]
+fn an_implausibly_light_object_is_refused_with_its_mass_named_instead_of_running_for_days() {
+    // The shipped objects step at the 1 ms cap: 100 substeps per period.
+    let config = SimConfig::default();
+    for spec in [walker(), gray_chair()] {
+        let object = PlantObject::from_spec(&spec, config.gravity).expect("shipped object");
+        assert_eq!(caster_sim::physics_substeps(&object, &Plant::Hifi, &config), 100);
+    }
+    // A 10 mg walker would need millions of substeps a period, on either plant.
+    let mut light = walker();
+    light.mass = 1e-5;
+    let noise = ProcessNoise::NONE;
+    for plant in [
+        Plant::Hifi,
+        Plant::Model {
+            params: LearnedParams::PointMassWheel(walker_model()),
+            noise,
+        },
+    ] {
+        let object = PlantObject::from_spec(&light, config.gravity).expect("valid spec");
+        assert!(caster_sim::physics_substeps(&object, &plant, &config) > caster_sim::MAX_PHYSICS_SUBSTEPS);
+        let err = Sim::new(
+            &light,
+            &robot(),
+            &open_room(),
+            plant,
+            quiet(),
+            [0.0; 3],
+            [-1.0, 0.0, 0.0],
+            1,
+        )
+        .err()
+        .expect("refused");
+        let text = err.to_string();
+        assert!(
+            text.contains("walker") && text.contains("`mass`") && text.contains("0.00001 kg"),
+            "{text}"
+        );
+    }
+}

@@ -295,6 +295,18 @@ impl Cell {
             field: "controller",
             reason,
         })?;
+        // The loop runs the controller once per simulator period, so a plan made for
+        // another period would be applied at the wrong times.
+        let period = SimConfig::default().control_dt;
+        if config.dt != period {
+            return Err(TrialError::Invalid {
+                field: "controller.dt",
+                reason: format!(
+                    "{} s, but the trials run the controller once per simulator period, {period} s",
+                    config.dt
+                ),
+            });
+        }
         let priors = spec.priors.point_mass_wheel().map_err(|e| TrialError::Invalid {
             field: "priors.point_mass_wheel",
             reason: format!("`{}`: {e}", spec.name),
