@@ -1,4 +1,5 @@
-//! Every file in `scenarios/` parses and validates, and every task works with every object.
+//! Every file in `scenarios/` parses and validates, every task works with every object (its poses
+//! clear, a route from start to goal), and a goal walled in is refused.
 
 mod common;
 
@@ -109,6 +110,9 @@ fn every_task_is_valid_for_every_object() {
             if let Err(e) = validate_task(&room, &robot, object, task) {
                 failures.push(e.to_string());
             }
+            if let Err(e) = caster_trials::check_route(&room, object, task) {
+                failures.push(e.to_string());
+            }
         }
     }
     assert!(
@@ -116,6 +120,44 @@ fn every_task_is_valid_for_every_object() {
         "invalid task x object pairs:\n{}",
         failures.join("\n")
     );
+}
+
+#[test]
+fn a_goal_walled_in_by_furniture_is_refused_and_one_open_on_a_side_is_not() {
+    let robot: Create2 = load("robot.toml", parse_robot);
+    let tasks: Vec<Task> = load("tasks.toml", parse_tasks);
+    let walker = objects().into_iter().find(|o| o.name == "walker").expect("the walker");
+    let task = &tasks[0];
+    let goal = task.object_goal;
+    // Boards round the goal, 1 cm apart at the corners: its poses clear, no way in.
+    let ring = |east: bool| {
+        let (x, y, h) = (goal[0], goal[1], 0.45);
+        let board = |name: &str, r: [f64; 4]| {
+            format!(
+                "[[obstacles]]\nname = \"{name}\"\nrect = {{ x_min = {}, x_max = {}, y_min = {}, y_max = {} }}\n",
+                r[0], r[1], r[2], r[3]
+            )
+        };
+        let mut room = "name = \"ring\"\nwalls = { x_min = 0.0, x_max = 5.0, y_min = 0.0, y_max = 4.0 }\n".to_string();
+        room += &board("s", [x - h, x + h, y - h - 0.05, y - h]);
+        room += &board("n", [x - h, x + h, y + h, y + h + 0.05]);
+        room += &board("w", [x - h - 0.05, x - h, y - h + 0.01, y + h - 0.01]);
+        if east {
+            room += &board("e", [x + h, x + h + 0.05, y - h + 0.01, y + h - 0.01]);
+        }
+        parse_room(&room, "ring.toml").unwrap_or_else(|e| panic!("{e}"))
+    };
+    let closed = ring(true);
+    validate_task(&closed, &robot, &walker, task).unwrap_or_else(|e| panic!("the poses are clear: {e}"));
+    let err = caster_trials::check_route(&closed, &walker, task).expect_err("walled in");
+    assert!(
+        err.to_string().contains("task 1") && err.to_string().contains("`walker`"),
+        "{err}"
+    );
+    // Without the east board, the side facing the start is open.
+    let open = ring(false);
+    validate_task(&open, &robot, &walker, task).unwrap_or_else(|e| panic!("{e}"));
+    assert!(caster_trials::check_route(&open, &walker, task).is_ok());
 }
 
 /// Whether the robot can take some graspable leg of `object` at `pose`, by

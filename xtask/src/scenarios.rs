@@ -69,6 +69,8 @@ pub fn run(dir: &Path) -> Result<()> {
         for object in &loaded.objects {
             if let Err(e) = validate_task(&loaded.room, &loaded.robot, object, task) {
                 failures.push(e.to_string());
+            } else if let Err(e) = caster_trials::check_route(&loaded.room, object, task) {
+                failures.push(format!("{}: {e}", origin(dir, &dir.join("room.toml"))));
             }
         }
     }

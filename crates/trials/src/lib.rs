@@ -51,6 +51,64 @@ pub fn scene(room: &Room) -> Result<Scene, TrialError> {
     })
 }
 
+/// Whether `spec` could get from its start to its goal in `task` at all, by a test that
+/// never refuses a task that can be done. The footprint holds a disk of radius r about
+/// the object's origin, so the origin of an object that gets through keeps r from the
+/// furniture. The route is searched among the obstacles' sides pushed out by c, whose
+/// corners reach c / sin(θ/2) from a corner of angle θ: with c = r · sin(θ_min/2) for
+/// the room's sharpest corner, that stays within r, so a way for the object is a way
+/// for the route. A goal walled in by furniture is refused here, before trials spend
+/// their time limit on it.
+pub fn check_route(room: &Room, spec: &ObjectSpec, task: &Task) -> Result<(), TrialError> {
+    let poses = task.poses_for(&spec.name);
+    let sharpest = room
+        .obstacles
+        .iter()
+        .flat_map(|o| corner_half_angle_sines(&o.polygon))
+        .fold(1.0, f64::min);
+    let clearance = inscribed_radius(&spec.footprint) * sharpest;
+    let [start, goal] = [poses.object_start, poses.object_goal].map(|p| [p[0], p[1]]);
+    match scene(room)?.route(start, goal, clearance) {
+        Some(_) => Ok(()),
+        None => Err(TrialError::Invalid {
+            field: "route",
+            reason: format!(
+                "task {}: `{}` cannot get from its start ({:.2}, {:.2}) to its goal ({:.2}, {:.2}): the \
+                 furniture and walls leave no way through for its origin at {clearance:.3} m from them",
+                task.id, spec.name, start[0], start[1], goal[0], goal[1],
+            ),
+        }),
+    }
+}
+
+/// sin(θ/2) for each corner θ of a convex polygon.
+fn corner_half_angle_sines(polygon: &[[f64; 2]]) -> Vec<f64> {
+    let n = polygon.len();
+    (0..n)
+        .map(|i| {
+            let (p, c, q) = (polygon[(i + n - 1) % n], polygon[i], polygon[(i + 1) % n]);
+            let (u, v) = ([p[0] - c[0], p[1] - c[1]], [q[0] - c[0], q[1] - c[1]]);
+            let cos = (u[0] * v[0] + u[1] * v[1]) / (u[0].hypot(u[1]) * v[0].hypot(v[1]));
+            (0.5 * (1.0 - cos.clamp(-1.0, 1.0))).sqrt()
+        })
+        .collect()
+}
+
+/// The radius of the largest disk about the origin inside a convex, counter-clockwise
+/// footprint (0 when the origin is outside it).
+fn inscribed_radius(footprint: &[[f64; 2]]) -> f64 {
+    let n = footprint.len();
+    (0..n)
+        .map(|i| {
+            let (a, b) = (footprint[i], footprint[(i + 1) % n]);
+            let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
+            // The origin's signed distance to the side's line, positive inside.
+            (ex * (-a[1]) - ey * (-a[0])) / ex.hypot(ey)
+        })
+        .fold(f64::INFINITY, f64::min)
+        .max(0.0)
+}
+
 /// The larger side of an object's footprint bounding box [m].
 pub fn footprint_size(spec: &ObjectSpec) -> f64 {
     let extent = |k: usize| {
@@ -323,6 +381,7 @@ impl Cell {
                 reason: format!("no posterior draws for `{}`", spec.name),
             });
         }
+        check_route(room, spec, task)?;
         let mean: [f64; 7] =
             std::array::from_fn(|i| draws.iter().map(|d| d.params.to_array()[i]).sum::<f64>() / draws.len() as f64);
         Ok(Cell {
@@ -742,4 +801,26 @@ fn run_loop<P: Planner>(
         collision,
         overlap_mode,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{corner_half_angle_sines, inscribed_radius};
+
+    #[test]
+    fn the_disk_in_a_footprint_and_the_corners_half_angles_by_hand() {
+        let rect = [[-0.275, -0.2], [0.275, -0.2], [0.275, 0.25], [-0.275, 0.25]];
+        assert!((inscribed_radius(&rect) - 0.2).abs() < 1e-12);
+        // The origin outside the footprint: no disk about it.
+        let off = [[0.1, 0.1], [0.5, 0.1], [0.5, 0.5], [0.1, 0.5]];
+        assert_eq!(inscribed_radius(&off), 0.0);
+        for s in corner_half_angle_sines(&rect) {
+            assert!((s - std::f64::consts::FRAC_1_SQRT_2).abs() < 1e-12);
+        }
+        // An equilateral triangle's corners are 60°: sin 30° = 1/2.
+        let tri = [[0.0, 0.0], [1.0, 0.0], [0.5, 3f64.sqrt() / 2.0]];
+        for s in corner_half_angle_sines(&tri) {
+            assert!((s - 0.5).abs() < 1e-12);
+        }
+    }
 }
