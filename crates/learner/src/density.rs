@@ -440,7 +440,10 @@ impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> Posterior<M, NX, NP>
     /// (in the order of the model's parameter names).
     pub fn new(transitions: Vec<Transition<NX>>, priors: [Prior; NP]) -> Result<Self, LearnError> {
         if transitions.is_empty() {
-            return Err(LearnError::NoData { trajectories: 0 });
+            return Err(LearnError::NoData {
+                trajectories: 0,
+                longest: 0,
+            });
         }
         let transform = ParamTransform::new(&priors, M::SUMMED_PAIRS);
         let noise = NoiseModel::for_state(NX);
@@ -814,6 +817,7 @@ pub fn posterior_with(
         .collect();
     let none = |n: usize| LearnError::NoData {
         trajectories: trajectories.len().max(n),
+        longest: trajectories.iter().map(Trajectory::len).max().unwrap_or(0),
     };
     Ok(match kind {
         ModelKind::PointMassWheel => {

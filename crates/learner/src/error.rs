@@ -24,10 +24,15 @@ pub enum LearnError {
         samples: usize,
     },
     /// The dataset gives no transition to learn from.
-    #[error("the dataset has no transitions to learn from ({trajectories} trajectories)")]
+    #[error(
+        "the dataset has nothing to learn from: {trajectories} trajectories of at most {longest} samples, too \
+         few for the velocities and accelerations the likelihood fits over neighbouring samples; record longer ones"
+    )]
     NoData {
         /// How many trajectories were given.
         trajectories: usize,
+        /// The most samples any of them has.
+        longest: usize,
     },
     /// The object's priors for the chosen model are missing or inconsistent.
     #[error("priors: {0}")]

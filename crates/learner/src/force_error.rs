@@ -177,7 +177,10 @@ impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> ForceErrorPosterior<
     /// priors (in the order of the model's parameter names).
     pub fn new(samples: Vec<ForceSample<NX>>, priors: [Prior; NP]) -> Result<Self, LearnError> {
         if samples.is_empty() {
-            return Err(LearnError::NoData { trajectories: 0 });
+            return Err(LearnError::NoData {
+                trajectories: 0,
+                longest: 0,
+            });
         }
         let transform = ParamTransform::new(&priors, M::SUMMED_PAIRS);
         let mut post = ForceErrorPosterior {
@@ -430,6 +433,7 @@ pub fn force_error_posterior(
         .collect();
     let none = || LearnError::NoData {
         trajectories: trajectories.len(),
+        longest: trajectories.iter().map(Trajectory::len).max().unwrap_or(0),
     };
     Ok(match kind {
         ModelKind::PointMassWheel => {

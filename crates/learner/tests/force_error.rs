@@ -138,7 +138,11 @@ fn bad_smoother_and_short_data_are_errors() {
     let err = force_error_posterior(ModelKind::PointMassWheel, &spec, &[traj], Smoother::DEFAULT)
         .err()
         .unwrap();
-    assert!(err.to_string().contains("no transitions"), "{err}");
+    let msg = err.to_string();
+    assert!(
+        msg.contains("nothing to learn from") && msg.contains("1 trajectories of at most 3 samples"),
+        "{msg}"
+    );
 }
 
 #[test]
