@@ -238,3 +238,53 @@ fn a_controller_period_other_than_the_simulators_is_refused_by_name() {
         "{text}"
     );
 }
+
+#[test]
+fn a_trial_with_a_nan_time_limit_a_long_latency_or_an_empty_region_is_refused_by_name() {
+    let cell = walker_task_1();
+    let ok = short_spec(PlantKind::Hifi, 0);
+    let cases = [
+        (
+            TrialSpec {
+                time_limit: f64::NAN,
+                ..ok
+            },
+            "time_limit",
+        ),
+        (TrialSpec { time_limit: -1.0, ..ok }, "time_limit"),
+        (
+            TrialSpec {
+                latency: caster_trials::MAX_LATENCY + 0.5,
+                ..ok
+            },
+            "latency",
+        ),
+        (TrialSpec { latency: -0.1, ..ok }, "latency"),
+        (
+            TrialSpec {
+                region: [0.1, 0.0],
+                ..ok
+            },
+            "region",
+        ),
+        (
+            TrialSpec {
+                region: [f64::INFINITY, 0.2],
+                ..ok
+            },
+            "region",
+        ),
+    ];
+    for (bad, field) in cases {
+        let err = run_trial(&cell, &bad, None)
+            .err()
+            .unwrap_or_else(|| panic!("{bad:?} ran"));
+        assert!(err.to_string().starts_with(field), "{bad:?}: {err}");
+    }
+    // The bound itself is a latency the trial takes.
+    let at_bound = TrialSpec {
+        latency: caster_trials::MAX_LATENCY,
+        ..ok
+    };
+    run_trial(&cell, &at_bound, None).unwrap_or_else(|e| panic!("{e}"));
+}

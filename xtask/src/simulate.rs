@@ -151,10 +151,11 @@ pub(crate) fn cell(
 
 /// Runs the trials and prints the results.
 pub fn run(scenario_dir: &Path, o: &Options) -> Result<()> {
-    if !(o.latency.is_finite() && o.latency >= 0.0) {
+    if !(o.latency.is_finite() && (0.0..=caster_trials::MAX_LATENCY).contains(&o.latency)) {
         bail!(
-            "--latency is {}; it must be a finite number of seconds, 0 or more",
-            o.latency
+            "--latency is {}; it must be from 0 to {} s (caster_trials::MAX_LATENCY)",
+            o.latency,
+            caster_trials::MAX_LATENCY
         );
     }
     if !o.region.iter().all(|r| r.is_finite() && *r > 0.0) {

@@ -204,6 +204,45 @@ pub struct TrialSpec {
     pub region: [f64; 2],
 }
 
+/// The longest motion-capture latency a trial takes [s]. The pose tracker
+/// carries each measured pose forward to the present at its tracked velocity,
+/// which stands in for the motion of the last few control periods, not of
+/// seconds: a chair turning at 0.5 rad/s under a pull that changes every
+/// period is not where a second's extrapolation puts it. Motion capture
+/// lags by tens of milliseconds; the paper's physical trials, about 0.1 s.
+pub const MAX_LATENCY: f64 = 1.0;
+
+impl TrialSpec {
+    /// Checks the time limit, the latency and the success region, so that a
+    /// NaN or a negative setting is refused by name rather than run.
+    pub fn validate(&self) -> Result<(), TrialError> {
+        let invalid = |field, reason: String| Err(TrialError::Invalid { field, reason });
+        if !(self.time_limit.is_finite() && self.time_limit > 0.0) {
+            return invalid(
+                "time_limit",
+                format!("is {} s; it must be finite and positive", self.time_limit),
+            );
+        }
+        if !(self.latency.is_finite() && (0.0..=MAX_LATENCY).contains(&self.latency)) {
+            return invalid(
+                "latency",
+                format!(
+                    "is {} s; it must be from 0 to {MAX_LATENCY} s, over which the pose tracker's \
+                     constant-velocity extrapolation stands for the object's motion",
+                    self.latency
+                ),
+            );
+        }
+        if !self.region.iter().all(|r| r.is_finite() && *r > 0.0) {
+            return invalid(
+                "region",
+                format!("is {:?}; both bounds must be finite and positive", self.region),
+            );
+        }
+        Ok(())
+    }
+}
+
 /// Planning times in log bins, 20 per decade from 1 µs, so that trials can be
 /// merged and quantiles read without keeping every step.
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -406,6 +445,7 @@ impl Cell {
 
 /// Runs one trial to its end; `trace`, when given, receives a line per control step.
 pub fn run_trial(cell: &Cell, t: &TrialSpec, trace: Option<&mut dyn FnMut(String)>) -> Result<Outcome, TrialError> {
+    t.validate()?;
     let drawn = match t.plant {
         PlantKind::Model => Some(cell.truth(t.seed)),
         PlantKind::Hifi => None,
