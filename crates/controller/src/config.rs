@@ -42,9 +42,9 @@ impl NodeSolverChoice {
     }
 }
 
-/// The longest MPC horizon a configuration may ask for, in steps: 20 s at the default
-/// period, thirteen times the default's 15 steps.
-pub const MAX_HORIZON: usize = 200;
+/// The longest MPC horizon a configuration may ask for, in steps: the solver's
+/// bound, 20 s at the default period, thirteen times the default's 15 steps.
+pub const MAX_HORIZON: usize = caster_solver::MAX_HORIZON_STEPS;
 
 /// The controller's configuration (the `[controller]` table of a scenario).
 #[derive(Clone, Debug, PartialEq, Deserialize)]

@@ -26,6 +26,7 @@ pub mod linearize;
 pub mod math;
 pub mod object;
 pub mod params;
+pub mod polygon;
 pub mod robot;
 
 pub use dual::GradDual;
@@ -35,4 +36,5 @@ pub use linearize::{Jacobians, LinearStep, jacobians, linearize, param_jacobian}
 pub use math::{Scalar, Vec2, wrap_angle};
 pub use object::*;
 pub use params::{Domain, FrictionOnlyParams, ParamSet, PointMassWheelParams, TwoWheelParams};
+pub use polygon::{PolygonError, check_convex_ccw};
 pub use robot::{Create2, GripperForce, Twist};

@@ -450,50 +450,12 @@ fn turn(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f64 {
 
 /// A footprint must be a simple, strictly convex, counter-clockwise polygon.
 fn check_footprint(footprint: &[[f64; 2]]) -> Result<(), SpecError> {
-    let n = footprint.len();
-    if n < 3 {
-        return Err(SpecError::new(
-            "footprint",
-            format_args!("has {n} vertices; a polygon needs at least 3"),
-        ));
-    }
-    for (i, p) in footprint.iter().enumerate() {
-        finite_point(&format!("footprint[{i}]"), *p)?;
-    }
-    // Every corner must turn left; that alone admits star polygons that wind
-    // twice, so the turning angles must also add up to one full turn.
-    let mut total_turn = 0.0;
-    for i in 0..n {
-        let (a, b, c) = (footprint[i], footprint[(i + 1) % n], footprint[(i + 2) % n]);
-        let cross = turn(a, b, c);
-        if cross <= 0.0 {
-            let what = if cross == 0.0 {
-                "is collinear with (or repeats) its neighbours"
-            } else {
-                "turns clockwise"
-            };
-            return Err(SpecError::new(
-                format_args!("footprint[{}]", (i + 1) % n),
-                format_args!(
-                    "({}, {}) {what}; the footprint must be a convex polygon listed counter-clockwise",
-                    b[0], b[1]
-                ),
-            ));
-        }
-        let dot = (b[0] - a[0]) * (c[0] - b[0]) + (b[1] - a[1]) * (c[1] - b[1]);
-        let cross_edges = (b[0] - a[0]) * (c[1] - b[1]) - (b[1] - a[1]) * (c[0] - b[0]);
-        total_turn += cross_edges.atan2(dot);
-    }
-    if (total_turn - std::f64::consts::TAU).abs() > 1e-6 {
-        return Err(SpecError::new(
-            "footprint",
-            format_args!(
-                "winds {:.2} times around; it must be a simple convex polygon",
-                total_turn / std::f64::consts::TAU
-            ),
-        ));
-    }
-    Ok(())
+    crate::polygon::check_convex_ccw(footprint).map_err(|e| {
+        let field = e
+            .vertex
+            .map_or_else(|| "footprint".to_string(), |v| format!("footprint[{v}]"));
+        SpecError::new(field, e.reason)
+    })
 }
 
 /// Whether `p` lies in the closed convex counter-clockwise polygon (boundary included, to rounding).

@@ -16,7 +16,7 @@
 use serde::Deserialize;
 
 use crate::error::{ScenarioError, decode};
-use crate::geometry::check_convex_ccw;
+use caster_model::check_convex_ccw;
 
 /// An axis-aligned rectangle x ∈ [x_min, x_max], y ∈ [y_min, y_max] in the world frame [m].
 #[derive(Clone, Copy, Debug, PartialEq, Deserialize)]

@@ -83,8 +83,8 @@ pub use bnb::{BnbSettings, Branching, Solution, Stats, Status, solve};
 pub use error::SolverError;
 pub use miqp::{Miqp, Row, Sense};
 pub use mpc::{
-    Built, Footprint, ForceLimits, Horizon, ManipulationProblem, MotionProblem, Plan, Scene, SoftClearance, WarmStart,
-    Weights, nominal_states, nominal_traj, nominal_traj_stepped, opt_manipulate, opt_motion,
+    Built, Footprint, ForceLimits, Horizon, MAX_HORIZON_STEPS, ManipulationProblem, MotionProblem, Plan, Scene,
+    SoftClearance, WarmStart, Weights, nominal_states, nominal_traj, nominal_traj_stepped, opt_manipulate, opt_motion,
 };
 pub use node::{ClarabelNode, NodeSolution, NodeSolver, NodeStatus};
 pub use obstacles::{Bounds, HalfSpaces, Obstacle, Presolve, SideKey, inflate};

@@ -157,9 +157,26 @@ impl Miqp {
         worst
     }
 
-    /// Checks the problem is well formed: finite data, lb ≤ ub, binaries in [0, 1].
+    /// Checks the problem is well formed: one bound, cost and laziness per
+    /// variable, finite data, lb ≤ ub, binaries in [0, 1], indices in range,
+    /// no variable twice in a row or P entry twice, and a P that passes the
+    /// necessary tests of convexity (a non-negative diagonal and every 2 × 2
+    /// principal minor P_ii P_jj − P_ij² ≥ 0). Those tests are not sufficient; a
+    /// full one would cost a factorization per solve, and the node solvers
+    /// assume P positive semidefinite.
     pub fn check(&self) -> Result<(), String> {
-        for i in 0..self.n_vars() {
+        let n = self.n_vars();
+        for (what, len) in [
+            ("lb", self.lb.len()),
+            ("ub", self.ub.len()),
+            ("q", self.q.len()),
+            ("lazy", self.lazy.len()),
+        ] {
+            if len != n {
+                return Err(format!("`{what}` has {len} entries for the {n} variables"));
+            }
+        }
+        for i in 0..n {
             if !(self.lb[i].is_finite() && self.ub[i].is_finite() && self.lb[i] <= self.ub[i]) {
                 return Err(format!(
                     "variable `{}` has bounds [{}, {}]",
@@ -174,6 +191,9 @@ impl Miqp {
             }
         }
         for &b in &self.binaries {
+            if b >= n {
+                return Err(format!("binary index {b} is not one of the {n} variables"));
+            }
             if self.lb[b] < 0.0 || self.ub[b] > 1.0 {
                 return Err(format!(
                     "binary `{}` has bounds [{}, {}]",
@@ -181,21 +201,60 @@ impl Miqp {
                 ));
             }
         }
-        for row in &self.rows {
-            if !row.rhs.is_finite() || row.terms.iter().any(|(j, a)| !a.is_finite() || *j >= self.n_vars()) {
+        // The row each variable was last seen in, to find one named twice.
+        let mut seen_in = vec![usize::MAX; n];
+        for (r, row) in self.rows.iter().enumerate() {
+            if !row.rhs.is_finite() || row.terms.iter().any(|(j, a)| !a.is_finite() || *j >= n) {
                 return Err(format!(
                     "row `{}` has a non-finite coefficient or a bad index",
                     row.name
                 ));
             }
+            for &(j, _) in &row.terms {
+                if seen_in[j] == r {
+                    return Err(format!(
+                        "row `{}` has variable `{}` twice; sum its terms (Miqp::add_row does)",
+                        row.name, self.names[j]
+                    ));
+                }
+                seen_in[j] = r;
+            }
         }
-        if self
-            .p
-            .iter()
-            .any(|(i, j, v)| !v.is_finite() || i > j || *j >= self.n_vars())
-            || !self.constant.is_finite()
-        {
+        if self.p.iter().any(|(i, j, v)| !v.is_finite() || i > j || *j >= n) || !self.constant.is_finite() {
             return Err("the quadratic objective is not finite or not upper-triangular".into());
+        }
+        let mut entries: Vec<(usize, usize)> = self.p.iter().map(|&(i, j, _)| (i, j)).collect();
+        entries.sort_unstable();
+        if let Some(w) = entries.windows(2).find(|w| w[0] == w[1]) {
+            let (i, j) = w[0];
+            return Err(format!(
+                "P[{}][{}] (`{}`, `{}`) is given twice; merge it (Miqp::add_p does)",
+                i, j, self.names[i], self.names[j]
+            ));
+        }
+        let mut diagonal = vec![0.0; n];
+        for &(i, j, v) in &self.p {
+            if i == j {
+                diagonal[i] = v;
+            }
+        }
+        if let Some(i) = diagonal.iter().position(|&d| d < 0.0) {
+            return Err(format!(
+                "P[{i}][{i}] = {} (`{}`) is negative, so the objective is not convex",
+                diagonal[i], self.names[i]
+            ));
+        }
+        for &(i, j, v) in &self.p {
+            let product = diagonal[i] * diagonal[j];
+            // Relative slack: a sum of squares such as w (x_i − x_j)² gives a minor of exactly 0.
+            if i != j && v * v - product > 1e-9 * product.max(v * v) {
+                return Err(format!(
+                    "P's 2 × 2 minor on `{}` and `{}` is {} < 0 (P_ij = {v}), so the objective is not convex",
+                    self.names[i],
+                    self.names[j],
+                    product - v * v
+                ));
+            }
         }
         Ok(())
     }

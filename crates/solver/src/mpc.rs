@@ -273,12 +273,17 @@ pub struct Horizon {
     pub terminal: Option<[f64; 3]>,
 }
 
+/// The most steps a [`Horizon`] may have: 20 s at a 0.1 s period. The
+/// condensed Hessian is dense in the horizon's inputs, so its memory grows
+/// as the square of the steps (5000 asked for 33 GB).
+pub const MAX_HORIZON_STEPS: usize = 200;
+
 impl Horizon {
     fn check(&self) -> Result<(), SolverError> {
-        if self.steps == 0 {
+        if !(1..=MAX_HORIZON_STEPS).contains(&self.steps) {
             return Err(SolverError::Mpc {
                 field: "horizon.steps",
-                reason: "must be at least 1".into(),
+                reason: format!("{} must be from 1 to {MAX_HORIZON_STEPS}", self.steps),
             });
         }
         if !(self.dt.is_finite() && self.dt > 0.0) {
@@ -778,10 +783,14 @@ pub fn opt_manipulate<const NX: usize>(p: &ManipulationProblem<'_, NX>) -> Resul
             reason: format!("{:?} must be finite", p.previous_force),
         });
     }
-    if f.headings.is_empty() || !f.headings.iter().all(|h| h.is_finite()) {
+    let steps = p.horizon.steps;
+    if !(f.headings.len() == 1 || f.headings.len() == steps) || !f.headings.iter().all(|h| h.is_finite()) {
         return Err(SolverError::Mpc {
             field: "force.headings",
-            reason: "need finite headings, one or one per step".into(),
+            reason: format!(
+                "{} values: give one finite heading, or one per step ({steps})",
+                f.headings.len()
+            ),
         });
     }
     // Velocity states get a box of twice the pose rate (or more, if the

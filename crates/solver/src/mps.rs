@@ -103,9 +103,16 @@ fn bad(line: usize, reason: impl Into<String>) -> SolverError {
 }
 
 fn number(field: &str, line: usize) -> Result<f64, SolverError> {
-    field
+    let v = field
         .parse::<f64>()
-        .map_err(|_| bad(line, format!("`{field}` is not a number")))
+        .map_err(|_| bad(line, format!("`{field}` is not a number")))?;
+    // Rust reads "NaN" and "inf"; a Miqp holds finite data only, and this is
+    // the place that can name the line.
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(bad(line, format!("`{field}` is not a finite number")))
+    }
 }
 
 /// Reads free MPS written by [`write`] (and the same subset from elsewhere):
@@ -167,6 +174,12 @@ pub fn read(text: &str) -> Result<Miqp, SolverError> {
                         let r = *rows
                             .get(pair[0])
                             .ok_or_else(|| bad(line, format!("unknown row `{}`", pair[0])))?;
+                        if m.rows[r].terms.iter().any(|&(k, _)| k == j) {
+                            return Err(bad(
+                                line,
+                                format!("column `{}` has row `{}` a second time", f[0], pair[0]),
+                            ));
+                        }
                         m.rows[r].terms.push((j, v));
                     }
                 }

@@ -17,9 +17,18 @@ pub struct Obstacle {
 }
 
 impl Obstacle {
-    /// An obstacle from counter-clockwise vertices.
+    /// An obstacle from counter-clockwise vertices of a strictly convex polygon.
+    /// Anything else is refused: the Big-M rows read each side's outward normal
+    /// from the winding, so a clockwise list would keep plans inside it.
     pub fn from_points(name: impl Into<String>, points: &[[f64; 2]]) -> Result<Self, SolverError> {
         let name = name.into();
+        caster_model::check_convex_ccw(points).map_err(|e| SolverError::Mpc {
+            field: "obstacles",
+            reason: match e.vertex {
+                Some(v) => format!("obstacle `{name}`, vertex {v}: {}", e.reason),
+                None => format!("obstacle `{name}`: {}", e.reason),
+            },
+        })?;
         let pts: Vec<Vector> = points.iter().map(|p| Vector::new(p[0], p[1])).collect();
         let shape = ConvexPolygon::from_convex_polyline_unmodified(pts).ok_or_else(|| SolverError::Mpc {
             field: "obstacles",

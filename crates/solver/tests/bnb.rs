@@ -224,3 +224,64 @@ fn limits_are_reported_and_settings_validated() {
     bad.lb[0] = f64::NEG_INFINITY;
     assert!(solve(&bad, &mut ClarabelNode::default(), &BnbSettings::new(), None).is_err());
 }
+
+/// Two continuous variables in [−1, 1] with a cost that is convex; each test
+/// below breaks one thing about it.
+fn small() -> Miqp {
+    let mut m = Miqp::default();
+    let x = m.add_var("x", -1.0, 1.0, false);
+    let y = m.add_var("y", -1.0, 1.0, false);
+    m.add_square(1.0, x, Some(y), 0.5);
+    m.add_p(x, x, 0.5);
+    m.add_row("cap", &[(x, 1.0), (y, 1.0)], Sense::Le, 1.0);
+    m
+}
+
+#[test]
+fn a_malformed_problem_is_refused_by_name_before_any_node_is_solved() {
+    assert!(small().check().is_ok());
+    type Break = fn(&mut Miqp);
+    let cases: [(&str, Break); 7] = [
+        ("`lb` has 1 entries", |m| m.lb.truncate(1)),
+        ("`q` has 1 entries", |m| m.q.truncate(1)),
+        ("`lazy` has 3 entries", |m| m.lazy.push((false, false))),
+        ("binary index 7", |m| m.binaries.push(7)),
+        ("has variable `x` twice", |m| m.rows[0].terms.push((0, 2.0))),
+        ("given twice", |m| m.p.push((0, 0, 1.0))),
+        ("is negative", |m| {
+            m.p.iter_mut().filter(|e| e.0 == 1 && e.1 == 1).for_each(|e| e.2 = -1.0)
+        }),
+    ];
+    for (said, break_it) in cases {
+        let mut m = small();
+        break_it(&mut m);
+        let err = solve(&m, &mut ActiveSetNode::default(), &BnbSettings::default(), None)
+            .err()
+            .unwrap_or_else(|| panic!("`{said}`: solved"));
+        assert!(err.to_string().contains(said), "`{said}`: {err}");
+    }
+}
+
+#[test]
+fn a_cost_that_is_not_convex_is_refused_not_minimised_wrongly() {
+    // x² + y² − 4xy has its minimum −2 at (1, 1) on the box, and a saddle at
+    // the origin that a solver assuming convexity reports as optimal.
+    let mut m = Miqp::default();
+    let x = m.add_var("x", -1.0, 1.0, false);
+    let y = m.add_var("y", -1.0, 1.0, false);
+    m.add_p(x, x, 2.0);
+    m.add_p(y, y, 2.0);
+    m.add_p(x, y, -4.0);
+    let err = m.check().unwrap_err();
+    assert!(
+        err.contains("minor on `x` and `y`") && err.contains("not convex"),
+        "{err}"
+    );
+    // A sum of squares has minors of exactly 0 and passes.
+    let mut sum = Miqp::default();
+    let (a, b) = (sum.add_var("a", -1.0, 1.0, false), sum.add_var("b", -1.0, 1.0, false));
+    for _ in 0..3 {
+        sum.add_square(0.3, a, Some(b), 0.1);
+    }
+    sum.check().unwrap_or_else(|e| panic!("{e}"));
+}

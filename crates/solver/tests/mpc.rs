@@ -289,6 +289,52 @@ fn the_linearized_plan_tracks_the_nonlinear_model_at_walking_speeds() {
 }
 
 #[test]
+fn force_limits_need_one_heading_or_one_per_step() {
+    let s = scene(vec![rect("bed", 0.0, 2.1, 1.6, 2.6)]);
+    let start = SVector::<f64, 6>::new(2.6, 1.2, 0.3, 0.0, 0.0, 0.0);
+    let linear = linearize::<PointMassWheel, 6, 7>(
+        &[start; 6],
+        &[Vec2::zeros(); 5],
+        &Vec2::new(0.25, 0.2),
+        &walker(),
+        &StepConfig::PAPER,
+    )
+    .expect("ok");
+    let problem = |headings: Vec<f64>| {
+        opt_manipulate(&ManipulationProblem {
+            footprint: None,
+            start,
+            goal: [3.0, 1.0, 0.3],
+            linear: &linear,
+            horizon: Horizon {
+                steps: 5,
+                dt: 0.1,
+                rate: [0.5, 0.5, 1.0],
+                terminal: None,
+            },
+            weights: WEIGHTS,
+            force: ForceLimits {
+                headings,
+                axial: 20.0,
+                lateral: 3.0,
+            },
+            scene: &s,
+            clearance: 0.36,
+            step_clearance: None,
+            force_rate: 0.0,
+            previous_force: None,
+            soft_clearance: None,
+        })
+    };
+    assert!(problem(vec![0.3]).is_ok());
+    assert!(problem(vec![0.3; 5]).is_ok());
+    for bad in [vec![], vec![0.3; 3], vec![0.3; 6], vec![f64::NAN]] {
+        let err = problem(bad.clone()).err().unwrap_or_else(|| panic!("{bad:?} built"));
+        assert!(err.to_string().contains("force.headings"), "{bad:?}: {err}");
+    }
+}
+
+#[test]
 fn mps_round_trips_exactly() {
     let s = scene(vec![
         rect("bed", 0.0, 2.1, 1.6, 2.6),
@@ -366,6 +412,20 @@ fn mps_round_trips_exactly() {
         assert_eq!((&a.name, a.sense, a.rhs, ta), (&b.name, b.sense, b.rhs, tb));
     }
     assert!(mps::read("ROWS\n X bad\n").is_err());
+    // A value Rust would read as NaN or infinity, and a column naming a row
+    // twice, are the file's errors at their line.
+    let head = "NAME t\nROWS\n N obj\n L c\nCOLUMNS\n";
+    for (body, line, what) in [
+        (" x obj NaN\n", 6, "finite"),
+        (" x c inf\n", 6, "finite"),
+        (" x obj 1\n x c 1 c 2\n", 7, "second time"),
+    ] {
+        let err = mps::read(&format!("{head}{body}")).unwrap_err().to_string();
+        assert!(
+            err.contains(&format!("line {line}")) && err.contains(what),
+            "{body:?}: {err}"
+        );
+    }
 }
 
 #[test]
@@ -426,6 +486,12 @@ fn bad_problems_are_errors_not_panics() {
         terminal: None,
     };
     assert!(nominal_traj([1.0, 1.0, 0.0], [2.0, 2.0, 0.0], &h, &WEIGHTS, &s, 0.2).is_err());
+    // Too long a horizon would allocate its dense Hessian before failing.
+    for steps in [caster_solver::MAX_HORIZON_STEPS + 1, 1 << 40, usize::MAX] {
+        let long = Horizon { steps, ..h };
+        let err = nominal_traj([1.0, 1.0, 0.0], [2.0, 2.0, 0.0], &long, &WEIGHTS, &s, 0.2).unwrap_err();
+        assert!(err.to_string().contains("horizon.steps"), "{err}");
+    }
     let h = Horizon { steps: 5, ..h };
     assert!(nominal_traj([f64::NAN, 1.0, 0.0], [2.0, 2.0, 0.0], &h, &WEIGHTS, &s, 0.2).is_err());
     assert!(nominal_traj([1.0, 1.0, 0.0], [2.0, 2.0, 0.0], &h, &WEIGHTS, &s, -0.2).is_err());
@@ -435,6 +501,15 @@ fn bad_problems_are_errors_not_panics() {
     };
     assert!(nominal_traj([1.0, 1.0, 0.0], [2.0, 2.0, 0.0], &h, &bad, &s, 0.2).is_err());
     assert!(Obstacle::from_points("line", &[[0.0, 0.0], [1.0, 0.0]]).is_err());
+    // Listed clockwise, a square's normals would point inwards and the Big-M
+    // rows would keep plans inside it; a dent would make the rows wrong.
+    let clockwise = [[-1.0, -1.0], [-1.0, 1.0], [1.0, 1.0], [1.0, -1.0]];
+    let err = Obstacle::from_points("box", &clockwise).unwrap_err().to_string();
+    assert!(err.contains("`box`") && err.contains("clockwise"), "{err}");
+    let dented = [[0.0, 0.0], [2.0, 0.0], [1.0, 0.5], [2.0, 2.0], [0.0, 2.0]];
+    assert!(Obstacle::from_points("dent", &dented).is_err());
+    let collinear = [[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]];
+    assert!(Obstacle::from_points("flat", &collinear).is_err());
     let start = SVector::<f64, 6>::zeros();
     let err = opt_manipulate(&ManipulationProblem {
         footprint: None,

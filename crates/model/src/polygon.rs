@@ -1,0 +1,92 @@
+//! The one check that a vertex list is a simple, strictly convex, counter-clockwise
+//! polygon, shared by object footprints, room obstacles and the solver's obstacles.
+
+/// Why a vertex list is not a simple convex counter-clockwise polygon: the
+/// offending vertex (if one is to blame) and the reason.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PolygonError {
+    /// The vertex at fault, when one is.
+    pub vertex: Option<usize>,
+    /// Why, in words.
+    pub reason: String,
+}
+
+/// Checks that `points` is a finite, simple, strictly convex, counter-clockwise polygon.
+pub fn check_convex_ccw(points: &[[f64; 2]]) -> Result<(), PolygonError> {
+    let n = points.len();
+    if n < 3 {
+        return Err(PolygonError {
+            vertex: None,
+            reason: format!("has {n} vertices; a polygon needs at least 3"),
+        });
+    }
+    if let Some(i) = points.iter().position(|p| !(p[0].is_finite() && p[1].is_finite())) {
+        return Err(PolygonError {
+            vertex: Some(i),
+            reason: format!("({}, {}) is not finite", points[i][0], points[i][1]),
+        });
+    }
+    // Left turns everywhere still admit star polygons that wind twice, hence
+    // the total turning check.
+    let mut total_turn = 0.0;
+    for i in 0..n {
+        let (a, b, c) = (points[i], points[(i + 1) % n], points[(i + 2) % n]);
+        let (e1, e2) = ([b[0] - a[0], b[1] - a[1]], [c[0] - b[0], c[1] - b[1]]);
+        let cross = e1[0] * e2[1] - e1[1] * e2[0];
+        if cross <= 0.0 {
+            let what = if cross == 0.0 {
+                "is collinear with (or repeats) its neighbours"
+            } else {
+                "turns clockwise"
+            };
+            return Err(PolygonError {
+                vertex: Some((i + 1) % n),
+                reason: format!(
+                    "({}, {}) {what}; the polygon must be convex and listed counter-clockwise",
+                    b[0], b[1]
+                ),
+            });
+        }
+        total_turn += cross.atan2(e1[0] * e2[0] + e1[1] * e2[1]);
+    }
+    if (total_turn - std::f64::consts::TAU).abs() > 1e-6 {
+        return Err(PolygonError {
+            vertex: None,
+            reason: format!(
+                "winds {:.2} times around; it must be a simple convex polygon",
+                total_turn / std::f64::consts::TAU
+            ),
+        });
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_square_listed_counter_clockwise_is_convex() {
+        assert!(check_convex_ccw(&[[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]).is_ok());
+    }
+
+    #[test]
+    fn clockwise_collinear_short_non_finite_and_twice_wound_lists_are_refused() {
+        let e = check_convex_ccw(&[[0.0, 0.0], [0.0, 1.0], [1.0, 1.0], [1.0, 0.0]]).unwrap_err();
+        assert!(e.reason.contains("clockwise"), "{e:?}");
+        let e = check_convex_ccw(&[[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]]).unwrap_err();
+        assert!(e.reason.contains("collinear"), "{e:?}");
+        assert!(check_convex_ccw(&[[0.0, 0.0], [1.0, 0.0]]).is_err());
+        let e = check_convex_ccw(&[[0.0, 0.0], [f64::NAN, 0.0], [1.0, 1.0]]).unwrap_err();
+        assert_eq!(e.vertex, Some(1));
+        // A pentagram: every corner turns left, but it winds twice.
+        let star: Vec<[f64; 2]> = (0..5)
+            .map(|k| {
+                let a = std::f64::consts::FRAC_PI_2 + 2.0 * k as f64 * std::f64::consts::TAU / 5.0;
+                [a.cos(), a.sin()]
+            })
+            .collect();
+        let e = check_convex_ccw(&star).unwrap_err();
+        assert!(e.reason.contains("winds 2.00"), "{e:?}");
+    }
+}
