@@ -172,6 +172,53 @@ pub fn parse_trajectory(text: &str, origin: &str, legs: usize) -> Result<Traject
 }
 
 impl Trajectory {
+    /// Checks what [`parse_trajectory`] guarantees, for a trajectory built in
+    /// code: one leg, force, pose and heading per time, every value finite,
+    /// and times strictly increasing at most [`MAX_SAMPLE_GAP`] apart. An
+    /// error names sample i as line i + 2, where it would stand in a file.
+    pub fn check(&self) -> Result<(), LearnError> {
+        let n = self.t.len();
+        for (what, len) in [
+            ("leg", self.leg.len()),
+            ("force", self.force.len()),
+            ("pose", self.pose.len()),
+            ("robot_heading", self.robot_heading.len()),
+        ] {
+            if len != n {
+                return Err(data_err(
+                    &self.origin,
+                    1,
+                    format!("`{what}` has {len} samples and `t` has {n}; each sample needs all of them"),
+                ));
+            }
+        }
+        for i in 0..n {
+            let values = [self.t[i], self.force[i][0], self.force[i][1], self.robot_heading[i]];
+            if !values.iter().chain(&self.pose[i]).all(|v| v.is_finite()) {
+                return Err(data_err(
+                    &self.origin,
+                    i + 2,
+                    format!("sample {i} has a value that is not finite"),
+                ));
+            }
+            if i > 0 {
+                let gap = self.t[i] - self.t[i - 1];
+                if !(gap > 0.0 && gap <= MAX_SAMPLE_GAP) {
+                    return Err(data_err(
+                        &self.origin,
+                        i + 2,
+                        format!(
+                            "time goes from {} s to {} s; it must increase, by at most {MAX_SAMPLE_GAP} s",
+                            self.t[i - 1],
+                            self.t[i]
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// Number of samples.
     pub fn len(&self) -> usize {
         self.t.len()

@@ -53,9 +53,12 @@ pub enum ForceHold {
 impl Integrator {
     /// The default integrator at `substeps` coarsest substeps.
     pub fn new(substeps: u32, levels: u32) -> Result<Self, LearnError> {
-        if substeps == 0 || levels == 0 || levels > 6 {
+        // The finest run takes substeps × levels substeps, each a model step.
+        if substeps == 0 || levels == 0 || levels > 6 || substeps.saturating_mul(levels) > StepConfig::MAX_SUBSTEPS {
             return Err(LearnError::Settings(format!(
-                "integrator: need substeps ≥ 1 and 1 ≤ levels ≤ 6, got {substeps} substeps, {levels} levels"
+                "integrator: need substeps ≥ 1, 1 ≤ levels ≤ 6 and substeps × levels ≤ {}, got {substeps} \
+                 substeps, {levels} levels",
+                StepConfig::MAX_SUBSTEPS
             )));
         }
         Ok(Integrator {
@@ -339,6 +342,7 @@ pub fn transitions<const NX: usize>(
 ) -> Result<Vec<Transition<NX>>, LearnError> {
     let mut out = Vec::new();
     for traj in trajectories {
+        traj.check()?;
         let range = traj.state_range::<NX>();
         for i in range.start..range.end.saturating_sub(1) {
             let leg = *legs.get(traj.leg[i]).ok_or_else(|| LearnError::Data {
@@ -435,10 +439,26 @@ pub struct Posterior<M, const NX: usize, const NP: usize> {
     _model: PhantomData<M>,
 }
 
+/// Checks priors built in code as an object file's are checked (finite, a
+/// positive sd, the mean inside lower < upper, bounds inside each parameter's
+/// domain), so that a bad one is an error naming it rather than a panic or a
+/// NaN density once sampling starts.
+pub(crate) fn check_priors<M: Dynamics<NX, NP>, const NX: usize, const NP: usize>(
+    priors: &[Prior; NP],
+) -> Result<(), LearnError> {
+    let names = <M::Params<f64> as ParamSet<f64, NP>>::NAMES;
+    let domains = <M::Params<f64> as ParamSet<f64, NP>>::DOMAINS;
+    for ((prior, name), domain) in priors.iter().zip(names).zip(domains) {
+        prior.check(&format!("priors.{name}"), domain)?;
+    }
+    Ok(())
+}
+
 impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> Posterior<M, NX, NP> {
     /// Builds the posterior from transitions and the truncated-normal priors
     /// (in the order of the model's parameter names).
     pub fn new(transitions: Vec<Transition<NX>>, priors: [Prior; NP]) -> Result<Self, LearnError> {
+        check_priors::<M, NX, NP>(&priors)?;
         if transitions.is_empty() {
             return Err(LearnError::NoData {
                 trajectories: 0,

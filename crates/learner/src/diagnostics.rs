@@ -95,7 +95,13 @@ fn var(x: &[f64]) -> f64 {
 }
 
 /// The classic potential scale reduction of (already split or transformed) chains.
+///
+/// NaN, as ArviZ gives, for no chains or chains of fewer than two draws,
+/// whose variances do not exist (the checked entry point is [`rhat`]).
 pub fn rhat_basic(chains: &[Vec<f64>]) -> f64 {
+    if chains.is_empty() || chains.iter().any(|c| c.len() < 2) {
+        return f64::NAN;
+    }
     let n = chains[0].len() as f64;
     let means: Vec<f64> = chains.iter().map(|c| mean(c)).collect();
     let within = chains.iter().map(|c| var(c)).sum::<f64>() / chains.len() as f64;
@@ -142,7 +148,13 @@ fn autocov(x: &[f64], m: f64, t: usize) -> f64 {
 /// The effective sample size of chains as they are (no splitting or
 /// normalization): Geyer's initial positive then initial monotone sequence
 /// over the multi-chain autocorrelation, exactly ArviZ's `_ess`.
+///
+/// NaN for no chains, chains of fewer than two draws or of unequal lengths
+/// (the checked entry points are [`ess_bulk`] and [`ess_tail`]).
 pub fn ess_raw(chains: &[Vec<f64>]) -> f64 {
+    if chains.is_empty() || chains.iter().any(|c| c.len() < 2 || c.len() != chains[0].len()) {
+        return f64::NAN;
+    }
     let m = chains.len();
     let n = chains[0].len();
     let means: Vec<f64> = chains.iter().map(|c| mean(c)).collect();
@@ -229,7 +241,11 @@ pub fn mcse_mean(chains: &[Vec<f64>]) -> Result<f64, LearnError> {
 }
 
 /// The linear-interpolation quantile (NumPy's default) of sorted values.
+/// NaN for no values or a `q` outside [0, 1].
 pub fn quantile_sorted(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() || !(0.0..=1.0).contains(&q) {
+        return f64::NAN;
+    }
     let pos = q * (sorted.len() - 1) as f64;
     let lo = pos.floor() as usize;
     let hi = (lo + 1).min(sorted.len() - 1);

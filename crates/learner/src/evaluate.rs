@@ -109,11 +109,19 @@ pub fn predict(
     period: f64,
     substeps: u32,
 ) -> Result<Rollout, LearnError> {
+    traj.check()?;
     if traj.len() < 3 {
         return Err(LearnError::TooShort {
             origin: traj.origin.clone(),
             samples: traj.len(),
         });
+    }
+    // An infinite period never resets (the feedback rollout is the open
+    // loop's); zero or less would reset at every sample and hide all error.
+    if period.is_nan() || period <= 0.0 {
+        return Err(LearnError::Settings(format!(
+            "the feedback period is {period} s; it must be positive (infinite for no feedback)"
+        )));
     }
     fn take<const N: usize>(params: &[f64]) -> Result<[f64; N], LearnError> {
         params

@@ -8,7 +8,7 @@
 //! the force puts the sensor's errors on the side of the equation they are on.
 
 use crate::data::Trajectory;
-use crate::density::{DensityError, LogDensity, ParamDual, prior_terms};
+use crate::density::{DensityError, LogDensity, ParamDual, check_priors, prior_terms};
 use crate::error::LearnError;
 use crate::transform::ParamTransform;
 use caster_model::GradDual;
@@ -100,6 +100,7 @@ pub fn force_samples<const NX: usize>(
     let h = smoother.window / 2;
     let mut out = Vec::new();
     for traj in trajectories {
+        traj.check()?;
         if traj.len() < smoother.window {
             continue;
         }
@@ -176,6 +177,7 @@ impl<M: Dynamics<NX, NP>, const NX: usize, const NP: usize> ForceErrorPosterior<
     /// Builds the posterior from smoothed samples and the truncated-normal
     /// priors (in the order of the model's parameter names).
     pub fn new(samples: Vec<ForceSample<NX>>, priors: [Prior; NP]) -> Result<Self, LearnError> {
+        check_priors::<M, NX, NP>(&priors)?;
         if samples.is_empty() {
             return Err(LearnError::NoData {
                 trajectories: 0,

@@ -73,7 +73,7 @@ pub use evaluate::{Prediction, Rollout, evaluate, predict};
 pub use force_error::{
     FORCE_NOISE_NAMES, ForceErrorPosterior, ForceSample, Smoother, force_error_posterior, force_samples,
 };
-pub use sampler::{ChainDraws, MIN_TUNE, MassMatrix, SamplerConfig, Samples, find_start, sample};
+pub use sampler::{ChainDraws, MAX_CHAINS, MIN_TUNE, MassMatrix, SamplerConfig, Samples, find_start, sample};
 pub use transform::ParamTransform;
 
 /// The command-line name of a model family: `point-mass`, `two-wheel`, `friction-only`.

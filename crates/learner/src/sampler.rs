@@ -14,6 +14,10 @@ use std::collections::HashMap;
 /// step size, and on the walker every draw of a chain was its start.
 pub const MIN_TUNE: usize = 10;
 
+/// The most chains [`sample`] runs: a chain per core of the largest machines,
+/// and far more than R̂ needs (four).
+pub const MAX_CHAINS: usize = 1024;
+
 /// How to sample.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SamplerConfig {
@@ -339,10 +343,25 @@ fn draw_chain<M: Math, C: Chain<M>>(
 /// Same seed, same draws, whatever the thread count. A chain that fails is
 /// dropped; if every chain fails the first failure is returned.
 pub fn sample(density: &dyn LogDensity, cfg: &SamplerConfig) -> Result<Samples, LearnError> {
-    if cfg.chains == 0 || cfg.draws < 4 {
+    if !(1..=MAX_CHAINS).contains(&cfg.chains) || cfg.draws < 4 {
         return Err(LearnError::Settings(format!(
-            "need at least 1 chain and 4 draws, got {} chains of {} draws",
+            "need 1 to {MAX_CHAINS} chains and at least 4 draws, got {} chains of {} draws",
             cfg.chains, cfg.draws
+        )));
+    }
+    // Every draw is kept in memory: refuse a table whose size does not fit in a usize.
+    if cfg
+        .chains
+        .checked_mul(cfg.draws)
+        .and_then(|n| n.checked_mul(density.dim().max(1)))
+        .and_then(|n| n.checked_mul(size_of::<f64>()))
+        .is_none()
+    {
+        return Err(LearnError::Settings(format!(
+            "{} chains of {} draws of {} values would not fit in memory",
+            cfg.chains,
+            cfg.draws,
+            density.dim()
         )));
     }
     if !(cfg.target_accept > 0.0 && cfg.target_accept < 1.0) {

@@ -25,15 +25,22 @@ impl StepConfig {
     /// The paper's control period, 0.1 s, in ten 10 ms substeps.
     pub const PAPER: StepConfig = StepConfig { dt: 0.1, substeps: 10 };
 
-    /// A validated configuration: `dt` finite and positive, at least one substep.
+    /// The most substeps a step may take: a thousand times the paper's ten, 10 µs
+    /// at its 0.1 s, where a bigger count is a mistake that would run for hours.
+    pub const MAX_SUBSTEPS: u32 = 10_000;
+
+    /// A validated configuration: `dt` finite and positive, 1 to [`Self::MAX_SUBSTEPS`] substeps.
     pub fn new(dt: f64, substeps: u32) -> Result<Self, ModelError> {
         if !(dt.is_finite() && dt > 0.0) {
             return Err(ModelError::InvalidStep(format!(
                 "dt must be finite and positive, got {dt}"
             )));
         }
-        if substeps == 0 {
-            return Err(ModelError::InvalidStep("substeps must be at least 1".into()));
+        if !(1..=Self::MAX_SUBSTEPS).contains(&substeps) {
+            return Err(ModelError::InvalidStep(format!(
+                "substeps must be from 1 to {}, got {substeps}",
+                Self::MAX_SUBSTEPS
+            )));
         }
         Ok(Self { dt, substeps })
     }

@@ -225,6 +225,16 @@ fn ordered<const N: usize>(
     Ok(out)
 }
 
+impl Prior {
+    /// Checks this prior for a parameter of the given domain: finite values, a
+    /// positive sd, lower < upper with the mean between, and bounds inside the
+    /// domain; `field` names it in the error. An object file's priors are
+    /// checked so by [`ObjectSpec::validate`]; this is for priors built in code.
+    pub fn check(&self, field: &str, domain: Domain) -> Result<(), SpecError> {
+        check_prior(field, self, domain)
+    }
+}
+
 fn check_prior(field: &str, p: &Prior, domain: Domain) -> Result<(), SpecError> {
     for (key, value) in [("mean", p.mean), ("sd", p.sd), ("lower", p.lower), ("upper", p.upper)] {
         if !value.is_finite() {

@@ -9,6 +9,8 @@ use crate::math::Scalar;
 pub trait ParamSet<T: Scalar, const N: usize>: Sized + Copy {
     /// Field names, exactly as the paper writes them (ASCII spelling).
     const NAMES: [&'static str; N];
+    /// The physical domain of each field, in the order of `NAMES`.
+    const DOMAINS: [Domain; N];
     /// The flat vector, in the order of `NAMES`.
     fn to_array(&self) -> [T; N];
     /// Builds the set from a flat vector in the order of `NAMES`.
@@ -42,6 +44,7 @@ macro_rules! param_set {
 
         impl<T: Scalar> ParamSet<T, $n> for $name<T> {
             const NAMES: [&'static str; $n] = [$(stringify!($field)),+];
+            const DOMAINS: [Domain; $n] = [$(Domain::$domain),+];
             fn to_array(&self) -> [T; $n] {
                 [$(self.$field),+]
             }
@@ -53,7 +56,7 @@ macro_rules! param_set {
 
         impl $name<f64> {
             /// The physical domain of each field, in the order of `NAMES`.
-            pub const DOMAINS: [Domain; $n] = [$(Domain::$domain),+];
+            pub const DOMAINS: [Domain; $n] = <Self as ParamSet<f64, $n>>::DOMAINS;
 
             /// Lifts the parameters into another scalar type as constants.
             pub fn lift<T: Scalar>(&self) -> $name<T> {

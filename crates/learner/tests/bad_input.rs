@@ -1,0 +1,140 @@
+//! Inputs a library user can build in code that a file would never hold: each is an
+//! error naming what is wrong, not a panic, a hang or a NaN answer.
+
+use caster_learner::{
+    ForceErrorPosterior, Integrator, LearnError, MAX_CHAINS, Posterior, SamplerConfig, Smoother, Trajectory,
+    diagnostics, force_samples, parse_trajectory, predict, sample, transitions,
+};
+use caster_model::{ModelKind, ObjectSpec, PointMassWheel, Prior, StepConfig, Vec2};
+
+fn walker() -> ObjectSpec {
+    caster_scenario::parse_object(include_str!("../../../scenarios/objects/walker.toml"), "walker.toml").unwrap()
+}
+
+fn walker_data() -> Trajectory {
+    parse_trajectory(include_str!("../../../datasets/walker/train/000.csv"), "000.csv", 4).unwrap()
+}
+
+fn legs(spec: &ObjectSpec) -> Vec<Vec2<f64>> {
+    spec.legs
+        .iter()
+        .map(|l| Vec2::new(l.position[0], l.position[1]))
+        .collect()
+}
+
+/// The error of a result that must be one (the posteriors are not `Debug`).
+fn refused<T>(r: Result<T, LearnError>) -> LearnError {
+    match r {
+        Ok(_) => panic!("accepted"),
+        Err(e) => e,
+    }
+}
+
+fn priors(spec: &ObjectSpec) -> [Prior; 7] {
+    spec.priors.point_mass_wheel().unwrap()
+}
+
+#[test]
+fn priors_built_in_code_are_checked_by_both_posteriors() {
+    let spec = walker();
+    let data = [walker_data()];
+    let ts = transitions::<6>(&data, &legs(&spec), 2).unwrap();
+    let fs = force_samples::<6>(&data, &legs(&spec), Smoother::DEFAULT).unwrap();
+    type Break = fn(&mut Prior);
+    let breaks: [(&str, Break); 4] = [
+        ("priors.m.lower", |p| std::mem::swap(&mut p.lower, &mut p.upper)),
+        ("priors.m.sd", |p| p.sd = 0.0),
+        ("priors.m.mean", |p| p.mean = f64::NAN),
+        // m is positive: a prior reaching zero would propose a massless walker.
+        ("priors.m.lower", |p| p.lower = 0.0),
+    ];
+    for (field, break_it) in breaks {
+        let mut bad = priors(&spec);
+        break_it(&mut bad[0]);
+        let err = refused(Posterior::<PointMassWheel, 6, 7>::new(ts.clone(), bad));
+        assert!(
+            matches!(err, LearnError::Prior(_)) && err.to_string().contains(field),
+            "{err}"
+        );
+        let err = refused(ForceErrorPosterior::<PointMassWheel, 6, 7>::new(fs.clone(), bad));
+        assert!(err.to_string().contains(field), "{err}");
+    }
+    assert!(Posterior::<PointMassWheel, 6, 7>::new(ts, priors(&spec)).is_ok());
+}
+
+#[test]
+fn a_trajectory_built_in_code_with_ragged_or_non_finite_samples_is_refused() {
+    let spec = walker();
+    let good = walker_data();
+    let mut short_leg = good.clone();
+    short_leg.leg.pop();
+    let mut nan_pose = good.clone();
+    nan_pose.pose[5][1] = f64::NAN;
+    let mut nan_force = good.clone();
+    nan_force.force[3][0] = f64::NAN;
+    let mut backwards = good.clone();
+    backwards.t[4] = backwards.t[2];
+    for (bad, said) in [
+        (short_leg, "`leg` has"),
+        (nan_pose, "sample 5"),
+        (nan_force, "sample 3"),
+        (backwards, "must increase"),
+    ] {
+        let data = [bad];
+        let p = priors(&spec).map(|p| p.mean);
+        for err in [
+            predict(ModelKind::PointMassWheel, &p, &legs(&spec), &data[0], 2.0, 2).err(),
+            transitions::<6>(&data, &legs(&spec), 2).err(),
+            force_samples::<6>(&data, &legs(&spec), Smoother::DEFAULT).err(),
+        ] {
+            let err = err.expect("refused").to_string();
+            assert!(err.contains("000.csv") && err.contains(said), "{said}: {err}");
+        }
+    }
+}
+
+#[test]
+fn a_feedback_period_must_be_positive_and_substeps_bounded() {
+    let spec = walker();
+    let data = walker_data();
+    let p = priors(&spec).map(|p| p.mean);
+    for period in [0.0, -1.0, f64::NAN] {
+        let err = predict(ModelKind::PointMassWheel, &p, &legs(&spec), &data, period, 2).unwrap_err();
+        assert!(err.to_string().contains("feedback period"), "{period}: {err}");
+    }
+    // No feedback at all is an infinite period: the feedback rollout is the open loop.
+    let open = predict(ModelKind::PointMassWheel, &p, &legs(&spec), &data, f64::INFINITY, 2).unwrap();
+    assert_eq!(open.feedback, open.open_loop);
+    let too_many = StepConfig::MAX_SUBSTEPS + 1;
+    let err = predict(ModelKind::PointMassWheel, &p, &legs(&spec), &data, 2.0, too_many).unwrap_err();
+    assert!(err.to_string().contains("substeps"), "{err}");
+    assert!(Integrator::new(u32::MAX, 3).is_err());
+    assert!(Integrator::new(StepConfig::MAX_SUBSTEPS / 3, 3).is_ok());
+    assert!(StepConfig::new(0.1, too_many).is_err());
+}
+
+#[test]
+fn more_chains_than_max_chains_are_refused_before_any_allocation() {
+    let spec = walker();
+    let ts = transitions::<6>(&[walker_data()], &legs(&spec), 2).unwrap();
+    let post = Posterior::<PointMassWheel, 6, 7>::new(ts, priors(&spec)).unwrap();
+    for chains in [MAX_CHAINS + 1, usize::MAX] {
+        let cfg = SamplerConfig {
+            chains,
+            ..SamplerConfig::default()
+        };
+        let err = sample(&post, &cfg).unwrap_err();
+        assert!(err.to_string().contains("chains"), "{err}");
+    }
+}
+
+#[test]
+fn the_unchecked_diagnostics_give_nan_for_nothing_to_measure() {
+    assert!(diagnostics::rhat_basic(&[]).is_nan());
+    assert!(diagnostics::rhat_basic(&[vec![1.0]]).is_nan());
+    assert!(diagnostics::ess_raw(&[]).is_nan());
+    assert!(diagnostics::ess_raw(&[vec![1.0, 2.0, 3.0], vec![1.0]]).is_nan());
+    assert!(diagnostics::quantile_sorted(&[], 0.5).is_nan());
+    assert!(diagnostics::quantile_sorted(&[1.0, 2.0], 1.5).is_nan());
+    assert_eq!(diagnostics::quantile_sorted(&[1.0, 2.0], 0.5), 1.5);
+}
