@@ -169,7 +169,7 @@ fn generate(scenario_dir: &Path, two_axis: bool) -> Result<(BTreeMap<PathBuf, St
             .with_context(|| format!("recording `{}`", spec.name))?;
         files.extend(render(spec, &config, &protocol, &trials, seed)?);
         let plant = PlantObject::from_spec(spec, config.gravity).with_context(|| format!("object `{}`", spec.name))?;
-        let physics_dt = config.control_dt / f64::from(physics_substeps(&plant, &Plant::Hifi, &config));
+        let physics_dt = config.control_dt / f64::from(physics_substeps(&plant, &loaded.robot, &Plant::Hifi, &config));
         summaries.push(summary(&spec.name, seed, physics_dt, &trials));
     }
     Ok((files, summaries))

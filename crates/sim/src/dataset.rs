@@ -43,6 +43,41 @@ impl Protocol {
         filter_cutoff_hz: 2.0,
         max_attempts: 40,
     };
+
+    /// The most trials a protocol records per object: each is kept in memory
+    /// until written, and the paper's 70 are a small fraction of it.
+    pub const MAX_TRIALS: usize = 100_000;
+
+    /// Checks the protocol: 1 to [`Self::MAX_TRIALS`] trials with `train` of
+    /// them at most, durations finite with 0 < min ≤ max, and at least one
+    /// attempt per trial. (The filter's order and cutoff are the filter's to check.)
+    pub fn validate(&self) -> Result<(), SimError> {
+        let bad = |field, value: f64, reason| Err(SimError::Config { field, value, reason });
+        if !(1..=Self::MAX_TRIALS).contains(&self.trials) {
+            return bad("protocol.trials", self.trials as f64, "must be from 1 to 100000");
+        }
+        if self.train > self.trials {
+            return bad("protocol.train", self.train as f64, "must be at most `trials`");
+        }
+        if !(self.min_duration.is_finite() && self.min_duration > 0.0) {
+            return bad(
+                "protocol.min_duration",
+                self.min_duration,
+                "must be finite and positive",
+            );
+        }
+        if !(self.max_duration.is_finite() && self.max_duration >= self.min_duration) {
+            return bad(
+                "protocol.max_duration",
+                self.max_duration,
+                "must be finite and at least `min_duration`",
+            );
+        }
+        if self.max_attempts == 0 {
+            return bad("protocol.max_attempts", 0.0, "must be at least 1");
+        }
+        Ok(())
+    }
 }
 
 /// One row of a recording, in the units of the CSV header
@@ -104,6 +139,12 @@ pub fn collect(
     protocol: &Protocol,
     seed: u64,
 ) -> Result<Vec<Trial>, SimError> {
+    protocol.validate()?;
+    config.validate()?;
+    spec.validate().map_err(|e| SimError::Object {
+        object: spec.name.clone(),
+        reason: e.to_string(),
+    })?;
     let graspable: Vec<usize> = (0..spec.legs.len()).filter(|&i| spec.legs[i].graspable).collect();
     let filter = Butterworth::low_pass(
         protocol.filter_order,

@@ -173,15 +173,16 @@ impl Sim {
         };
         let footprint = polygon(&object.footprint).ok_or_else(|| bad_geometry("its footprint is degenerate"))?;
         let room_shapes = RoomShapes::new(room).ok_or_else(|| bad_geometry("the room has a degenerate obstacle"))?;
-        let substeps = physics_substeps(&object, &plant, &config);
+        let substeps = physics_substeps(&object, robot, &plant, &config);
         if substeps > MAX_PHYSICS_SUBSTEPS {
             return Err(bad_geometry(&format!(
-                "its mass {} kg, inertia {} kg m² and floor contacts give a damping rate of {:.3e}/s, \
-                 which needs {substeps} physics substeps per {} s control period, more than {MAX_PHYSICS_SUBSTEPS}: \
-                 check `mass`, `inertia` and the legs' contact values",
+                "its mass {} kg, inertia {} kg m², floor contacts and the grasp and body-contact springs give \
+                 a stiffest rate of {:.3e}/s, which needs {substeps} physics substeps per {} s control period, \
+                 more than {MAX_PHYSICS_SUBSTEPS}: check `mass`, `inertia`, the legs' contact values and the \
+                 simulator's grasp and body_contact stiffness",
                 spec.mass,
                 spec.inertia,
-                stiffest_rate(&object, &plant, &config),
+                stiffest_rate(&object, robot, &plant, &config),
                 config.control_dt,
             )));
         }
@@ -632,13 +633,14 @@ impl Sim {
 }
 
 /// Physics substeps per control period: the fewest that keep the substep at
-/// most `max_physics_dt` and h·k ≤ 0.5 for the stiffest rate k of the floor
-/// contacts (`hifi` only) and of the grasp damper, so the explicit
-/// integration stays well inside its stability bound.
-pub fn physics_substeps(object: &PlantObject, plant: &Plant, config: &SimConfig) -> u32 {
+/// most `max_physics_dt` and h·k ≤ 0.5 for the stiffest rate k: the floor
+/// contacts' damping (`hifi` only), the grasp damper's, and the natural
+/// frequencies of the grasp and body-contact springs, so the explicit
+/// integration stays well inside its stability bound (h·ω < 2 for a spring).
+pub fn physics_substeps(object: &PlantObject, robot: &Create2, plant: &Plant, config: &SimConfig) -> u32 {
     let h_max = config
         .max_physics_dt
-        .min(0.5 / stiffest_rate(object, plant, config).max(1e-9));
+        .min(0.5 / stiffest_rate(object, robot, plant, config).max(1e-9));
     (config.control_dt / h_max).ceil().max(1.0) as u32
 }
 
@@ -647,15 +649,32 @@ pub fn physics_substeps(object: &PlantObject, plant: &Plant, config: &SimConfig)
 /// (a 10 mg walker, a 1e300 N s/m damper), and a trial would run for days.
 pub const MAX_PHYSICS_SUBSTEPS: u32 = 10_000;
 
-/// The stiffest damping rate [1/s] the explicit integration has to follow: the floor
-/// contacts' (`hifi` only) or the grasp damper's.
-fn stiffest_rate(object: &PlantObject, plant: &Plant, config: &SimConfig) -> f64 {
+/// The stiffest rate [1/s] the explicit integration has to follow: the floor
+/// contacts' damping (`hifi` only), the grasp damper's, or a spring's natural
+/// frequency. The grasp and body-contact springs act at a leg, so each is
+/// taken on the lighter body's mass, on the object's inertia at its farthest
+/// leg and on the robot's at its gripper or rim.
+fn stiffest_rate(object: &PlantObject, robot: &Create2, plant: &Plant, config: &SimConfig) -> f64 {
     let rate = match plant {
         Plant::Hifi => object.stiffness_rate(),
         Plant::Model { .. } => 0.0,
     };
     let grasp_rate = config.grasp.damping / object.mass.min(config.robot.mass);
+    let object_reach2 = object
+        .legs
+        .iter()
+        .map(|l| (l.position - object.com).norm_squared())
+        .fold(0.0, f64::max);
+    let robot_reach = robot.gripper_offset.max(robot.body_radius);
+    let spring_rate = |k: f64| {
+        let per_mass = (k / object.mass.min(config.robot.mass))
+            .max(k * object_reach2 / object.inertia)
+            .max(k * robot_reach * robot_reach / config.robot.inertia);
+        per_mass.sqrt()
+    };
     rate.max(grasp_rate)
+        .max(spring_rate(config.grasp.stiffness))
+        .max(spring_rate(config.body_contact.stiffness))
 }
 
 fn zero_normal() -> Normal<f64> {

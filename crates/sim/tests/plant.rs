@@ -521,7 +521,10 @@ fn an_implausibly_light_object_is_refused_with_its_mass_named_instead_of_running
     let config = SimConfig::default();
     for spec in [walker(), gray_chair()] {
         let object = PlantObject::from_spec(&spec, config.gravity).expect("shipped object");
-        assert_eq!(caster_sim::physics_substeps(&object, &Plant::Hifi, &config), 100);
+        assert_eq!(
+            caster_sim::physics_substeps(&object, &robot(), &Plant::Hifi, &config),
+            100
+        );
     }
     // A 10 mg walker would need millions of substeps a period, on either plant.
     let mut light = walker();
@@ -535,7 +538,7 @@ fn an_implausibly_light_object_is_refused_with_its_mass_named_instead_of_running
         },
     ] {
         let object = PlantObject::from_spec(&light, config.gravity).expect("valid spec");
-        assert!(caster_sim::physics_substeps(&object, &plant, &config) > caster_sim::MAX_PHYSICS_SUBSTEPS);
+        assert!(caster_sim::physics_substeps(&object, &robot(), &plant, &config) > caster_sim::MAX_PHYSICS_SUBSTEPS);
         let err = Sim::new(
             &light,
             &robot(),
@@ -553,5 +556,64 @@ fn an_implausibly_light_object_is_refused_with_its_mass_named_instead_of_running
             text.contains("walker") && text.contains("`mass`") && text.contains("0.00001 kg"),
             "{text}"
         );
+    }
+}
+
+/// The robot's pose after 3 s of pulling the walker's leg 2 at 0.15 m/s on the contact plant.
+fn pull_for_three_seconds(config: SimConfig) -> [f64; 3] {
+    let (spec, robot) = (walker(), robot());
+    let start = behind_leg(&spec, 2, &robot);
+    let mut sim = Sim::new(&spec, &robot, &open_room(), Plant::Hifi, config, [0.0; 3], start, 1).expect("valid");
+    let mut pose = start;
+    for _ in 0..30 {
+        pose = sim
+            .step(Twist { v: 0.15, omega: 0.0 }, Gripper::Close)
+            .expect("steps")
+            .robot_pose;
+    }
+    pose
+}
+
+#[test]
+fn a_stiffer_grasp_or_body_contact_takes_more_substeps_and_stays_stable() {
+    // At 1 ms substeps a 1e7 N/m grasp spring is past the explicit step's
+    // stability bound: the robot spun 5.3 rad in 3 s. Counting the springs'
+    // natural frequencies in the substep, a stiffer grasp is only a more rigid one.
+    let reference = pull_for_three_seconds(quiet());
+    for stiffness in [1e7, 1e9] {
+        let mut config = quiet();
+        config.grasp.stiffness = stiffness;
+        let object = PlantObject::from_spec(&walker(), config.gravity).expect("shipped");
+        assert!(caster_sim::physics_substeps(&object, &robot(), &Plant::Hifi, &config) > 100);
+        let pose = pull_for_three_seconds(config);
+        let moved = (pose[0] - reference[0]).hypot(pose[1] - reference[1]);
+        assert!(
+            moved < 0.05 && (pose[2] - reference[2]).abs() < 0.1,
+            "grasp {stiffness:e} N/m: {pose:?} against {reference:?}"
+        );
+    }
+    // Stiffer still needs more substeps than a period may take: refused, by name.
+    for (field, set) in [
+        (
+            "grasp",
+            (|c: &mut SimConfig| c.grasp.stiffness = 1e12) as fn(&mut SimConfig),
+        ),
+        ("body_contact", |c: &mut SimConfig| c.body_contact.stiffness = 1e12),
+    ] {
+        let mut config = quiet();
+        set(&mut config);
+        let err = Sim::new(
+            &walker(),
+            &robot(),
+            &open_room(),
+            Plant::Hifi,
+            config,
+            [0.0; 3],
+            [-1.0, 0.0, 0.0],
+            1,
+        )
+        .err()
+        .expect("refused");
+        assert!(err.to_string().contains(field), "{err}");
     }
 }
