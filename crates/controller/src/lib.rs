@@ -8,6 +8,7 @@
 
 pub mod baseline;
 pub mod config;
+pub mod error;
 pub mod geometry;
 pub mod lqr;
 pub mod machine;
@@ -16,6 +17,7 @@ pub mod planner;
 
 pub use baseline::LqrControl;
 pub use config::{ControllerConfig, MAX_HORIZON, NodeSolverChoice, Schedule};
+pub use error::ControllerError;
 pub use geometry::{ObjectGeometry, go_to, grasp_target, segment_distance, steer_gripper};
 pub use lqr::{Tracker, tv_lqr};
 pub use machine::{ControlInput, Controller, Decision, GripperCommand, Mode, Planner};

@@ -2,6 +2,7 @@
 //! repositioning), over any [`Planner`], so the transitions can be tested without a solver.
 
 use crate::config::ControllerConfig;
+use crate::error::ControllerError;
 use crate::geometry::{ObjectGeometry, grasp_target, steer_gripper, to_world};
 use crate::planner::{Choice, LegCosts};
 use caster_model::{Create2, Twist, Vec2, wrap_angle};
@@ -261,9 +262,22 @@ pub struct Controller<P: Planner> {
 }
 
 impl<P: Planner> Controller<P> {
-    /// A controller moving `object` to `goal`.
-    pub fn new(planner: P, config: ControllerConfig, robot: Create2, object: ObjectGeometry, goal: [f64; 3]) -> Self {
-        Controller {
+    /// A controller moving `object` to `goal`, once the configuration, the robot
+    /// and the goal check out; otherwise every period would end with no plan,
+    /// indistinguishable from a task that cannot be done.
+    pub fn new(
+        planner: P,
+        config: ControllerConfig,
+        robot: Create2,
+        object: ObjectGeometry,
+        goal: [f64; 3],
+    ) -> Result<Self, ControllerError> {
+        config.validate().map_err(ControllerError::Config)?;
+        robot.validate()?;
+        if !goal.iter().all(|v| v.is_finite()) {
+            return Err(ControllerError::Goal(goal));
+        }
+        Ok(Controller {
             planner,
             config,
             robot,
@@ -290,7 +304,7 @@ impl<P: Planner> Controller<P> {
             banned: None,
             holding: false,
             retreat: 0,
-        }
+        })
     }
 
     /// The current mode.

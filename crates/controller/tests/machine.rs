@@ -149,6 +149,7 @@ fn controller(leg: Option<usize>) -> Controller<Scripted> {
         chair(),
         [3.0, 0.0, 0.0],
     )
+    .expect("valid")
 }
 
 fn input(object: [f64; 3], robot: [f64; 3], grasped: Option<usize>) -> ControlInput {
@@ -453,7 +454,8 @@ fn with_avoid_legs_robot_motion_keeps_the_body_out_of_the_legs() {
             robot(),
             chair(),
             [3.0, 0.0, 0.0],
-        );
+        )
+        .expect("valid");
         let object = [0.0, 0.0, 0.0];
         let mut pose = [-0.8, 0.24, 0.0];
         let mut least = f64::INFINITY;
@@ -701,4 +703,26 @@ fn a_robot_shoving_the_object_into_the_room_takes_its_body_off_the_legs() {
     let ahead = r.step(pose, t.v, t.omega, 0.2);
     let gap = g.leg_gap(object, Vec2::new(ahead[0], ahead[1]), r.body_radius, None);
     assert!(gap > now, "gap {gap} after {t:?}");
+}
+
+#[test]
+fn a_controller_with_a_bad_config_robot_or_goal_is_refused_by_name() {
+    let build = |config: ControllerConfig, robot: Create2, goal: [f64; 3]| {
+        Controller::new(scripted(Some(3)), config, robot, chair(), goal)
+            .err()
+            .map(|e| e.to_string())
+    };
+    assert_eq!(build(ControllerConfig::default(), robot(), [3.0, 0.0, 0.0]), None);
+    let bad_config = ControllerConfig {
+        horizon: 0,
+        ..ControllerConfig::default()
+    };
+    let err = build(bad_config, robot(), [3.0, 0.0, 0.0]).expect("refused");
+    assert!(err.contains("controller.horizon"), "{err}");
+    let mut bad_robot = robot();
+    bad_robot.max_speed = f64::NAN;
+    let err = build(ControllerConfig::default(), bad_robot, [3.0, 0.0, 0.0]).expect("refused");
+    assert!(err.contains("max_speed"), "{err}");
+    let err = build(ControllerConfig::default(), robot(), [3.0, f64::NAN, 0.0]).expect("refused");
+    assert!(err.contains("goal"), "{err}");
 }

@@ -28,6 +28,14 @@ pub enum ModelError {
         /// Number of inputs given.
         inputs: usize,
     },
+    /// A value given to or computed by a linearization is NaN or infinite.
+    #[error("the {what} at step {index} is not finite")]
+    NonFinite {
+        /// Which: `leg`, `state`, `input`, or the `linearization` computed from them.
+        what: &'static str,
+        /// The step.
+        index: usize,
+    },
     /// A robot description value is unusable.
     #[error("robot field `{field}` is {value}: {reason}")]
     InvalidRobot {

@@ -107,16 +107,41 @@ pub fn linearize<M: Dynamics<NX, NP>, const NX: usize, const NP: usize>(
             inputs: inputs.len(),
         });
     }
-    Ok(states
+    // A massless or NaN model would give finite nonsense or NaN rows to the MPC.
+    crate::params::check_params::<M::Params<f64>, NP>(p)?;
+    let non_finite = |what, index| ModelError::NonFinite { what, index };
+    if !leg.iter().all(|v| v.is_finite()) {
+        return Err(non_finite("leg", 0));
+    }
+    if let Some(h) = states.iter().position(|x| !x.iter().all(|v| v.is_finite())) {
+        return Err(non_finite("state", h));
+    }
+    if let Some(h) = inputs.iter().position(|u| !u.iter().all(|v| v.is_finite())) {
+        return Err(non_finite("input", h));
+    }
+    states
         .iter()
         .zip(inputs)
-        .map(|(x, u)| {
+        .enumerate()
+        .map(|(h, (x, u))| {
             let j = jacobians::<M, NX, NP>(x, u, leg, p, cfg);
-            LinearStep {
+            let step = LinearStep {
                 a: j.a,
                 b: j.b,
                 c: j.f - j.a * x - j.b * u,
+            };
+            // Finite inputs can still overflow (a step of 1e300 s).
+            let finite = step
+                .a
+                .iter()
+                .chain(step.b.iter())
+                .chain(step.c.iter())
+                .all(|v| v.is_finite());
+            if finite {
+                Ok(step)
+            } else {
+                Err(non_finite("linearization", h))
             }
         })
-        .collect())
+        .collect()
 }

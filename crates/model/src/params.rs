@@ -11,6 +11,8 @@ pub trait ParamSet<T: Scalar, const N: usize>: Sized + Copy {
     const NAMES: [&'static str; N];
     /// The physical domain of each field, in the order of `NAMES`.
     const DOMAINS: [Domain; N];
+    /// The set's name, for messages.
+    const SET: &'static str;
     /// The flat vector, in the order of `NAMES`.
     fn to_array(&self) -> [T; N];
     /// Builds the set from a flat vector in the order of `NAMES`.
@@ -26,6 +28,28 @@ pub enum Domain {
     NonNegative,
     /// Any finite value (positions, angles).
     Real,
+}
+
+/// Checks every field of a parameter set is finite and inside its physical
+/// domain: the check behind each set's `validate`, for code generic over the set.
+pub fn check_params<P: ParamSet<f64, N>, const N: usize>(p: &P) -> Result<(), ModelError> {
+    for ((value, name), domain) in p.to_array().into_iter().zip(P::NAMES).zip(P::DOMAINS) {
+        let ok = value.is_finite()
+            && match domain {
+                Domain::Positive => value > 0.0,
+                Domain::NonNegative => value >= 0.0,
+                Domain::Real => true,
+            };
+        if !ok {
+            return Err(ModelError::InvalidParameter {
+                set: P::SET,
+                name,
+                value,
+                domain,
+            });
+        }
+    }
+    Ok(())
 }
 
 macro_rules! param_set {
@@ -45,6 +69,7 @@ macro_rules! param_set {
         impl<T: Scalar> ParamSet<T, $n> for $name<T> {
             const NAMES: [&'static str; $n] = [$(stringify!($field)),+];
             const DOMAINS: [Domain; $n] = [$(Domain::$domain),+];
+            const SET: &'static str = stringify!($name);
             fn to_array(&self) -> [T; $n] {
                 [$(self.$field),+]
             }
@@ -65,25 +90,7 @@ macro_rules! param_set {
 
             /// Checks every field is finite and inside its physical domain.
             pub fn validate(&self) -> Result<(), ModelError> {
-                let values = <Self as ParamSet<f64, $n>>::to_array(self);
-                let names = <Self as ParamSet<f64, $n>>::NAMES;
-                for ((value, name), domain) in values.iter().zip(names).zip(Self::DOMAINS) {
-                    let ok = value.is_finite()
-                        && match domain {
-                            Domain::Positive => *value > 0.0,
-                            Domain::NonNegative => *value >= 0.0,
-                            Domain::Real => true,
-                        };
-                    if !ok {
-                        return Err(ModelError::InvalidParameter {
-                            set: stringify!($name),
-                            name,
-                            value: *value,
-                            domain,
-                        });
-                    }
-                }
-                Ok(())
+                check_params::<Self, $n>(self)
             }
         }
     };

@@ -3,7 +3,8 @@
 mod common;
 
 use caster_model::{
-    Dynamics, FrictionOnly, ParamSet, PointMassWheel, StepConfig, TwoWheel, Vec2, jacobians, linearize, param_jacobian,
+    Dynamics, FrictionOnly, ParamSet, PointMassWheel, PointMassWheelParams, StepConfig, TwoWheel, Vec2, jacobians,
+    linearize, param_jacobian,
 };
 use common::*;
 use nalgebra::{Const, DMatrix, SMatrix, SVector, U1};
@@ -202,4 +203,48 @@ fn linearize_rejects_mismatched_lengths() {
     let err = linearize::<PointMassWheel, 6, 7>(&states, &inputs, &Vec2::zeros(), &p, &StepConfig::PAPER)
         .expect_err("3 states and 3 inputs is one state short");
     assert!(err.to_string().contains("3 states and 3 inputs"), "{err}");
+}
+
+#[test]
+fn linearize_refuses_a_model_outside_its_domain_and_non_finite_points() {
+    let mut r = rng(6);
+    let p = point_mass(&mut r);
+    let states = vec![state6(&mut r); 4];
+    let inputs = vec![force(&mut r); 3];
+    let cfg = StepConfig::PAPER;
+    let lin = |states: &[SVector<f64, 6>], inputs: &[Vec2<f64>], p: &PointMassWheelParams, leg: Vec2<f64>| {
+        linearize::<PointMassWheel, 6, 7>(states, inputs, &leg, p, &cfg)
+            .err()
+            .map(|e| e.to_string())
+    };
+    let leg = Vec2::new(0.2, 0.1);
+    assert_eq!(lin(&states, &inputs, &p, leg), None);
+    // A massless walker gave finite but meaningless rows, a NaN one NaN rows.
+    for (field, bad) in [
+        ("`m`", PointMassWheelParams { m: 0.0, ..p }),
+        ("`inertia`", PointMassWheelParams { inertia: -1.0, ..p }),
+        ("`mu_x`", PointMassWheelParams { mu_x: f64::NAN, ..p }),
+    ] {
+        let err = lin(&states, &inputs, &bad, leg).expect("refused");
+        assert!(err.contains(field), "{err}");
+    }
+    let mut nan_state = states.clone();
+    nan_state[2][4] = f64::NAN;
+    assert!(
+        lin(&nan_state, &inputs, &p, leg)
+            .expect("refused")
+            .contains("state at step 2")
+    );
+    let mut nan_input = inputs.clone();
+    nan_input[1][0] = f64::INFINITY;
+    assert!(
+        lin(&states, &nan_input, &p, leg)
+            .expect("refused")
+            .contains("input at step 1")
+    );
+    assert!(
+        lin(&states, &inputs, &p, Vec2::new(f64::NAN, 0.0))
+            .expect("refused")
+            .contains("leg")
+    );
 }

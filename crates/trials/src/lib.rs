@@ -20,6 +20,9 @@ pub enum TrialError {
     /// The room or a solver setting is unusable.
     #[error(transparent)]
     Solver(#[from] caster_solver::SolverError),
+    /// The controller refused its configuration, robot or goal.
+    #[error(transparent)]
+    Controller(#[from] caster_controller::ControllerError),
     /// A bad argument, named.
     #[error("{field}: {reason}")]
     Invalid {
@@ -518,7 +521,7 @@ pub fn run_trial(cell: &Cell, t: &TrialSpec, trace: Option<&mut dyn FnMut(String
                 cell.robot.clone(),
                 cell.geometry.clone(),
                 cell.poses.object_goal,
-            );
+            )?;
             let run = run_loop(&mut c, &mut sim, t.time_limit, trace, &lqr_config, t.latency)?;
             (run, c.planner.mpc.planner.log.clone())
         }
@@ -607,7 +610,7 @@ pub fn mpc_controller(
         robot.clone(),
         geometry.clone(),
         goal,
-    ))
+    )?)
 }
 
 /// The loop's state estimate: the measured pose, and velocities from an
