@@ -79,8 +79,15 @@ impl Scene {
     /// has the footprint on its inner side; a separating line exists. At
     /// most the polygons' true distance. With `band` > 0, the least of it
     /// over headings within `band` of `pose`'s (at most; the extents are
-    /// maximised face by face).
+    /// maximised face by face). No vertices, or a NaN or infinite vertex,
+    /// pose or band, gives −∞: treated as touching, so a guard that compares
+    /// it stops rather than drives on (max over an empty or NaN list of
+    /// extents would have read as infinitely clear).
     pub fn footprint_clearance(&self, pose: [f64; 3], vertices: &[[f64; 2]], band: f64) -> f64 {
+        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        if vertices.is_empty() || !vertices.iter().all(|v| finite(v)) || !finite(&pose) || !finite(&[band]) {
+            return f64::NEG_INFINITY;
+        }
         let p = [pose[0], pose[1]];
         let margin = |(n, d): ([f64; 2], f64)| d - extent(vertices, pose[2], band, n);
         let walls = WALL_NORMALS.into_iter().zip(self.walls.face_distances(p)).map(margin);

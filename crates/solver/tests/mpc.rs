@@ -906,6 +906,20 @@ fn footprint_clearance_never_exceeds_the_exact_distance_and_is_exact_beside_a_fa
     let c = s.footprint_clearance([2.0, 0.5, 0.0], &RACK, 0.0);
     assert!((c - 0.05).abs() < 1e-12, "{c}");
     assert!((footprint_distance(&s, [2.0, 0.5, 0.0], &RACK) - 0.05).abs() < 1e-12);
+    // Inside the bed with no vertices, a NaN vertex or a NaN pose: touching, not infinitely clear.
+    let mut nan_vertex = RACK.to_vec();
+    nan_vertex[1][0] = f64::NAN;
+    for (pose, vertices) in [
+        ([2.0, 1.5, 0.0], &[][..]),
+        ([2.0, 1.5, 0.0], &nan_vertex[..]),
+        ([f64::NAN, 0.5, 0.0], &RACK[..]),
+    ] {
+        assert_eq!(
+            s.footprint_clearance(pose, vertices, 0.0),
+            f64::NEG_INFINITY,
+            "{pose:?}"
+        );
+    }
 }
 
 /// The 0.8 m corridor between the bed and the wall fits the rack lengthwise
