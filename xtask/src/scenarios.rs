@@ -144,14 +144,16 @@ pub(crate) fn load(dir: &Path) -> Result<Loaded> {
     let (path, name) = file("controller.toml");
     let controller = if path.exists() {
         let text = read(&path)?;
-        // Typed once first, so an error in [controller] names its line.
+        // Typed once first, so that a key of the wrong type or name, in
+        // [controller] or in an [objects.<name>] override (each a partial
+        // ControllerConfig, whose missing keys default), names its line.
         #[derive(serde::Deserialize)]
         #[allow(dead_code)]
         struct Typed {
             #[serde(default)]
             controller: ControllerConfig,
             #[serde(default)]
-            objects: std::collections::BTreeMap<String, toml::Table>,
+            objects: std::collections::BTreeMap<String, ControllerConfig>,
         }
         toml::from_str::<Typed>(&text).with_context(|| format!("invalid controller file {name}"))?;
         let mut c: ControllerFile = toml::from_str(&text).with_context(|| format!("invalid controller file {name}"))?;
@@ -299,4 +301,57 @@ fn summary(l: &Loaded, reach: &[Vec<(usize, usize)>]) -> String {
         ));
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::fs;
+
+    /// The shipped scenarios with `controller.toml` replaced, in a fresh folder.
+    fn with_controller(tag: &str, text: &str) -> PathBuf {
+        let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios");
+        let dir = std::env::temp_dir().join(format!("caster-scenarios-{tag}-{}", std::process::id()));
+        let _ = fs::remove_dir_all(&dir);
+        fs::create_dir_all(dir.join("objects")).expect("mkdir");
+        for name in ["robot.toml", "room.toml", "tasks.toml"] {
+            fs::copy(shipped.join(name), dir.join(name)).expect("copy");
+        }
+        for entry in fs::read_dir(shipped.join("objects")).expect("objects") {
+            let path = entry.expect("entry").path();
+            fs::copy(&path, dir.join("objects").join(path.file_name().expect("name"))).expect("copy");
+        }
+        fs::write(dir.join("controller.toml"), text).expect("write");
+        dir
+    }
+
+    #[test]
+    fn a_bad_key_in_an_object_override_names_its_line_and_a_bad_value_its_table() {
+        let cases = [
+            (
+                "type",
+                "[controller]\nhorizon = 15\n\n[objects.walker]\nhorizon = \"x\"\n",
+                &["line 5", "expected usize"][..],
+            ),
+            (
+                "name",
+                "[objects.walker]\nhorizn = 3\n",
+                &["line 2", "unknown field `horizn`"][..],
+            ),
+            (
+                "range",
+                "[controller]\nhorizon = 15\n\n[objects.walker]\nhorizon = 0\n",
+                &["[objects.walker] over it", "controller.horizon"][..],
+            ),
+        ];
+        for (tag, text, said) in cases {
+            let dir = with_controller(tag, text);
+            let err = format!("{:#}", load(&dir).err().expect("refused"));
+            let _ = fs::remove_dir_all(&dir);
+            assert!(err.contains("controller.toml"), "{tag}: {err}");
+            for s in said {
+                assert!(err.contains(s), "{tag}: `{s}` not in {err}");
+            }
+        }
+    }
 }
