@@ -304,6 +304,12 @@ fn benches(c: &mut Criterion) {
             });
         }
     }
+    // What solve's well-formedness and convexity checks (Miqp::check) add to a step.
+    for (id, steps) in &per_task {
+        group.bench_function(format!("task{id}_check"), |b| {
+            b.iter(|| steps[0].built.miqp.check().expect("valid"))
+        });
+    }
     group.finish();
     let _ = PointMassWheel::KIND;
 }
