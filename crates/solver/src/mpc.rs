@@ -897,7 +897,8 @@ pub fn nominal_traj_stepped(
 
 /// Model states along planned poses: the poses, and for the inertial models
 /// (NX = 6) the velocities by forward differences (the last repeats), so a
-/// nominal path can be linearized along.
+/// nominal path can be linearized along. `dt` is the poses' spacing; a zero
+/// or NaN one gives non-finite velocities, which `linearize` refuses by step.
 pub fn nominal_states<const NX: usize>(poses: &[[f64; 3]], dt: f64) -> Vec<SVector<f64, NX>> {
     (0..poses.len())
         .map(|h| {
