@@ -55,6 +55,7 @@ pub struct ControllerConfig {
     /// Control period dT [s].
     pub dt: f64,
     /// Object pose-rate limits (ẋ, ẏ, θ̇) for planning [m/s, m/s, rad/s].
+    #[serde(deserialize_with = "caster_model::exact::array")]
     pub object_rate: [f64; 3],
     /// Distance at which the schedules reach their `far` values [m].
     pub far_distance: f64,
@@ -81,8 +82,10 @@ pub struct ControllerConfig {
     /// Where the controller stops: position [m] and heading [rad]. A little
     /// inside the paper's goal region (0.1 m, 0.2 rad), so that measurement
     /// noise does not leave the true pose just outside it.
+    #[serde(deserialize_with = "caster_model::exact::array")]
     pub goal_tolerance: [f64; 2],
     /// Grasp zone ε_r around the pre-grasp pose: position [m], heading [rad].
+    #[serde(deserialize_with = "caster_model::exact::array")]
     pub grasp_zone: [f64; 2],
     /// How far behind the grasp pose the pre-grasp pose sits [m].
     pub pre_grasp_distance: f64,
@@ -109,6 +112,7 @@ pub struct ControllerConfig {
     /// Release only once the object is this still: speed [m/s] and yaw
     /// rate [rad/s]. A released object keeps whatever momentum it had, and
     /// the point-mass model has no yaw friction of its own.
+    #[serde(deserialize_with = "caster_model::exact::array")]
     pub settle_speed: [f64; 2],
     /// A grasp pose counts as reachable when the robot's body, grown by this,
     /// is clear of the room there [m].

@@ -22,6 +22,7 @@
 pub mod dual;
 pub mod dynamics;
 pub mod error;
+pub mod exact;
 pub mod linearize;
 pub mod math;
 pub mod object;

@@ -47,8 +47,10 @@ pub struct ObjectSpec {
     /// Rotational inertia about the centre of mass [kg m²].
     pub inertia: f64,
     /// Centre of mass in the object frame [m].
+    #[serde(deserialize_with = "crate::exact::array")]
     pub com: [f64; 2],
     /// Convex footprint polygon in the object frame, counter-clockwise [m].
+    #[serde(deserialize_with = "crate::exact::arrays")]
     pub footprint: Vec<[f64; 2]>,
     /// Largest force across the gripper axis for this object [N]. When present
     /// it replaces the robot's `lateral_force_max`: a walker's frame lets the
@@ -68,6 +70,7 @@ pub struct Leg {
     /// Identifier, unique within the object, e.g. `front_left`.
     pub name: String,
     /// Leg axis position in the object frame [m].
+    #[serde(deserialize_with = "crate::exact::array")]
     pub position: [f64; 2],
     /// Leg tube diameter where the gripper closes [m].
     pub diameter: f64,

@@ -98,6 +98,7 @@ struct RoomFile {
 struct ObstacleFile {
     name: String,
     rect: Option<Rect>,
+    #[serde(default, deserialize_with = "caster_model::exact::option_arrays")]
     polygon: Option<Vec<[f64; 2]>>,
 }
 

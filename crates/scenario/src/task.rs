@@ -32,10 +32,13 @@ pub struct Task {
     /// Short description.
     pub name: String,
     /// Object pose at the start `[x, y, θ]` [m, m, rad].
+    #[serde(deserialize_with = "caster_model::exact::array")]
     pub object_start: [f64; 3],
     /// Object pose to reach `[x, y, θ]` [m, m, rad].
+    #[serde(deserialize_with = "caster_model::exact::array")]
     pub object_goal: [f64; 3],
     /// Robot pose at the start `[x, y, θ]` [m, m, rad].
+    #[serde(deserialize_with = "caster_model::exact::array")]
     pub robot_start: [f64; 3],
     /// Per-object replacements of the poses above.
     #[serde(default)]
@@ -57,13 +60,13 @@ pub struct Override {
     /// The object's `name`.
     pub object: String,
     /// Replacement object start pose.
-    #[serde(default)]
+    #[serde(default, deserialize_with = "caster_model::exact::option_array")]
     pub object_start: Option<[f64; 3]>,
     /// Replacement object goal pose.
-    #[serde(default)]
+    #[serde(default, deserialize_with = "caster_model::exact::option_array")]
     pub object_goal: Option<[f64; 3]>,
     /// Replacement robot start pose.
-    #[serde(default)]
+    #[serde(default, deserialize_with = "caster_model::exact::option_array")]
     pub robot_start: Option<[f64; 3]>,
     /// Why the task's own pose does not work for this object.
     pub reason: String,

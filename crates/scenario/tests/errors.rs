@@ -159,6 +159,54 @@ fn type_error_has_line_and_column() {
 }
 
 #[test]
+fn an_array_with_a_value_too_many_is_an_error_at_its_line_not_truncated() {
+    // toml alone reads the first N values of a longer array and drops the rest:
+    // a robot start [x, y, θ, 9] would have run with θ and no word.
+    let cases = [
+        (
+            "tasks.toml",
+            TASKS.replace("robot_start = [3.0, 3.0, 0.0]", "robot_start = [3.0, 3.0, 0.0, 9.0]"),
+            7,
+        ),
+        (
+            "box.toml",
+            OBJECT.replace("com = [0.0, 0.0]", "com = [0.0, 0.0, 99.0]"),
+            5,
+        ),
+        (
+            "box.toml",
+            OBJECT.replace("position = [-0.18, 0.18]", "position = [-0.18, 0.18, nan]"),
+            10,
+        ),
+        (
+            "box.toml",
+            OBJECT.replace("[0.2, -0.2], [0.2, 0.2]", "[0.2, -0.2, 7.0], [0.2, 0.2]"),
+            6,
+        ),
+        (
+            "room.toml",
+            ROOM.replace("[4.5, 3.0], [4.25, 3.5]", "[4.5, 3.0], [4.25, 3.5, 1.0]"),
+            11,
+        ),
+    ];
+    for (origin, text, want) in cases {
+        let (at, line, _, message) = match origin {
+            "tasks.toml" => parse_error(parse_tasks(&text, origin)),
+            "room.toml" => parse_error(parse_room(&text, origin)),
+            _ => parse_error(parse_object(&text, origin)),
+        };
+        assert_eq!((at.as_str(), line), (origin, want), "{message}");
+        assert!(
+            message.contains("invalid length") && message.contains("expected an array of exactly"),
+            "{message}"
+        );
+    }
+    let short = TASKS.replace("robot_start = [3.0, 3.0, 0.0]", "robot_start = [3.0, 3.0]");
+    let (_, line, _, message) = parse_error(parse_tasks(&short, "tasks.toml"));
+    assert_eq!(line, 7, "{message}");
+}
+
+#[test]
 fn unknown_field_rejected() {
     let text = OBJECT.replace("inertia = 0.2\n", "inertia = 0.2\ncolour = \"blue\"\n");
     let (_, line, column, message) = parse_error(parse_object(&text, "box.toml"));
