@@ -275,7 +275,30 @@ fn a_trial_with_a_nan_time_limit_a_long_latency_or_an_empty_region_is_refused_by
             "region",
         ),
     ];
-    for (bad, field) in cases {
+    let more = [
+        (
+            TrialSpec {
+                region: [0.1, std::f64::consts::PI],
+                ..ok
+            },
+            "region",
+        ),
+        (
+            TrialSpec {
+                region: [100.0, 0.2],
+                ..ok
+            },
+            "region",
+        ),
+        (
+            TrialSpec {
+                time_limit: caster_trials::MAX_TIME_LIMIT * 2.0,
+                ..ok
+            },
+            "time_limit",
+        ),
+    ];
+    for (bad, field) in cases.into_iter().chain(more) {
         let err = run_trial(&cell, &bad, None)
             .err()
             .unwrap_or_else(|| panic!("{bad:?} ran"));
@@ -287,4 +310,56 @@ fn a_trial_with_a_nan_time_limit_a_long_latency_or_an_empty_region_is_refused_by
         ..ok
     };
     run_trial(&cell, &at_bound, None).unwrap_or_else(|e| panic!("{e}"));
+}
+
+#[test]
+fn draws_outside_the_priors_support_or_with_bad_noise_are_refused_by_index() {
+    let ok = walker_task_1();
+    let tasks = caster_scenario::parse_tasks(&common::read("tasks.toml"), "tasks.toml").expect("shipped");
+    let good = Draw {
+        params: ok.params,
+        sigma: None,
+    };
+    let with = |bad: Draw| {
+        Cell::new(
+            &ok.spec,
+            &ok.robot,
+            &ok.room,
+            &tasks[0],
+            ok.config.clone(),
+            Some(vec![good, bad]),
+        )
+        .err()
+        .map(|e| e.to_string())
+    };
+    for (params, said) in [
+        (
+            PointMassWheelParams {
+                m: f64::NAN,
+                ..ok.params
+            },
+            "m = NaN",
+        ),
+        (PointMassWheelParams { m: 0.0, ..ok.params }, "m = 0"),
+        (
+            PointMassWheelParams {
+                mu_x: 1e308,
+                ..ok.params
+            },
+            "mu_x",
+        ),
+    ] {
+        let err = with(Draw { params, sigma: None }).expect("refused");
+        assert!(
+            err.contains("draw 1") && err.contains(said) && err.contains("support"),
+            "{err}"
+        );
+    }
+    let err = with(Draw {
+        params: ok.params,
+        sigma: Some([-0.01, 0.01]),
+    })
+    .expect("refused");
+    assert!(err.contains("draw 1") && err.contains("noise"), "{err}");
+    assert_eq!(with(good), None);
 }

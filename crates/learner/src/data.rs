@@ -59,6 +59,9 @@ pub const MAX_SAMPLE_GAP: f64 = 1.0;
 /// of its predecessor, so a file whose headings were wrapped gives the same
 /// continuous series as one whose headings were not.
 pub fn parse_trajectory(text: &str, origin: &str, legs: usize) -> Result<Trajectory, LearnError> {
+    // Spreadsheets on Windows save UTF-8 with a byte-order mark, which would
+    // otherwise be part of the first column's name.
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
     let Some((header_idx, header)) = lines.next() else {
         return Err(data_err(origin, 1, "empty file: expected the header line"));

@@ -41,6 +41,13 @@ fn parses_and_unwraps_headings_and_differences_velocities() {
 }
 
 #[test]
+fn a_byte_order_mark_and_windows_line_ends_read_as_the_plain_file() {
+    let plain = parse_trajectory(&file(&GOOD), "a.csv", 4).unwrap();
+    let windows = format!("\u{feff}{}", file(&GOOD).replace('\n', "\r\n"));
+    assert_eq!(parse_trajectory(&windows, "a.csv", 4).unwrap(), plain);
+}
+
+#[test]
 fn committed_walker_file_parses() {
     let text = include_str!("../../../datasets/walker/train/000.csv");
     let t = parse_trajectory(text, "walker/train/000.csv", 4).unwrap();

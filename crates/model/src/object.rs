@@ -446,12 +446,19 @@ fn non_negative(field: &str, value: f64, unit: &str) -> Result<(), SpecError> {
 }
 
 fn finite_point(field: &str, p: [f64; 2]) -> Result<(), SpecError> {
-    if p.iter().all(|v| v.is_finite()) {
+    if p.iter()
+        .all(|v| v.is_finite() && v.abs() <= crate::polygon::MAX_COORDINATE)
+    {
         Ok(())
     } else {
         Err(SpecError::new(
             field,
-            format_args!("({}, {}) is not finite", p[0], p[1]),
+            format_args!(
+                "({}, {}) is not finite or is more than {} m from the origin",
+                p[0],
+                p[1],
+                crate::polygon::MAX_COORDINATE
+            ),
         ))
     }
 }

@@ -11,7 +11,14 @@ pub struct PolygonError {
     pub reason: String,
 }
 
-/// Checks that `points` is a finite, simple, strictly convex, counter-clockwise polygon.
+/// The largest coordinate a point of a room or object may have [m]. Rooms are
+/// metres across; far beyond this the geometry's rounding is larger than the
+/// clearances it decides (walls at ±1e9 m made a pose 0.475 m clear of an
+/// obstacle intersect it).
+pub const MAX_COORDINATE: f64 = 1e4;
+
+/// Checks that `points` is a finite, simple, strictly convex, counter-clockwise
+/// polygon within [`MAX_COORDINATE`] of the origin.
 pub fn check_convex_ccw(points: &[[f64; 2]]) -> Result<(), PolygonError> {
     let n = points.len();
     if n < 3 {
@@ -24,6 +31,15 @@ pub fn check_convex_ccw(points: &[[f64; 2]]) -> Result<(), PolygonError> {
         return Err(PolygonError {
             vertex: Some(i),
             reason: format!("({}, {}) is not finite", points[i][0], points[i][1]),
+        });
+    }
+    if let Some(i) = points.iter().position(|p| p[0].abs().max(p[1].abs()) > MAX_COORDINATE) {
+        return Err(PolygonError {
+            vertex: Some(i),
+            reason: format!(
+                "({}, {}) is more than {MAX_COORDINATE} m from the origin; coordinates are metres",
+                points[i][0], points[i][1]
+            ),
         });
     }
     // Left turns everywhere still admit star polygons that wind twice, hence

@@ -53,6 +53,12 @@ impl Rect {
         if !values.iter().all(|v| v.is_finite()) {
             return Err(format!("{values:?} is not finite"));
         }
+        if values.iter().any(|v| v.abs() > caster_model::MAX_COORDINATE) {
+            return Err(format!(
+                "{values:?} reaches more than {} m from the origin; coordinates are metres",
+                caster_model::MAX_COORDINATE
+            ));
+        }
         if !(self.x_min < self.x_max && self.y_min < self.y_max) {
             return Err(format!(
                 "x {}..{} and y {}..{} must both be non-empty (min < max)",

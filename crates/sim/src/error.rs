@@ -32,6 +32,16 @@ pub enum SimError {
         /// Its value.
         value: [f64; 3],
     },
+    /// The simulated state became NaN or infinite: a parameter or setting far
+    /// outside any physical range that the checks let through.
+    #[error(
+        "the simulation diverged at t = {t:.2} s (the object's or the robot's state is not finite): \
+         check the object's or the model's parameters"
+    )]
+    Diverged {
+        /// Simulated time [s].
+        t: f64,
+    },
     /// A command is non-finite; the plant refuses it rather than guessing.
     #[error("command v = {v}, ω = {omega} is not finite")]
     Command {

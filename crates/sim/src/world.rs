@@ -364,6 +364,13 @@ impl Sim {
                 x[k] *= keep;
             }
         }
+        // A NaN would otherwise come back as a pose, and as a contact at
+        // once (nothing is clear of a NaN): an answer, where there is none.
+        let (object, velocity) = self.object_kinematics();
+        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        if !(finite(&object) && finite(&velocity) && finite(&self.bot.pose())) {
+            return Err(SimError::Diverged { t: self.t });
+        }
         Ok(self.observe())
     }
 

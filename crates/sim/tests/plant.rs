@@ -617,3 +617,32 @@ fn a_stiffer_grasp_or_body_contact_takes_more_substeps_and_stays_stable() {
         assert!(err.to_string().contains(field), "{err}");
     }
 }
+
+#[test]
+fn a_model_plant_whose_state_goes_non_finite_is_an_error_not_a_pose() {
+    // A friction of 1e308 N s/m passes the parameter's domain (non-negative,
+    // finite) and overflows in the first substep.
+    let (spec, robot) = (walker(), robot());
+    let plant = Plant::Model {
+        params: LearnedParams::PointMassWheel(PointMassWheelParams {
+            mu_x: 1e308,
+            mu_y: 1e308,
+            ..walker_model()
+        }),
+        noise: ProcessNoise::NONE,
+    };
+    let start = behind_leg(&spec, 2, &robot);
+    let mut sim = Sim::new(&spec, &robot, &open_room(), plant, quiet(), [0.0; 3], start, 5).expect("valid");
+    let mut ended = None;
+    for _ in 0..20 {
+        match sim.step(Twist { v: 0.15, omega: 0.0 }, Gripper::Close) {
+            Ok(o) => assert!(o.object_pose.iter().all(|v| v.is_finite()), "{o:?}"),
+            Err(e) => {
+                ended = Some(e);
+                break;
+            }
+        }
+    }
+    let err = ended.expect("diverged").to_string();
+    assert!(err.contains("diverged"), "{err}");
+}

@@ -215,6 +215,9 @@ pub struct TrialSpec {
 /// lags by tens of milliseconds; the paper's physical trials, about 0.1 s.
 pub const MAX_LATENCY: f64 = 1.0;
 
+/// The longest time limit a trial takes [s]: twenty times the paper's 180 s.
+pub const MAX_TIME_LIMIT: f64 = 3600.0;
+
 impl TrialSpec {
     /// Checks the time limit, the latency and the success region, so that a
     /// NaN or a negative setting is refused by name rather than run.
@@ -240,6 +243,27 @@ impl TrialSpec {
             return invalid(
                 "region",
                 format!("is {:?}; both bounds must be finite and positive", self.region),
+            );
+        }
+        // Every heading is within π of the goal's, so a bound of π or more
+        // would count any heading a success.
+        if self.region[1] >= std::f64::consts::PI {
+            return invalid(
+                "region",
+                format!(
+                    "heading bound {} rad must be below π; every heading is within π",
+                    self.region[1]
+                ),
+            );
+        }
+        if self.time_limit > MAX_TIME_LIMIT {
+            return invalid(
+                "time_limit",
+                format!(
+                    "is {} s, more than {MAX_TIME_LIMIT} s: a trial keeps every step's record, and one that \
+                     stays put would run until then",
+                    self.time_limit
+                ),
             );
         }
         Ok(())
@@ -423,6 +447,31 @@ impl Cell {
                 reason: format!("no posterior draws for `{}`", spec.name),
             });
         }
+        // A posterior's draws lie in its priors' support; one outside (NaN, a
+        // massless walker, a friction of 1e308 whose plant went NaN at once)
+        // did not come from this object's posterior.
+        let names = <PointMassWheelParams as ParamSet<f64, 7>>::NAMES;
+        for (k, d) in draws.iter().enumerate() {
+            let values = d.params.to_array();
+            if let Some(i) = (0..7).find(|&i| !(priors[i].lower..=priors[i].upper).contains(&values[i])) {
+                return Err(TrialError::Invalid {
+                    field: "draws",
+                    reason: format!(
+                        "draw {k} of `{}` has {} = {}, outside its prior's support [{}, {}]",
+                        spec.name, names[i], values[i], priors[i].lower, priors[i].upper
+                    ),
+                });
+            }
+            if d.sigma.is_some_and(|s| !s.iter().all(|v| v.is_finite() && *v >= 0.0)) {
+                return Err(TrialError::Invalid {
+                    field: "draws",
+                    reason: format!(
+                        "draw {k} of `{}` has pose noise {:?}; it must be finite and non-negative",
+                        spec.name, d.sigma
+                    ),
+                });
+            }
+        }
         check_route(room, spec, task)?;
         let mean: [f64; 7] =
             std::array::from_fn(|i| draws.iter().map(|d| d.params.to_array()[i]).sum::<f64>() / draws.len() as f64);
@@ -449,6 +498,18 @@ impl Cell {
 /// Runs one trial to its end; `trace`, when given, receives a line per control step.
 pub fn run_trial(cell: &Cell, t: &TrialSpec, trace: Option<&mut dyn FnMut(String)>) -> Result<Outcome, TrialError> {
     t.validate()?;
+    let w = cell.room.walls;
+    let diagonal = (w.x_max - w.x_min).hypot(w.y_max - w.y_min);
+    if t.region[0] >= diagonal {
+        return Err(TrialError::Invalid {
+            field: "region",
+            reason: format!(
+                "position bound {} m is at least the room's diagonal, {diagonal:.2} m: every pose in the room \
+                 would be a success",
+                t.region[0]
+            ),
+        });
+    }
     let drawn = match t.plant {
         PlantKind::Model => Some(cell.truth(t.seed)),
         PlantKind::Hifi => None,
