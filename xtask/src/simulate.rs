@@ -58,12 +58,23 @@ pub(crate) fn read_draws(dir: &Path, object: &str) -> Result<Vec<Draw>> {
     }
     let path = dir.join("draws.csv");
     let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines
-        .next()
-        .ok_or_else(|| anyhow!("{}: empty", path.display()))?
-        .split(',')
-        .collect();
+    // Read as the datasets are: a byte-order mark, blank lines and spaces
+    // about the names do not count, and line numbers are the file's own.
+    let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
+    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
+    let (header_at, header) = lines.next().ok_or_else(|| anyhow!("{}: empty", path.display()))?;
+    let header: Vec<&str> = header.split(',').map(str::trim).collect();
+    for (i, name) in header.iter().enumerate() {
+        if let Some(first) = header[..i].iter().position(|h| h == name) {
+            bail!(
+                "{}:{}: column `{name}` appears twice (columns {} and {})",
+                path.display(),
+                header_at + 1,
+                first + 1,
+                i + 1
+            );
+        }
+    }
     let names = <PointMassWheelParams as ParamSet<f64, 7>>::NAMES;
     let cols: Vec<usize> = names
         .iter()
@@ -76,8 +87,8 @@ pub(crate) fn read_draws(dir: &Path, object: &str) -> Result<Vec<Draw>> {
         .collect::<Result<_>>()?;
     let sigma_cols = ["sigma_pos", "sigma_theta"].map(|n| header.iter().position(|h| *h == n));
     let mut draws = Vec::new();
-    for (k, line) in lines.enumerate() {
-        let fields: Vec<&str> = line.split(',').collect();
+    for (k, line) in lines.map(|(i, l)| (i - 1, l)) {
+        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
         if fields.len() != header.len() {
             bail!(
                 "{}:{}: {} fields, but the header has {}",
@@ -244,4 +255,33 @@ pub fn run(scenario_dir: &Path, o: &Options) -> Result<()> {
 #[allow(clippy::print_stdout)]
 fn report(line: &str) {
     println!("{line}");
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn draws_are_read_as_the_datasets_are_and_a_column_given_twice_is_refused() {
+        let dir = std::env::temp_dir().join(format!("caster-draws-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("mkdir");
+        let header = "m,inertia,x_c,y_c,mu_x,mu_y,theta_mu";
+        let row = "3.2,0.2,0.0,0.05,50,12,0.01";
+        let write = |text: &str| std::fs::write(dir.join("draws.csv"), text).expect("write");
+        // A byte-order mark, spaces about the names, Windows line ends and a trailing blank line.
+        write(&format!(
+            "\u{feff}{}\r\n{row}\r\n{row}\r\n\r\n",
+            header.replace(',', ", ")
+        ));
+        let draws = read_draws(&dir, "walker").expect("read");
+        assert_eq!(draws.len(), 2);
+        assert_eq!(draws[0].params.mu_x, 50.0);
+        write(&format!("{header},m\n{row},9\n"));
+        let err = format!("{:#}", read_draws(&dir, "walker").expect_err("refused"));
+        assert!(err.contains(":1:") && err.contains("`m` appears twice"), "{err}");
+        write(&format!("{header}\n{row}\n\n3.2,0.2\n"));
+        let err = format!("{:#}", read_draws(&dir, "walker").expect_err("refused"));
+        assert!(err.contains(":4:") && err.contains("2 fields"), "{err}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }
