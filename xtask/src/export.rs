@@ -110,10 +110,10 @@ fn closed_loop_problem(
         1,
     )?;
     let mut obs = sim.observe();
-    let mut tracker = caster_trials::PoseTracker::new(config.dt);
+    let mut tracker = caster_trials::PoseTracker::new(config.dt)?;
     let mut seen = 0;
     while sim.time() < 180.0 {
-        let input = tracker.update(&obs);
+        let input = tracker.update(&obs)?;
         let d = controller.step(&input);
         if d.mode == Mode::Manipulation {
             seen += 1;

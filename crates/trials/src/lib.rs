@@ -739,39 +739,63 @@ impl PoseTracker {
     pub const BETA: f64 = 0.1;
 
     /// A tracker for measurements `dt` apart, starting at rest, without latency.
-    pub fn new(dt: f64) -> Self {
+    pub fn new(dt: f64) -> Result<Self, TrialError> {
         Self::with_latency(dt, 0.0)
     }
 
-    /// A tracker for measurements `dt` apart that are `latency` seconds old.
-    pub fn with_latency(dt: f64, latency: f64) -> Self {
-        Self {
+    /// A tracker for measurements `dt` apart that are `latency` seconds old:
+    /// `dt` finite and positive, `latency` from 0 to [`MAX_LATENCY`].
+    pub fn with_latency(dt: f64, latency: f64) -> Result<Self, TrialError> {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(TrialError::Invalid {
+                field: "tracker.dt",
+                reason: format!("is {dt} s; it must be finite and positive"),
+            });
+        }
+        if !(latency.is_finite() && (0.0..=MAX_LATENCY).contains(&latency)) {
+            return Err(TrialError::Invalid {
+                field: "tracker.latency",
+                reason: format!("is {latency} s; it must be from 0 to {MAX_LATENCY} s"),
+            });
+        }
+        Ok(Self {
             dt,
             latency,
             object: AlphaBeta::default(),
             robot: AlphaBeta::default(),
-        }
+        })
     }
 
-    /// Folds in one measurement and returns the controller's input.
-    pub fn update(&mut self, obs: &caster_sim::Observation) -> ControlInput {
+    /// Folds in one measurement and returns the controller's input. A NaN or
+    /// infinite pose is refused: folded in, it would stay in the velocity
+    /// estimate for good.
+    pub fn update(&mut self, obs: &caster_sim::Observation) -> Result<ControlInput, TrialError> {
+        if !obs.object_pose.iter().chain(&obs.robot_pose).all(|v| v.is_finite()) {
+            return Err(TrialError::Invalid {
+                field: "measurement",
+                reason: format!(
+                    "at t = {} s the object pose {:?} or the robot pose {:?} is not finite",
+                    obs.t, obs.object_pose, obs.robot_pose
+                ),
+            });
+        }
         let z = obs.object_pose;
         let vel = self.object.fold(z, self.dt);
         if self.latency <= 0.0 {
-            return ControlInput {
+            return Ok(ControlInput {
                 object_pose: z,
                 object_velocity: vel,
                 robot_pose: obs.robot_pose,
                 grasped: obs.grasped,
-            };
+            });
         }
         let robot_vel = self.robot.fold(obs.robot_pose, self.dt);
-        ControlInput {
+        Ok(ControlInput {
             object_pose: ahead(z, vel, self.latency),
             object_velocity: vel,
             robot_pose: ahead(obs.robot_pose, robot_vel, self.latency),
             grasped: obs.grasped,
-        }
+        })
     }
 }
 
@@ -800,7 +824,7 @@ fn run_loop<P: Planner>(
     latency: f64,
 ) -> Result<Run, TrialError> {
     let mut obs = sim.observe();
-    let mut tracker = PoseTracker::with_latency(config.dt, latency);
+    let mut tracker = PoseTracker::with_latency(config.dt, latency)?;
     let mut plan_ms = Vec::new();
     let mut opt_ms = Vec::new();
     let (mut regrasps, mut repositions) = (0, 0);
@@ -810,7 +834,7 @@ fn run_loop<P: Planner>(
     let mut overlap_mode = None;
     let mut history = Vec::new();
     while sim.time() < time_limit {
-        let input = tracker.update(&obs);
+        let input = tracker.update(&obs)?;
         let t = Instant::now();
         let d = controller.step(&input);
         let ms = t.elapsed().as_secs_f64() * 1e3;
