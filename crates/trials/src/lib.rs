@@ -272,23 +272,52 @@ impl TrialSpec {
 
 /// Planning times in log bins, 20 per decade from 1 µs, so that trials can be
 /// merged and quantiles read without keeping every step.
+///
+/// Read back (from trials.jsonl) its bins must be increasing and at most
+/// [`Histogram::LAST_BIN`], as written: quantiles walk them in order.
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(try_from = "RawHistogram")]
 pub struct Histogram {
-    /// (bin, count) for the bins used.
+    /// (bin, count) for the bins used, in increasing bin order.
     pub bins: Vec<(u16, u32)>,
+}
+
+#[derive(serde::Deserialize)]
+struct RawHistogram {
+    bins: Vec<(u16, u32)>,
+}
+
+impl TryFrom<RawHistogram> for Histogram {
+    type Error = String;
+    fn try_from(raw: RawHistogram) -> Result<Self, String> {
+        if let Some(w) = raw.bins.windows(2).find(|w| w[0].0 >= w[1].0) {
+            return Err(format!("histogram bins {} and {} are out of order", w[0].0, w[1].0));
+        }
+        if let Some(b) = raw.bins.iter().find(|b| b.0 > Histogram::LAST_BIN) {
+            return Err(format!(
+                "histogram bin {} is past the last, {}",
+                b.0,
+                Histogram::LAST_BIN
+            ));
+        }
+        Ok(Histogram { bins: raw.bins })
+    }
 }
 
 impl Histogram {
     const PER_DECADE: f64 = 20.0;
     const LOWEST_MS: f64 = 1e-3;
+    /// The last bin: 1e17 ms, where every longer time is counted.
+    pub const LAST_BIN: u16 = 400;
 
     fn bin(ms: f64) -> u16 {
         ((ms.max(Self::LOWEST_MS) / Self::LOWEST_MS).log10() * Self::PER_DECADE)
             .floor()
-            .clamp(0.0, 400.0) as u16
+            .clamp(0.0, f64::from(Self::LAST_BIN)) as u16
     }
 
-    /// The histogram of these times [ms].
+    /// The histogram of these times [ms]. A time below 1 µs (0, or a negative
+    /// or NaN one, which no clock gives) counts in the first bin.
     pub fn from_samples(ms: &[f64]) -> Histogram {
         let mut h = Histogram::default();
         for &m in ms {
@@ -299,7 +328,8 @@ impl Histogram {
 
     fn add(&mut self, bin: u16, count: u32) {
         match self.bins.binary_search_by_key(&bin, |b| b.0) {
-            Ok(i) => self.bins[i].1 += count,
+            // Saturating: a count past 4e9 steps stays at the most, not wrapped to a few.
+            Ok(i) => self.bins[i].1 = self.bins[i].1.saturating_add(count),
             Err(i) => self.bins.insert(i, (bin, count)),
         }
     }
@@ -316,10 +346,11 @@ impl Histogram {
         self.bins.iter().map(|b| u64::from(b.1)).sum()
     }
 
-    /// The q-quantile as its bin's upper edge [ms] (within 12 % above); NaN if empty.
+    /// The q-quantile as its bin's upper edge [ms] (within 12 % above); NaN if
+    /// empty or for a q outside [0, 1].
     pub fn quantile(&self, q: f64) -> f64 {
         let n = self.count();
-        if n == 0 {
+        if n == 0 || !(0.0..=1.0).contains(&q) {
             return f64::NAN;
         }
         let want = ((n as f64 * q).ceil() as u64).clamp(1, n);
