@@ -238,6 +238,25 @@ impl Prior {
     }
 }
 
+/// Why a name (of an object, leg, room, obstacle or task) is unusable, if it
+/// is: empty, with spaces at either end (`"a"` and `"a "` would be two names
+/// that print alike), or with a control character (a newline, or a
+/// right-to-left mark that reorders what the messages print).
+pub fn name_problem(name: &str) -> Option<&'static str> {
+    if name.trim().is_empty() {
+        Some("must not be empty")
+    } else if name.trim() != name {
+        Some("must not begin or end with spaces")
+    } else if name
+        .chars()
+        .any(|c| c.is_control() || ('\u{200e}'..='\u{202e}').contains(&c) || ('\u{2066}'..='\u{2069}').contains(&c))
+    {
+        Some("must not hold control or text-direction characters")
+    } else {
+        None
+    }
+}
+
 fn check_prior(field: &str, p: &Prior, domain: Domain) -> Result<(), SpecError> {
     for (key, value) in [("mean", p.mean), ("sd", p.sd), ("lower", p.lower), ("upper", p.upper)] {
         if !value.is_finite() {
@@ -292,8 +311,8 @@ impl ObjectSpec {
     /// gripper can hold, non-negative contact coefficients, at least one
     /// graspable leg, unique leg names, and complete, consistent priors.
     pub fn validate(&self) -> Result<(), SpecError> {
-        if self.name.trim().is_empty() {
-            return Err(SpecError::new("name", "must not be empty"));
+        if let Some(problem) = name_problem(&self.name) {
+            return Err(SpecError::new("name", problem));
         }
         positive("mass", self.mass, "kg")?;
         positive("inertia", self.inertia, "kg m²")?;
@@ -351,8 +370,8 @@ impl ObjectSpec {
 
     fn check_leg(&self, i: usize, leg: &Leg) -> Result<(), SpecError> {
         let at = |key: &str| format!("legs[{i}].{key}");
-        if leg.name.trim().is_empty() {
-            return Err(SpecError::new(at("name"), "must not be empty"));
+        if let Some(problem) = name_problem(&leg.name) {
+            return Err(SpecError::new(at("name"), problem));
         }
         if let Some(j) = self.legs[..i].iter().position(|l| l.name == leg.name) {
             return Err(SpecError::new(

@@ -114,15 +114,15 @@ struct ObstacleFile {
 pub fn parse_room(text: &str, origin: &str) -> Result<Room, ScenarioError> {
     let file: RoomFile = decode(text, origin)?;
     let invalid = |field: String, reason: String| ScenarioError::invalid(origin, field, reason);
-    if file.name.trim().is_empty() {
-        return Err(invalid("name".into(), "must not be empty".into()));
+    if let Some(problem) = caster_model::name_problem(&file.name) {
+        return Err(invalid("name".into(), problem.into()));
     }
     file.walls.check().map_err(|r| invalid("walls".into(), r))?;
     let mut obstacles: Vec<Obstacle> = Vec::with_capacity(file.obstacles.len());
     for (i, raw) in file.obstacles.into_iter().enumerate() {
         let at = |key: &str| format!("obstacles[{i}].{key}");
-        if raw.name.trim().is_empty() {
-            return Err(invalid(at("name"), "must not be empty".into()));
+        if let Some(problem) = caster_model::name_problem(&raw.name) {
+            return Err(invalid(at("name"), problem.into()));
         }
         if let Some(j) = obstacles.iter().position(|o| o.name == raw.name) {
             return Err(invalid(
@@ -240,6 +240,15 @@ mod tests {
              [[obstacles]]\nname = \"a\"\nrect = { x_min = 3.0, x_max = 4.0, y_min = 1.0, y_max = 2.0 }\n",
         );
         assert_eq!(invalid_field(r), "obstacles[1].name");
+        // `a ` beside `a` would be two obstacles that every message prints alike.
+        // As TOML basic strings: a trailing or leading space, a newline, a right-to-left override.
+        for name in [r#""a ""#, r#"" a""#, r#""a\nb""#, r#""bed\u202E""#] {
+            let text = format!(
+                "[[obstacles]]\nname = \"a\"\nrect = {{ x_min = 1.0, x_max = 2.0, y_min = 1.0, y_max = 2.0 }}\n\
+                 [[obstacles]]\nname = {name}\nrect = {{ x_min = 3.0, x_max = 4.0, y_min = 1.0, y_max = 2.0 }}\n"
+            );
+            assert_eq!(invalid_field(room(&text)), "obstacles[1].name", "{name:?}");
+        }
     }
 
     #[test]

@@ -154,8 +154,8 @@ fn check_task(task: &Task, earlier: &[Task]) -> Result<(), ScenarioError> {
             format!("id {} is already used by tasks[{}]", task.id, other.index),
         ));
     }
-    if task.name.trim().is_empty() {
-        return Err(invalid(format!("tasks[{i}].name"), "must not be empty".into()));
+    if let Some(problem) = caster_model::name_problem(&task.name) {
+        return Err(invalid(format!("tasks[{i}].name"), problem.into()));
     }
     for (key, pose) in [
         ("object_start", task.object_start),
@@ -166,8 +166,8 @@ fn check_task(task: &Task, earlier: &[Task]) -> Result<(), ScenarioError> {
     }
     for (j, o) in task.overrides.iter().enumerate() {
         let at = |key: &str| format!("tasks[{i}].overrides[{j}].{key}");
-        if o.object.trim().is_empty() {
-            return Err(invalid(at("object"), "must not be empty".into()));
+        if let Some(problem) = caster_model::name_problem(&o.object) {
+            return Err(invalid(at("object"), problem.into()));
         }
         if let Some(k) = task.overrides[..j].iter().position(|p| p.object == o.object) {
             return Err(invalid(
