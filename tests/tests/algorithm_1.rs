@@ -113,3 +113,23 @@ fn a_leg_left_unplanned_could_not_have_won() {
         }
     }
 }
+
+#[test]
+fn a_problem_that_cannot_be_built_is_counted_with_its_reason_not_taken_for_an_infeasible_one() {
+    let cell = common::cell("walker", 1, None);
+    let (object, goal) = (cell.poses.object_start, cell.poses.object_goal);
+    let mut planner = planner(&cell);
+    // A massless walker: linearize refuses it, and Algorithm 1 finds no leg.
+    planner.params.m = 0.0;
+    let choice = planner.opt(&still(object), goal, cell.poses.robot_start, None, None);
+    assert!(choice.is_none(), "{choice:?}");
+    assert!(planner.log.errors > 0, "{:?}", planner.log);
+    let last = planner.log.last_error.clone().unwrap_or_default();
+    assert!(last.contains("`m`"), "{last}");
+    // A sound planner counts none.
+    let mut sound = self::planner(&cell);
+    sound
+        .opt(&still(object), goal, cell.poses.robot_start, None, None)
+        .expect("a plan");
+    assert_eq!(sound.log.errors, 0, "{:?}", sound.log.last_error);
+}

@@ -215,7 +215,7 @@ pub fn run(scenario_dir: &Path, o: &Options) -> Result<()> {
                 .map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
         }
         report(&format!(
-            "trial {k} seed {seed}: {} in {:.1} s, error {:.3} m / {:.3} rad, mode {}, repositions {}, regrasps {}, leg overlap {:.3} m{}{}",
+            "trial {k} seed {seed}: {} in {:.1} s, error {:.3} m / {:.3} rad, mode {}, repositions {}, regrasps {}, leg overlap {:.3} m{}{}{}",
             if x.success { "success" } else { "failure" },
             x.time_s,
             x.pos_err,
@@ -229,7 +229,13 @@ pub fn run(scenario_dir: &Path, o: &Options) -> Result<()> {
                 .map_or(String::new(), |m| format!(" in {m}")),
             x.collision
                 .as_ref()
-                .map_or(String::new(), |c| format!(", collision {c}"))
+                .map_or(String::new(), |c| format!(", collision {c}")),
+            // Problems that could not be built or solved: a plan missing for a reason, not infeasibility.
+            if x.solver_errors > 0 {
+                format!(", {} planning errors", x.solver_errors)
+            } else {
+                String::new()
+            }
         ));
         plan.merge(&x.plan);
         opt.merge(&x.opt);

@@ -115,9 +115,27 @@ pub struct SolveLog {
     pub statuses: [usize; 6],
     /// Wall time in solves.
     pub solve_time: Duration,
+    /// Problems that could not be built or solved at all (an error, not an
+    /// infeasible problem): the planner then has no plan, as for an
+    /// infeasible one, and this says why.
+    pub errors: usize,
+    /// The last such error.
+    pub last_error: Option<String>,
 }
 
 impl SolveLog {
+    /// The value of `r`, or `None` with its error counted and kept.
+    pub fn keep<T, E: std::fmt::Display>(&mut self, r: Result<T, E>) -> Option<T> {
+        match r {
+            Ok(v) => Some(v),
+            Err(e) => {
+                self.errors += 1;
+                self.last_error = Some(e.to_string());
+                None
+            }
+        }
+    }
+
     /// Records one solve.
     pub fn record(&mut self, plan: &Plan, warm: bool, elapsed: Duration) {
         self.solves += 1;
@@ -324,14 +342,14 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
         for _ in 0..passes.max(1) {
             let warm = own_warm.as_ref().or(warm);
             states[0] = *x;
-            let mut linear: Vec<LinearStep<6>> = linearize::<M, 6, NP>(
+            let linear = linearize::<M, 6, NP>(
                 &states,
                 &inputs,
                 &self.object.legs[leg],
                 &self.params,
                 &self.step_config(),
-            )
-            .ok()?;
+            );
+            let mut linear: Vec<LinearStep<6>> = self.log.keep(linear)?;
             for step in &mut linear {
                 step.c += disturbance;
             }
@@ -412,12 +430,11 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
                     previous_force,
                     soft_clearance,
                     footprint,
-                })
-                .ok()?;
+                });
+                let built = self.log.keep(built)?;
                 let t = Instant::now();
-                let solved = built
-                    .solve(self.config.node_solver.solver().as_mut(), &self.settings, warm)
-                    .ok()?;
+                let solved = built.solve(self.config.node_solver.solver().as_mut(), &self.settings, warm);
+                let solved = self.log.keep(solved)?;
                 self.log.record(&solved, warm.is_some(), t.elapsed());
                 self.last_built = Some(built);
                 let infeasible = solved.status == Status::Infeasible;
@@ -458,12 +475,11 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
             &weights,
             &self.scene,
             self.clearance_at([x[0], x[1], x[2]]),
-        )
-        .ok()?;
+        );
+        let built = self.log.keep(built)?;
         let t = Instant::now();
-        let plan = built
-            .solve(self.config.node_solver.solver().as_mut(), &self.settings, None)
-            .ok()?;
+        let plan = built.solve(self.config.node_solver.solver().as_mut(), &self.settings, None);
+        let plan = self.log.keep(plan)?;
         self.log.record(&plan, false, t.elapsed());
         if plan.states.is_empty() {
             return None;

@@ -396,6 +396,11 @@ pub struct Outcome {
     pub warm_starts: usize,
     /// Solves whose first incumbent was the warm start.
     pub warm_start_hits: usize,
+    /// Planning problems that could not be built or solved at all (an error,
+    /// not an infeasible problem; `SolveLog::errors`); 0 in trials recorded
+    /// before it was counted.
+    #[serde(default)]
+    pub solver_errors: usize,
     /// The deepest the robot body went into a leg it did not hold [m]
     /// (`Sim::leg_overlap`); `None` in trials recorded before it was measured.
     #[serde(default)]
@@ -639,6 +644,7 @@ pub fn run_trial(cell: &Cell, t: &TrialSpec, trace: Option<&mut dyn FnMut(String
         nodes: log.nodes,
         warm_starts: log.warm_starts,
         warm_start_hits: log.warm_start_hits,
+        solver_errors: log.errors,
         leg_overlap: Some(sim.leg_overlap()),
         leg_overlap_mode: run.overlap_mode.map(|m| format!("{m:?}")),
         truth: drawn.map(|d| d.params),
