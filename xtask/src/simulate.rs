@@ -87,26 +87,25 @@ pub(crate) fn read_draws(dir: &Path, object: &str) -> Result<Vec<Draw>> {
         .collect::<Result<_>>()?;
     let sigma_cols = ["sigma_pos", "sigma_theta"].map(|n| header.iter().position(|h| *h == n));
     let mut draws = Vec::new();
-    for (k, line) in lines.map(|(i, l)| (i - 1, l)) {
+    for (i, line) in lines {
+        let line_no = i + 1;
         let fields: Vec<&str> = line.split(',').map(str::trim).collect();
         if fields.len() != header.len() {
             bail!(
-                "{}:{}: {} fields, but the header has {}",
+                "{}:{line_no}: {} fields, but the header has {}",
                 path.display(),
-                k + 2,
                 fields.len(),
                 header.len()
             );
         }
+        // Every column index is the header's, and the row has as many fields.
         let value = |c: usize| -> Result<f64> {
-            let f = fields
-                .get(c)
-                .ok_or_else(|| anyhow!("{}:{}: too few fields", path.display(), k + 2))?;
+            let f = fields[c];
             let v = f
                 .parse::<f64>()
-                .with_context(|| format!("{}:{}: `{f}` is not a number", path.display(), k + 2))?;
+                .with_context(|| format!("{}:{line_no}: `{f}` is not a number", path.display()))?;
             if !v.is_finite() {
-                bail!("{}:{}: `{}` is {v}", path.display(), k + 2, header[c]);
+                bail!("{}:{line_no}: `{}` is {v}", path.display(), header[c]);
             }
             Ok(v)
         };
@@ -115,7 +114,7 @@ pub(crate) fn read_draws(dir: &Path, object: &str) -> Result<Vec<Draw>> {
             *x = value(c)?;
         }
         let p = PointMassWheelParams::from_array(a);
-        p.validate().with_context(|| format!("{}:{}", path.display(), k + 2))?;
+        p.validate().with_context(|| format!("{}:{line_no}", path.display()))?;
         let sigma = match sigma_cols {
             [Some(a), Some(b)] => Some([value(a)?, value(b)?]),
             _ => None,
@@ -162,22 +161,21 @@ pub(crate) fn cell(
 
 /// Runs the trials and prints the results.
 pub fn run(scenario_dir: &Path, o: &Options) -> Result<()> {
-    if !(o.latency.is_finite() && (0.0..=caster_trials::MAX_LATENCY).contains(&o.latency)) {
-        bail!(
-            "--latency is {}; it must be from 0 to {} s (caster_trials::MAX_LATENCY)",
-            o.latency,
-            caster_trials::MAX_LATENCY
-        );
-    }
-    if !o.region.iter().all(|r| r.is_finite() && *r > 0.0) {
-        bail!("--region is {:?}; both bounds must be finite and positive", o.region);
-    }
-    if !(o.time_limit.is_finite() && o.time_limit > 0.0) {
-        bail!(
-            "--time-limit is {}; it must be a finite, positive number of seconds",
-            o.time_limit
-        );
-    }
+    let trial = |seed| -> Result<TrialSpec> {
+        Ok(TrialSpec {
+            method: Method::parse(&o.method)?,
+            plant: PlantKind::parse(&o.plant)?,
+            seed,
+            time_limit: o.time_limit,
+            latency: o.latency,
+            region: o.region,
+        })
+    };
+    // The trials' own check, before anything is loaded: `time_limit`,
+    // `latency` and `region` are --time-limit, --latency and --region.
+    trial(o.seed)?
+        .validate()
+        .context("the options --time-limit, --latency and --region")?;
     if o.trials == 0 {
         bail!("--trials is 0; a success rate needs at least one trial");
     }
@@ -187,21 +185,12 @@ pub fn run(scenario_dir: &Path, o: &Options) -> Result<()> {
         None => None,
     };
     let cell = cell(&loaded, scenario_dir, &o.object, o.task, draws)?;
-    let method = Method::parse(&o.method)?;
-    let plant = PlantKind::parse(&o.plant)?;
     let mut outcomes = Vec::new();
     let mut plan = Histogram::default();
     let mut opt = Histogram::default();
     for k in 0..o.trials {
         let seed = o.seed.wrapping_add(k as u64);
-        let spec = TrialSpec {
-            method,
-            plant,
-            seed,
-            time_limit: o.time_limit,
-            latency: o.latency,
-            region: o.region,
-        };
+        let spec = trial(seed)?;
         let mut print = |line: String| report(&line);
         let trace: Option<&mut dyn FnMut(String)> = if o.verbose { Some(&mut print) } else { None };
         let x = run_trial(&cell, &spec, trace)?;

@@ -147,14 +147,19 @@ impl PlantObject {
         })
     }
 
+    /// The squared distance from the centre of mass to the farthest leg [m²]:
+    /// the lever arm of a force at a leg against the inertia.
+    pub fn farthest_leg_squared(&self) -> f64 {
+        self.legs
+            .iter()
+            .map(|l| (l.position - self.com).norm_squared())
+            .fold(0.0, f64::max)
+    }
+
     /// The largest damping rate of the floor contacts, k/m and k r²/I [1/s],
     /// which bounds the explicit physics substep.
     pub fn stiffness_rate(&self) -> f64 {
-        let reach2 = self
-            .legs
-            .iter()
-            .map(|l| (l.position - self.com).norm_squared())
-            .fold(0.0, f64::max);
+        let reach2 = self.farthest_leg_squared();
         let total: f64 = self.legs.iter().map(|l| contact::stiffness(&l.contact, l.load)).sum();
         (total / self.mass).max(total * reach2 / self.inertia)
     }

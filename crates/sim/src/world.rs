@@ -667,11 +667,7 @@ fn stiffest_rate(object: &PlantObject, robot: &Create2, plant: &Plant, config: &
         Plant::Model { .. } => 0.0,
     };
     let grasp_rate = config.grasp.damping / object.mass.min(config.robot.mass);
-    let object_reach2 = object
-        .legs
-        .iter()
-        .map(|l| (l.position - object.com).norm_squared())
-        .fold(0.0, f64::max);
+    let object_reach2 = object.farthest_leg_squared();
     let robot_reach = robot.gripper_offset.max(robot.body_radius);
     let spring_rate = |k: f64| {
         let per_mass = (k / object.mass.min(config.robot.mass))
