@@ -195,30 +195,50 @@ fn summary(name: &str, seed: u64, physics_dt: f64, trials: &[Trial]) -> String {
     )
 }
 
-/// Every file under `dir` laid out as the generator lays its files out, relative to `dir`:
-/// `<object>/truth.toml` and `<object>/{train,test}/<name>.csv`. Nothing else in the
-/// folder is the generator's to check or remove (`--dir results` holds posteriors too).
+/// Whether the generator could have named `path`: a trial's `NNN.csv`, or `truth.toml`.
+fn generator_named(path: &Path) -> bool {
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or_default();
+    name == "truth.toml"
+        || name
+            .strip_suffix(".csv")
+            .is_some_and(|stem| stem.len() == 3 && stem.bytes().all(|b| b.is_ascii_digit()))
+}
+
+fn list(d: &Path) -> Result<Vec<PathBuf>> {
+    match fs::read_dir(d) {
+        Ok(entries) => entries
+            .map(|e| Ok(e.with_context(|| format!("listing {}", d.display()))?.path()))
+            .collect(),
+        Err(_) => Ok(Vec::new()),
+    }
+}
+
+/// The CSV files of one object folder's `train/` and `test/`.
+fn recordings(object: &Path) -> Result<Vec<PathBuf>> {
+    let mut found = Vec::new();
+    for split in ["train", "test"] {
+        for file in list(&object.join(split))? {
+            if file.is_file() && file.extension().is_some_and(|e| e == "csv") {
+                found.push(file);
+            }
+        }
+    }
+    Ok(found)
+}
+
+/// Every file of the generator's layout under `dir`, relative to `dir`:
+/// `<object>/truth.toml` and `<object>/{train,test}/*.csv`, in the object
+/// folders the generator owns, those holding its `truth.toml`. A folder
+/// without one (a user's own recordings, beside the generated ones) is not
+/// the generator's to check or remove, and nor is anything outside the
+/// layout (`--dir results` holds posteriors too).
 fn existing(dir: &Path) -> Result<Vec<PathBuf>> {
     let mut found = Vec::new();
-    let list = |d: &Path| -> Result<Vec<PathBuf>> {
-        match fs::read_dir(d) {
-            Ok(entries) => entries
-                .map(|e| Ok(e.with_context(|| format!("listing {}", d.display()))?.path()))
-                .collect(),
-            Err(_) => Ok(Vec::new()),
-        }
-    };
     for object in list(dir)?.into_iter().filter(|p| p.is_dir()) {
         let truth = object.join("truth.toml");
         if truth.is_file() {
             found.push(truth);
-        }
-        for split in ["train", "test"] {
-            for file in list(&object.join(split))? {
-                if file.is_file() && file.extension().is_some_and(|e| e == "csv") {
-                    found.push(file);
-                }
-            }
+            found.extend(recordings(&object)?);
         }
     }
     let mut found: Vec<PathBuf> = found
@@ -229,6 +249,42 @@ fn existing(dir: &Path) -> Result<Vec<PathBuf>> {
     Ok(found)
 }
 
+/// Refuses to write where the files are not the generator's: an object
+/// folder holding recordings but no `truth.toml` (they would be overwritten
+/// or mixed with generated ones), or, in a folder of the generator's, a CSV
+/// it would never name (`learn` reads every CSV of the folder).
+fn check_ownership(dir: &Path, files: &BTreeMap<PathBuf, String>, present: &[PathBuf]) -> Result<()> {
+    let objects: std::collections::BTreeSet<&Path> = files
+        .keys()
+        .filter_map(|rel| rel.components().next().map(|c| Path::new(c.as_os_str())))
+        .collect();
+    for object in objects {
+        let folder = dir.join(object);
+        if folder.join("truth.toml").is_file() {
+            continue;
+        }
+        if let Some(csv) = recordings(&folder)?.first() {
+            bail!(
+                "{} holds recordings the generator did not write ({}, with no truth.toml in the \
+                 folder): keep your own data in another folder, or give `--dir` an empty one",
+                folder.display(),
+                csv.display()
+            );
+        }
+    }
+    if let Some(rel) = present
+        .iter()
+        .find(|rel| !files.contains_key(*rel) && !generator_named(rel))
+    {
+        bail!(
+            "{} is not a file the generator names, in a folder it writes: move it out \
+             (`learn` reads every CSV of a train folder)",
+            dir.join(rel).display()
+        );
+    }
+    Ok(())
+}
+
 /// `cargo xtask datasets [--check] [--plot]`.
 pub fn run(scenario_dir: &Path, out_dir: &Path, check: bool, plot: bool, two_axis: bool) -> Result<()> {
     let (files, summaries) = generate(scenario_dir, two_axis)?;
@@ -236,6 +292,7 @@ pub fn run(scenario_dir: &Path, out_dir: &Path, check: bool, plot: bool, two_axi
     for line in &summaries {
         report(line);
     }
+    let present = existing(out_dir)?;
     if check {
         for (rel, text) in &files {
             let path = out_dir.join(rel);
@@ -253,8 +310,8 @@ pub fn run(scenario_dir: &Path, out_dir: &Path, check: bool, plot: bool, two_axi
                 );
             }
         }
-        for rel in existing(out_dir)? {
-            if !files.contains_key(&rel) {
+        for rel in &present {
+            if !files.contains_key(rel) {
                 bail!(
                     "{} is not made by the generator: remove it or run `cargo xtask datasets`",
                     out_dir.join(rel).display()
@@ -263,9 +320,10 @@ pub fn run(scenario_dir: &Path, out_dir: &Path, check: bool, plot: bool, two_axi
         }
         report(&format!("datasets: all {} files match the generator", files.len()));
     } else {
-        for rel in existing(out_dir)? {
-            if !files.contains_key(&rel) {
-                let path = out_dir.join(&rel);
+        check_ownership(out_dir, &files, &present)?;
+        for rel in &present {
+            if !files.contains_key(rel) {
+                let path = out_dir.join(rel);
                 fs::remove_file(&path).with_context(|| format!("removing stale {}", path.display()))?;
                 report(&format!("removed {}: the generator no longer makes it", path.display()));
             }
@@ -298,31 +356,100 @@ fn report(line: &str) {
 
 #[cfg(test)]
 mod tests {
-    use super::existing;
+    use super::{check_ownership, existing, generator_named};
+    use std::collections::BTreeMap;
     use std::fs;
-    use std::path::PathBuf;
+    use std::path::{Path, PathBuf};
+
+    fn folder(tag: &str, files: &[&str]) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("caster-datasets-{tag}-{}", std::process::id()));
+        let _ = fs::remove_dir_all(&dir);
+        for rel in files {
+            let path = dir.join(rel);
+            fs::create_dir_all(path.parent().expect("a parent")).expect("mkdir");
+            fs::write(&path, "x").expect("write");
+        }
+        dir
+    }
+
+    /// What the generator would write for `objects`, each with one trial per split.
+    fn generated(objects: &[&str]) -> BTreeMap<PathBuf, String> {
+        objects
+            .iter()
+            .flat_map(|o| ["truth.toml", "train/000.csv", "test/000.csv"].map(|f| Path::new(o).join(f)))
+            .map(|p| (p, String::new()))
+            .collect()
+    }
 
     #[test]
     fn only_files_laid_out_as_the_generators_are_its_to_check_or_remove() {
-        let dir = std::env::temp_dir().join(format!("caster-datasets-test-{}", std::process::id()));
-        let _ = fs::remove_dir_all(&dir);
         let ours = ["walker/truth.toml", "walker/train/000.csv", "walker/test/003.csv"];
-        // A posterior and notes beside the datasets, as in `--dir results`.
+        // A posterior and notes beside the datasets, as in `--dir results`,
+        // and a user's own recordings in a folder with no truth.toml.
         let theirs = [
             "notes.csv",
             "walker/notes.csv",
             "walker/preview.svg",
             "learn/walker/point-mass/draws.csv",
             "walker/train/old/000.csv",
+            "mine/train/000.csv",
+            "mine/test/run.csv",
         ];
-        for rel in ours.iter().chain(&theirs) {
-            let path = dir.join(rel);
-            fs::create_dir_all(path.parent().expect("a parent")).expect("mkdir");
-            fs::write(&path, "x").expect("write");
-        }
+        let all: Vec<&str> = ours.iter().chain(&theirs).copied().collect();
+        let dir = folder("layout", &all);
         let mut want: Vec<PathBuf> = ours.iter().map(PathBuf::from).collect();
         want.sort();
         assert_eq!(existing(&dir).expect("listed"), want);
         let _ = fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn the_generator_names_three_digit_trials_and_the_truth_file_only() {
+        for yes in ["walker/train/000.csv", "a/test/049.csv", "a/truth.toml"] {
+            assert!(generator_named(Path::new(yes)), "{yes}");
+        }
+        for no in [
+            "a/train/0000.csv",
+            "a/train/myrun.csv",
+            "a/train/05.csv",
+            "a/train/abc.csv",
+            "a/x.toml",
+        ] {
+            assert!(!generator_named(Path::new(no)), "{no}");
+        }
+    }
+
+    #[test]
+    fn recordings_the_generator_did_not_write_are_never_overwritten_or_removed() {
+        // The README's own-object walk-through: real recordings where the
+        // generator would write its own, and no truth.toml beside them.
+        let dir = folder("own", &["tea_cart/train/000.csv", "tea_cart/train/myrun.csv"]);
+        let files = generated(&["tea_cart"]);
+        let present = existing(&dir).expect("listed");
+        assert!(present.is_empty(), "{present:?}");
+        let err = check_ownership(&dir, &files, &present)
+            .expect_err("refused")
+            .to_string();
+        assert!(err.contains("tea_cart") && err.contains("truth.toml"), "{err}");
+        // Another object's folder is not the generator's business at all.
+        let dir2 = folder("other", &["mine/train/000.csv"]);
+        let present = existing(&dir2).expect("listed");
+        assert!(check_ownership(&dir2, &generated(&["tea_cart"]), &present).is_ok());
+        // In a folder of the generator's, a stale trial may go, a stray CSV may not.
+        let dir3 = folder(
+            "stray",
+            &["walker/truth.toml", "walker/train/050.csv", "walker/train/mine.csv"],
+        );
+        let present = existing(&dir3).expect("listed");
+        let err = check_ownership(&dir3, &generated(&["walker"]), &present)
+            .expect_err("refused")
+            .to_string();
+        assert!(err.contains("mine.csv"), "{err}");
+        fs::remove_file(dir3.join("walker/train/mine.csv")).expect("rm");
+        let present = existing(&dir3).expect("listed");
+        assert!(check_ownership(&dir3, &generated(&["walker"]), &present).is_ok());
+        for d in [dir, dir2, dir3] {
+            let _ = fs::remove_dir_all(&d);
+        }
     }
 }

@@ -11,7 +11,7 @@ mod scenarios;
 mod simulate;
 
 use clap::{Parser, Subcommand};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 // The node solver and the problem builders allocate and free many short-lived
 // buffers per relaxation; glibc's allocator spent about a tenth of a trial
@@ -356,13 +356,21 @@ fn main() -> anyhow::Result<()> {
             two_axis_force,
             scenarios,
             dir,
-        } => datasets::run(
-            &workspace_path(scenarios),
-            &workspace_path(dir),
-            check,
-            plot,
-            two_axis_force,
-        ),
+        } => {
+            let dir = workspace_path(dir);
+            let committed = workspace_path(PathBuf::from("datasets"));
+            let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
+                (Ok(a), Ok(b)) => a == b,
+                _ => a == b,
+            };
+            if two_axis_force && !check && same(&dir, &committed) {
+                anyhow::bail!(
+                    "--two-axis-force would overwrite the committed one-axis data in {}: give another --dir",
+                    committed.display()
+                );
+            }
+            datasets::run(&workspace_path(scenarios), &dir, check, plot, two_axis_force)
+        }
     }
 }
 
