@@ -34,9 +34,10 @@ enum Task {
     /// figures/ under --out. Resumable: finished trials and cached posteriors
     /// are kept and skipped.
     Reproduce {
-        /// Output folder.
-        #[arg(long, default_value = "results")]
-        out: PathBuf,
+        /// Output folder [default: results, or results/quick with --quick, so
+        /// that a quick run never replaces a full run's posteriors and report].
+        #[arg(long)]
+        out: Option<PathBuf>,
         /// Trials per cell (the paper: 50).
         #[arg(long, default_value_t = 50)]
         trials: usize,
@@ -244,7 +245,7 @@ fn main() -> anyhow::Result<()> {
             scenarios,
             datasets,
         } => reproduce::run(&reproduce::Options {
-            out: workspace_path(out),
+            out: workspace_path(out.unwrap_or_else(|| PathBuf::from(if quick { "results/quick" } else { "results" }))),
             trials,
             quick,
             only,

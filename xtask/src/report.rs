@@ -126,7 +126,7 @@ pub(crate) fn write(
         let (_, n, latency, region, _) = protocol(phase, sel.trials);
         for (object, task) in phase_cells(phase, &sel.objects, &sel.tasks) {
             if let Ok((_, h)) = posterior(&o.out, &object) {
-                let c = cell_config(scenario_hash, h, phase, &format!("{latency} {region:?}"));
+                let c = cell_config(scenario_hash, h, phase, &format!("{latency} {region:?}"), o.seed);
                 configs.insert((phase, object, task), (c, n));
             }
         }

@@ -381,6 +381,22 @@ fn learning_key(o: &Options, object: &str, kind: ModelKind, sampler: &SamplerCon
     ])))
 }
 
+/// The hash of a posterior folder's `draws.csv`, if it has one.
+fn draws_hash(dir: &Path) -> Option<String> {
+    fs::read(dir.join("draws.csv")).ok().map(|bytes| hex(fnv(&[&bytes])))
+}
+
+/// Whether the posterior in `dir` is the one `key`'s inputs gave. Its
+/// `cache_key` holds that key and the hash of the draws written with it, so
+/// a posterior rewritten since (`cargo xtask learn` into the same folder,
+/// with other settings) is learned again rather than taken as cached.
+fn posterior_cached(dir: &Path, key: &str) -> bool {
+    match (fs::read_to_string(dir.join("cache_key")), draws_hash(dir)) {
+        (Ok(k), Some(draws)) => k.trim() == format!("{key} {draws}") && dir.join("summary.json").exists(),
+        _ => false,
+    }
+}
+
 fn learning(o: &Options, objects: &[String], sampler: &SamplerConfig) -> Result<()> {
     let pb = bar(objects.len() * ModelKind::ALL.len(), "learning");
     for object in objects {
@@ -388,9 +404,7 @@ fn learning(o: &Options, objects: &[String], sampler: &SamplerConfig) -> Result<
             let dir = o.out.join("learn").join(object).join(model_cli_name(kind));
             let key = learning_key(o, object, kind, sampler)?;
             let key_file = dir.join("cache_key");
-            let cached = fs::read_to_string(&key_file).is_ok_and(|k| k.trim() == key)
-                && dir.join("summary.json").exists()
-                && dir.join("draws.csv").exists();
+            let cached = posterior_cached(&dir, &key);
             pb.set_message(format!("{object} {}", model_cli_name(kind)));
             if !cached {
                 pb.suspend(|| {
@@ -406,7 +420,10 @@ fn learning(o: &Options, objects: &[String], sampler: &SamplerConfig) -> Result<
                     })
                 })
                 .with_context(|| format!("learning {object} {}", model_cli_name(kind)))?;
-                fs::write(&key_file, &key).with_context(|| format!("cannot write {}", key_file.display()))?;
+                let draws = draws_hash(&dir)
+                    .with_context(|| format!("learning {object} {}: no draws.csv written", model_cli_name(kind)))?;
+                fs::write(&key_file, format!("{key} {draws}"))
+                    .with_context(|| format!("cannot write {}", key_file.display()))?;
             }
             pb.inc(1);
         }
@@ -420,15 +437,13 @@ fn models(o: &Options, objects: &[String], sampler: &SamplerConfig) -> Result<()
     let mut parts = Vec::new();
     for object in objects {
         for kind in ModelKind::ALL {
-            let k = o
-                .out
-                .join("learn")
-                .join(object)
-                .join(model_cli_name(kind))
-                .join("cache_key");
+            let dir = o.out.join("learn").join(object).join(model_cli_name(kind));
+            let k = dir.join("cache_key");
             let key = fs::read_to_string(&k)
                 .with_context(|| format!("{} missing: run the learning phase first", k.display()))?;
-            parts.push(format!("{object} {key}"));
+            // The draws as they are now, whatever the key file says.
+            let draws = draws_hash(&dir).unwrap_or_default();
+            parts.push(format!("{object} {} {draws}", key.trim()));
         }
     }
     parts.push(hex(hash_tree(&o.datasets)?));
@@ -500,11 +515,20 @@ pub(crate) fn phase_cells(phase: Phase, objects: &[String], tasks: &[u32]) -> Ve
     cells
 }
 
-/// The configuration hash of a cell's trials.
-pub(crate) fn cell_config(scenario_hash: u64, posterior_hash: u64, phase: Phase, trials_protocol: &str) -> String {
+/// The configuration hash of a cell's trials. The base seed is part of it:
+/// a rerun with another `--seed` in the same `--out` runs its own trials
+/// rather than counting the old seed's as its own.
+pub(crate) fn cell_config(
+    scenario_hash: u64,
+    posterior_hash: u64,
+    phase: Phase,
+    trials_protocol: &str,
+    base_seed: u64,
+) -> String {
     hex(fnv(&[
         &scenario_hash.to_le_bytes(),
         &posterior_hash.to_le_bytes(),
+        &base_seed.to_le_bytes(),
         phase.name().as_bytes(),
         trials_protocol.as_bytes(),
         &TIME_LIMIT.to_le_bytes(),
@@ -528,7 +552,13 @@ fn trials_phase(
     let mut todo = Vec::new();
     for (object, task) in phase_cells(phase, objects, tasks) {
         let (draws, posterior_hash) = posterior(&o.out, &object)?;
-        let config = cell_config(scenario_hash, posterior_hash, phase, &format!("{latency} {region:?}"));
+        let config = cell_config(
+            scenario_hash,
+            posterior_hash,
+            phase,
+            &format!("{latency} {region:?}"),
+            o.seed,
+        );
         let cell = simulate::cell(loaded, &o.scenarios, &object, task, Some(draws))?;
         for &method in methods {
             for k in 0..n {
@@ -745,7 +775,43 @@ mod tests {
         run(&options(&b, 2)).expect("rerun on the reversed log");
         assert_eq!(errors(&b), scatter);
         assert_eq!(cells(&b), sim);
+        // Another base seed in the same folder runs its own trials: the old
+        // seed's are neither counted as its own nor lost.
+        let other = Options {
+            seed: 8,
+            ..options(&a, 2)
+        };
+        run(&other).expect("another seed");
+        let both = outcomes(&a);
+        assert_eq!(both.len(), 8, "{both:?}");
+        let configs: HashSet<&String> = both.iter().map(|o| &o.3).collect();
+        assert_eq!(configs.len(), 2, "one configuration per seed");
+        assert!(
+            full.iter().all(|o| both.contains(o)),
+            "the first seed's trials are kept"
+        );
         let _ = fs::remove_dir_all(&base);
+    }
+
+    #[test]
+    fn a_posterior_rewritten_after_it_was_cached_is_not_taken_for_the_cached_one() {
+        let dir = std::env::temp_dir().join(format!("caster-cache-test-{}", std::process::id()));
+        let _ = fs::remove_dir_all(&dir);
+        fs::create_dir_all(&dir).expect("mkdir");
+        fs::write(dir.join("draws.csv"), "chain,draw,m\n0,0,1.0\n").expect("write");
+        fs::write(dir.join("summary.json"), "{}").expect("write");
+        assert!(!posterior_cached(&dir, "k"), "no key file");
+        let draws = draws_hash(&dir).expect("draws");
+        fs::write(dir.join("cache_key"), format!("k {draws}")).expect("write");
+        assert!(posterior_cached(&dir, "k"));
+        assert!(!posterior_cached(&dir, "other inputs"));
+        // `cargo xtask learn` into the same folder with other settings.
+        fs::write(dir.join("draws.csv"), "chain,draw,m\n0,0,2.0\n").expect("write");
+        assert!(!posterior_cached(&dir, "k"));
+        // A key file of before this check (the key alone) is not trusted either.
+        fs::write(dir.join("cache_key"), "k").expect("write");
+        assert!(!posterior_cached(&dir, "k"));
+        let _ = fs::remove_dir_all(&dir);
     }
 
     #[test]
