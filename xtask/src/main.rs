@@ -77,14 +77,16 @@ enum Task {
         /// How many trials.
         #[arg(long, default_value_t = 10)]
         trials: usize,
-        /// `model` (the paper's protocol) or `hifi` (the contact plant).
+        /// `model` (the learned model family, the paper's protocol with
+        /// --posterior) or `hifi` (the contact plant).
         #[arg(long, default_value = "model")]
         plant: String,
         /// `mpc` (the paper's method) or `lqr` (its baseline).
         #[arg(long, default_value = "mpc")]
         method: String,
         /// Draw the trial (room, footprint every second, robot path, goal,
-        /// held leg, mode changes) to this SVG.
+        /// held leg, mode changes) to this SVG; with several trials, trial k
+        /// to FILE.k.svg. Relative to the workspace root, folders created.
         #[arg(long)]
         svg: Option<PathBuf>,
         /// Base seed; trial k uses seed + k.
@@ -102,10 +104,15 @@ enum Task {
         latency: f64,
         /// Success region, position [m] and heading [rad] (the physical-style
         /// trials use 0.2,0.3).
-        #[arg(long, value_delimiter = ',', default_values_t = [0.1, 0.2])]
+        #[arg(long, value_delimiter = ',', default_value = "0.1,0.2")]
         region: Vec<f64>,
         /// A `cargo xtask learn` output folder for the point-mass model: plan
-        /// with its posterior mean, draw each model-plant trial's truth from it.
+        /// with its posterior mean, draw each model-plant trial's truth from it
+        /// (`<out>/learn/<object>/point-mass` of a `reproduce` run; with a
+        /// trial's seed from its trials.jsonl, `--trials 1` reruns that trial).
+        /// Without it the planner takes the object file's prior means, and so
+        /// does the `model` plant's truth: the plant is then the planning
+        /// model plus noise, not the paper's protocol.
         #[arg(long)]
         posterior: Option<PathBuf>,
         /// The scenario folder.
@@ -125,7 +132,7 @@ enum Task {
         /// the K-th manipulation step of a closed-loop MPC run (contact plant, seed 1).
         #[arg(long, default_value_t = 0)]
         step: usize,
-        /// Where to write the MPS file.
+        /// Where to write the MPS file (relative to the workspace root, folders created).
         #[arg(long)]
         out: PathBuf,
         /// The scenario folder.
@@ -340,7 +347,7 @@ fn main() -> anyhow::Result<()> {
                     _ => anyhow::bail!("--region takes two numbers, position,heading; got {region:?}"),
                 },
                 method,
-                svg,
+                svg: svg.map(workspace_path),
                 posterior: posterior.map(workspace_path),
             },
         ),
@@ -350,7 +357,7 @@ fn main() -> anyhow::Result<()> {
             step,
             out,
             scenarios,
-        } => export::run(&workspace_path(scenarios), &object, task, step, &out),
+        } => export::run(&workspace_path(scenarios), &object, task, step, &workspace_path(out)),
         Task::Datasets {
             check,
             plot,

@@ -200,6 +200,9 @@ pub fn run(scenario_dir: &Path, o: &Options) -> Result<()> {
             } else {
                 base.with_extension(format!("{k}.svg"))
             };
+            if let Some(parent) = path.parent() {
+                std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
+            }
             crate::plot::trial(&path, &cell.room, &cell.spec, cell.poses.object_goal, &x.history)
                 .map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
         }
