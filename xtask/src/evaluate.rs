@@ -81,6 +81,13 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         .map(|e| e.file_name().to_string_lossy().into_owned())
         .collect();
     objects.sort();
+    if let Some(missing) = args.objects.iter().find(|o| !objects.contains(o)) {
+        bail!(
+            "no object `{missing}` with a test split in {} (it needs {})",
+            args.datasets.display(),
+            args.datasets.join(missing).join("test").display()
+        );
+    }
     if !args.objects.is_empty() {
         objects.retain(|o| args.objects.contains(o));
     }

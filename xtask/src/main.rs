@@ -169,7 +169,7 @@ enum Task {
         dir: PathBuf,
     },
     /// Sample a model's posterior for an object by NUTS and write
-    /// results/learn/<object>/<model>/{summary.json, draws.csv, trace.svg, pairs.svg}.
+    /// <out>/<object>/<model>/{summary.json, draws.csv, trace.svg, pairs.svg}.
     Learn {
         /// The object (a name under scenarios/objects and datasets).
         #[arg(long, default_value = "walker")]
@@ -201,7 +201,7 @@ enum Task {
         #[arg(long, default_value_t = 2)]
         threads: usize,
         /// The mean acceptance statistic warm-up adapts the step size to
-        /// (0 to 1); raise it (0.8, 0.9) when the run warns of divergences.
+        /// (0 to 1); raise it (0.9, 0.95) when the run warns of divergences.
         #[arg(long, default_value_t = caster_learner::SamplerConfig::default().target_accept)]
         target_accept: f64,
         /// The mass matrix warm-up adapts: `diag` or `low-rank` (for
@@ -219,8 +219,10 @@ enum Task {
         object_file: Option<PathBuf>,
     },
     /// Predict every object's test trajectories with each model's posterior
-    /// mean, with and without feedback; write results/models/{errors.json,
-    /// errors.svg, trajectories.svg}. Learns missing posteriors first.
+    /// mean, with and without feedback; write <results>/models/{errors.json,
+    /// errors.svg, trajectories.svg}. Learns missing posteriors first, into
+    /// <results>/learn (all twelve at the defaults: about 10 minutes); with
+    /// --draws 0, evaluates only the posteriors already there.
     EvaluateModels {
         /// Draws per chain for posteriors that must be learned first.
         #[arg(long, default_value_t = 5000)]
@@ -234,6 +236,15 @@ enum Task {
         /// The results folder.
         #[arg(long, default_value = "results")]
         results: PathBuf,
+        /// Objects, comma-separated (default: every object folder of --datasets).
+        #[arg(long, value_delimiter = ',')]
+        objects: Vec<String>,
+        /// The scenario folder.
+        #[arg(long, default_value = "scenarios")]
+        scenarios: PathBuf,
+        /// The datasets folder (each object's test/ trajectories are predicted).
+        #[arg(long, default_value = "datasets")]
+        datasets: PathBuf,
     },
 }
 
@@ -304,9 +315,12 @@ fn main() -> anyhow::Result<()> {
             tune,
             substeps,
             results,
+            objects,
+            scenarios,
+            datasets,
         } => evaluate::run(&evaluate::EvalArgs {
-            datasets: workspace_path(PathBuf::from("datasets")),
-            scenarios: workspace_path(PathBuf::from("scenarios")),
+            datasets: workspace_path(datasets),
+            scenarios: workspace_path(scenarios),
             results: workspace_path(results),
             sampler: caster_learner::SamplerConfig {
                 tune,
@@ -314,7 +328,7 @@ fn main() -> anyhow::Result<()> {
                 ..caster_learner::SamplerConfig::default()
             },
             substeps,
-            objects: Vec::new(),
+            objects,
         }),
         Task::Scenarios { dir } => scenarios::run(&workspace_path(dir)),
         Task::Simulate {
