@@ -50,9 +50,6 @@ pub fn run(scenario_dir: &Path, object: &str, task_id: u32, step: usize, out: &P
     if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
     }
-    if let Some(parent) = out.parent() {
-        std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
-    }
     std::fs::write(out, text).with_context(|| format!("writing {}", out.display()))?;
     let t = Instant::now();
     let plan = built.solve(&mut ClarabelNode::default(), &BnbSettings::new(), None)?;

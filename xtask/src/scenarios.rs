@@ -31,6 +31,9 @@ pub(crate) struct ControllerFile {
     objects: std::collections::BTreeMap<String, toml::Table>,
     #[serde(skip)]
     pub(crate) origin: String,
+    /// Whether the file exists (else every key is at its default).
+    #[serde(skip)]
+    present: bool,
 }
 
 impl ControllerFile {
@@ -158,6 +161,7 @@ pub(crate) fn load(dir: &Path) -> Result<Loaded> {
         toml::from_str::<Typed>(&text).with_context(|| format!("invalid controller file {name}"))?;
         let mut c: ControllerFile = toml::from_str(&text).with_context(|| format!("invalid controller file {name}"))?;
         c.origin = name;
+        c.present = true;
         for object in c.objects.keys() {
             if !objects.iter().any(|o| &o.name == object) {
                 bail!("{}: [objects.{object}]: there is no object `{object}`", c.origin);
@@ -260,6 +264,15 @@ fn summary(l: &Loaded, reach: &[Vec<(usize, usize)>]) -> String {
         w.y_max - w.y_min,
         obstacles.join(", ")
     ));
+    let c = &l.controller;
+    line(if !c.present {
+        format!("controller: no {}; every key at its default", c.origin)
+    } else if c.objects.is_empty() {
+        format!("controller: {}", c.origin)
+    } else {
+        let names: Vec<&str> = c.objects.keys().map(String::as_str).collect();
+        format!("controller: {}, with overrides for {}", c.origin, names.join(", "))
+    });
     line(String::new());
     line(format!("{:<3} {:<70} {}", "id", "task", "overrides"));
     for t in &l.tasks {

@@ -1,9 +1,13 @@
 //! Bayesian regression of object dynamics parameters by NUTS, with ArviZ-equivalent diagnostics and model evaluation.
 //!
-//! Data come in as dataset CSV text ([`parse_trajectory`]); [`posterior`]
-//! builds the log density of a model family's parameters Φ and noise scales
-//! (Gaussian one-step prediction through `caster_model::Dynamics::step`,
-//! truncated-normal priors, gradients by forward-mode duals); [`sample`] runs
+//! Data come in as dataset CSV text ([`parse_trajectory`]).
+//! [`force_error_posterior`], the default, builds the log density of a model
+//! family's parameters Φ and noise scales from the force the measured motion
+//! needs against the force measured (the model crate's inverse dynamics, the
+//! one-axis sensor's unseen lateral force integrated out); [`posterior`] is
+//! the alternative, a Gaussian one-step prediction through
+//! `caster_model::Dynamics::step`. Both take truncated-normal priors and
+//! give gradients by forward-mode duals. [`sample`] runs
 //! seeded NUTS chains (nuts-rs) in parallel; [`summarize`] gives mean, sd,
 //! 94% HDI, MCSE, bulk and tail ESS and R̂; [`evaluate`] predicts held-out
 //! trajectories with and without feedback. No IO here: `cargo xtask learn`
@@ -12,7 +16,9 @@
 //! Your own object: its file (the schema of `docs/scenarios.md`, which sets
 //! the legs and the priors) and its force and motion logs (the CSV columns of
 //! `docs/datasets.md`), here the walker's first ten training trajectories,
-//! sampled with short chains (`cargo xtask learn` runs 4 × (1000 + 5000)):
+//! sampled with short chains (`cargo xtask learn` runs 4 × (1000 + 5000)).
+//! The file is read by `caster-scenario` (a dependency of yours beside this
+//! crate and `caster-model`); an `ObjectSpec` built in code serves as well:
 //!
 //! ```
 //! use caster_learner::{SamplerConfig, Smoother, force_error_posterior, parse_trajectory, sample, summarize};

@@ -5,8 +5,10 @@
 //! learned model; `model` mode moves it by one of the three learned model
 //! families instead. Both share the robot (traction-limited drive wheels,
 //! first-order noisy wheel speeds), the spring-damper grasp that slips past
-//! the gripper's lateral limit, the robot body's contact with the other legs,
-//! exact room collision checks, and the motion-capture and force sensors.
+//! the gripper's lateral limit, exact room collision checks, and the
+//! motion-capture and force sensors. The robot body pushes on the object's
+//! other legs in `hifi` mode only; `model` mode, whose learned families
+//! have no such force, measures the overlap instead (`leg_overlap`).
 //! Every random draw comes from one seeded ChaCha8 stream. See `docs/sim.md`.
 
 pub mod body;

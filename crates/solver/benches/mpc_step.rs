@@ -2,9 +2,12 @@
 //! closed-loop run, warm-started from the previous step's plan as in closed loop.
 //!
 //! Before criterion's own measurement it prints, per task and overall, the
-//! median and p99 of one build-and-solve over the closed-loop steps, warm
-//! and cold, with nodes per solve, and the growth with H and with the number
-//! of obstacles near the object.
+//! median and p99 of one solve over the closed-loop steps (each problem is
+//! built before the clock starts), warm and cold, with nodes per solve, and
+//! the growth with H and with the number of obstacles near the object. The
+//! problems keep a disk clearance, not the controller's footprint rows, and
+//! are searched to `BnbSettings::new()`'s gap: the controller's own planning
+//! time is measured in closed loop (`planning_ms` in reproduce's report).
 
 #![allow(clippy::print_stdout)] // A bench reports what it measured.
 
@@ -174,7 +177,7 @@ fn percentile(sorted: &[Duration], q: f64) -> Duration {
     sorted[((sorted.len() - 1) as f64 * q).round() as usize]
 }
 
-/// Times one build-and-solve of every step, warm and cold.
+/// Times one solve of every (already built) step, warm and cold.
 fn time_steps(steps: &[Step], settings: &BnbSettings, node: Node) -> (Vec<Duration>, Vec<Duration>, f64, f64) {
     let (mut warm, mut cold) = (Vec::new(), Vec::new());
     let (mut nodes_warm, mut nodes_cold) = (0usize, 0usize);

@@ -689,13 +689,16 @@ pub fn mpc_controller(
         object: geometry.clone(),
         params,
         scene: scene.clone(),
-        // A node limit, not a time limit, so the same seed gives the same run on any machine load.
+        // A node limit, not a time limit, so the same seed gives the same run
+        // on any machine load: the settings' default 10 s wall clock is lifted
+        // (a search of at most `node_limit` nodes ends by itself).
         settings: match config.mip_stall_nodes {
             0 => BnbSettings::new(),
             k => BnbSettings::new().with_stall_nodes(k)?,
         }
         .with_node_limit(config.node_limit)?
-        .with_gap(config.mip_gap, 1e-9)?,
+        .with_gap(config.mip_gap, 1e-9)?
+        .with_time_limit(std::time::Duration::MAX)?,
         log: caster_controller::SolveLog::default(),
         last_built: None,
         cache: None,
