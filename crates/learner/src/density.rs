@@ -348,7 +348,11 @@ pub fn transitions<const NX: usize>(
             let leg = *legs.get(traj.leg[i]).ok_or_else(|| LearnError::Data {
                 origin: traj.origin.clone(),
                 line: i + 2,
-                reason: format!("leg {} is not a leg of this object", traj.leg[i]),
+                reason: format!(
+                    "leg {} is not a leg of this object, which has legs 0..{}",
+                    traj.leg[i],
+                    legs.len().saturating_sub(1)
+                ),
             })?;
             out.push(Transition {
                 x: traj.state::<NX>(i),
@@ -828,6 +832,7 @@ pub fn posterior_with(
     integrator: Integrator,
     velocity: Velocity,
 ) -> Result<Box<dyn LogDensity>, LearnError> {
+    spec.validate_geometry().map_err(LearnError::Object)?;
     let substeps = integrator.substeps;
     let levels = integrator.levels;
     let legs: Vec<Vec2<f64>> = spec

@@ -37,6 +37,9 @@ pub enum LearnError {
     /// The object's priors for the chosen model are missing or inconsistent.
     #[error("priors: {0}")]
     Prior(#[from] SpecError),
+    /// The object's description (legs, footprint, mass) is unusable.
+    #[error("object: {0}")]
+    Object(SpecError),
     /// A model-crate call was refused (step configuration, parameters).
     #[error("model: {0}")]
     Model(#[from] ModelError),

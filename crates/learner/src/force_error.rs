@@ -101,6 +101,17 @@ pub fn force_samples<const NX: usize>(
     let mut out = Vec::new();
     for traj in trajectories {
         traj.check()?;
+        if let Some(i) = traj.leg.iter().position(|&l| l >= legs.len()) {
+            return Err(LearnError::Data {
+                origin: traj.origin.clone(),
+                line: i + 2,
+                reason: format!(
+                    "leg {} is not a leg of this object, which has legs 0..{}",
+                    traj.leg[i],
+                    legs.len().saturating_sub(1)
+                ),
+            });
+        }
         if traj.len() < smoother.window {
             continue;
         }
@@ -110,11 +121,8 @@ pub fn force_samples<const NX: usize>(
             if traj.leg[window.clone()].iter().any(|&l| l != leg_index) {
                 continue;
             }
-            let leg = *legs.get(leg_index).ok_or_else(|| LearnError::Data {
-                origin: traj.origin.clone(),
-                line: i + 2,
-                reason: format!("leg {leg_index} is not a leg of this object"),
-            })?;
+            // In range: every sample's leg was checked above.
+            let leg = legs[leg_index];
             let tau: Vec<f64> = window.clone().map(|j| traj.t[j] - traj.t[i]).collect();
             let w = cubic_weights(&tau).ok_or_else(|| LearnError::Data {
                 origin: traj.origin.clone(),
@@ -428,6 +436,9 @@ pub fn force_error_posterior(
     smoother: Smoother,
 ) -> Result<Box<dyn LogDensity>, LearnError> {
     use caster_model::{FrictionOnly, ModelKind, PointMassWheel, TwoWheel};
+    // The legs' positions enter every residual: a NaN one would otherwise
+    // surface as a log density that is not finite, naming no leg.
+    spec.validate_geometry().map_err(LearnError::Object)?;
     let legs: Vec<Vec2<f64>> = spec
         .legs
         .iter()

@@ -18,10 +18,15 @@
 //! `docs/datasets.md`), here the walker's first ten training trajectories,
 //! sampled with short chains (`cargo xtask learn` runs 4 × (1000 + 5000)).
 //! The file is read by `caster-scenario` (a dependency of yours beside this
-//! crate and `caster-model`); an `ObjectSpec` built in code serves as well:
+//! crate and `caster-model`). An `ObjectSpec` built in code serves as well;
+//! its priors need only cover the model families you learn
+//! (`ObjectSpec::validate_geometry` checks the rest, as the posteriors do;
+//! `validate` asks for all three families' priors, as the scenario files do):
 //!
 //! ```
-//! use caster_learner::{SamplerConfig, Smoother, force_error_posterior, parse_trajectory, sample, summarize};
+//! use caster_learner::{
+//!     Bound, SamplerConfig, Smoother, at_bound, force_error_posterior, parse_trajectory, sample, summarize,
+//! };
 //! use caster_model::ModelKind;
 //!
 //! let spec = caster_scenario::parse_object(include_str!("../../../scenarios/objects/walker.toml"), "walker.toml")?;
@@ -45,10 +50,17 @@
 //! let density = force_error_posterior(ModelKind::PointMassWheel, &spec, &data, Smoother::DEFAULT)?;
 //! let config = SamplerConfig { chains: 2, tune: 300, draws: 300, ..SamplerConfig::default() };
 //! let samples = sample(density.as_ref(), &config)?;
+//! let support = density.support(); // each parameter's prior bounds
 //! for (j, name) in samples.names.iter().enumerate() {
 //!     let s = summarize(&samples.column(j))?;
-//!     println!("{name}: mean {:.3}, 94% HDI [{:.3}, {:.3}], R-hat {:.3}", s.mean, s.hdi_3, s.hdi_97, s.r_hat);
+//!     // An HDI piled against a prior bound: the data want a value the prior
+//!     // forbids (widen the prior, or read it as model error; here Φ1's y_c).
+//!     let piled = at_bound((s.hdi_3, s.hdi_97), support[j]).map_or("", |b| b.name());
+//!     println!("{name}: mean {:.3}, 94% HDI [{:.3}, {:.3}], R-hat {:.3} {piled}", s.mean, s.hdi_3, s.hdi_97, s.r_hat);
 //! }
+//! let y_c = samples.names.iter().position(|n| n == "y_c").unwrap();
+//! let s = summarize(&samples.column(y_c))?;
+//! assert_eq!(at_bound((s.hdi_3, s.hdi_97), support[y_c]), Some(Bound::Upper), "{s:?}");
 //! let m = summarize(&samples.column(samples.names.iter().position(|n| n == "m").unwrap()))?;
 //! // The plant's walker is 2.5 kg; these ten logs and short chains give a mean of 3.1 kg, HDI [1.8, 4.4].
 //! assert!(m.r_hat < 1.05 && m.hdi_3 > 1.0 && m.hdi_97 < 6.0, "{m:?}");

@@ -138,3 +138,57 @@ fn the_unchecked_diagnostics_give_nan_for_nothing_to_measure() {
     assert!(diagnostics::quantile_sorted(&[1.0, 2.0], 1.5).is_nan());
     assert_eq!(diagnostics::quantile_sorted(&[1.0, 2.0], 0.5), 1.5);
 }
+
+#[test]
+fn an_object_whose_legs_are_unusable_is_named_before_any_sampling() {
+    // A NaN leg came out as "the log density at the initial point is not
+    // finite", naming neither the leg nor the object.
+    let mut spec = walker();
+    spec.legs[2].position = [f64::NAN, 0.0];
+    let data = [walker_data()];
+    for err in [
+        refused(caster_learner::force_error_posterior(
+            ModelKind::PointMassWheel,
+            &spec,
+            &data,
+            Smoother::DEFAULT,
+        )),
+        refused(caster_learner::posterior(ModelKind::PointMassWheel, &spec, &data, 2)),
+    ] {
+        assert!(
+            matches!(err, LearnError::Object(_)) && err.to_string().contains("legs[2]"),
+            "{err}"
+        );
+    }
+    // Priors for the learned family alone are enough: the geometry is what
+    // the posteriors check, not the other families' priors.
+    let mut one_family = walker();
+    one_family.priors.two_wheel.clear();
+    one_family.priors.friction_only.clear();
+    assert!(one_family.validate().is_err());
+    assert!(one_family.validate_geometry().is_ok());
+    assert!(
+        caster_learner::force_error_posterior(ModelKind::PointMassWheel, &one_family, &data, Smoother::DEFAULT).is_ok()
+    );
+}
+
+#[test]
+fn a_trajectory_parsed_for_more_legs_than_the_object_has_is_refused_at_its_first_such_row() {
+    // Parsed as if the object had 4 legs, used with one that has 3: the first
+    // row holding leg 3 is named, not the first smoothing window's centre.
+    // Trial 3 grasps leg 3 (trial i takes leg i mod 4, docs/datasets.md).
+    let text = include_str!("../../../datasets/walker/train/003.csv");
+    let row = text
+        .lines()
+        .skip(1)
+        .position(|l| l.split(',').nth(1) == Some("3"))
+        .expect("trial 3 holds leg 3");
+    let mut spec = walker();
+    spec.legs.truncate(3);
+    let data = [parse_trajectory(text, "003.csv", 4).unwrap()];
+    let err = refused(force_samples::<6>(&data, &legs(&spec), Smoother::DEFAULT));
+    assert!(
+        matches!(err, LearnError::Data { line, .. } if line == row + 2) && err.to_string().contains("legs 0..2"),
+        "{err}"
+    );
+}

@@ -306,11 +306,23 @@ fn check_prior(field: &str, p: &Prior, domain: Domain) -> Result<(), SpecError> 
 }
 
 impl ObjectSpec {
-    /// Checks every field: positive mass and inertia, a convex counter-clockwise
-    /// footprint containing the centre of mass and every leg, leg diameters the
-    /// gripper can hold, non-negative contact coefficients, at least one
-    /// graspable leg, unique leg names, and complete, consistent priors.
+    /// Checks every field: [`Self::validate_geometry`], and complete,
+    /// consistent priors for all three model families.
     pub fn validate(&self) -> Result<(), SpecError> {
+        self.validate_geometry()?;
+        self.priors.point_mass_wheel()?;
+        self.priors.two_wheel()?;
+        self.priors.friction_only()?;
+        Ok(())
+    }
+
+    /// Checks everything but the priors: positive mass and inertia, a convex
+    /// counter-clockwise footprint containing the centre of mass and every
+    /// leg, leg diameters the gripper can hold, non-negative contact
+    /// coefficients, at least one graspable leg and unique leg names. For an
+    /// object learned with one model family only, whose file (or code) gives
+    /// that family's priors alone.
+    pub fn validate_geometry(&self) -> Result<(), SpecError> {
         if let Some(problem) = name_problem(&self.name) {
             return Err(SpecError::new("name", problem));
         }
@@ -362,9 +374,6 @@ impl ObjectSpec {
                 "no leg is graspable, so the robot cannot move the object",
             ));
         }
-        self.priors.point_mass_wheel()?;
-        self.priors.two_wheel()?;
-        self.priors.friction_only()?;
         Ok(())
     }
 
