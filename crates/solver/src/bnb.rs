@@ -129,6 +129,15 @@ pub enum Status {
     NumericalFailure,
 }
 
+impl Status {
+    /// Whether the solve ended with a solution ([`Status::Optimal`] or
+    /// [`Status::Feasible`]); otherwise the plan is empty and its status
+    /// says why.
+    pub fn has_plan(&self) -> bool {
+        matches!(self, Status::Optimal | Status::Feasible { .. })
+    }
+}
+
 /// What the search did.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Stats {

@@ -15,12 +15,12 @@
 //! ```
 //! use caster_model::{PointMassWheel, PointMassWheelParams, StepConfig, Vec2, linearize};
 //! use caster_solver::{
-//!     ActiveSetNode, BnbSettings, Bounds, ForceLimits, Horizon, ManipulationProblem, Obstacle, Scene, Status,
+//!     ActiveSetNode, BnbSettings, Bounds, ForceLimits, Horizon, ManipulationProblem, Obstacle, Scene,
 //!     Weights, nominal_states, nominal_traj, opt_manipulate,
 //! };
 //! use nalgebra::SVector;
 //!
-//! // A 5 m × 4 m room with a table in it (any convex polygon, counter-clockwise or not).
+//! // A 5 m × 4 m room with a table in it (any convex polygon, its vertices counter-clockwise).
 //! let table = Obstacle::from_points("table", &[[2.2, 1.5], [2.8, 1.5], [2.8, 2.5], [2.2, 2.5]])?;
 //! let scene = Scene { walls: Bounds { x_lo: 0.0, x_hi: 5.0, y_lo: 0.0, y_hi: 4.0 }, obstacles: vec![table] };
 //! let (start, goal) = ([1.7, 2.0, 0.0], [4.0, 2.0, 0.0]);
@@ -37,6 +37,8 @@
 //!
 //! let nominal = nominal_traj(start, goal, &horizon, &weights, &scene, clearance)?
 //!     .solve(&mut ActiveSetNode::default(), &settings, None)?;
+//! // A solve that finds nothing is not an error: its status says why, and its plan is empty.
+//! assert!(nominal.status.has_plan(), "no nominal path: {:?}", nominal.status);
 //! let p = PointMassWheelParams { m: 2.5, inertia: 0.15, x_c: 0.0, y_c: 0.0, mu_x: 50.0, mu_y: 15.0, theta_mu: 0.0 };
 //! let leg = Vec2::new(-0.25, 0.2); // the grasped leg in the object frame [m]
 //! let states = nominal_states::<6>(&nominal.poses(), horizon.dt);
@@ -59,7 +61,7 @@
 //!     footprint: None,
 //! })?
 //! .solve(&mut ActiveSetNode::default(), &settings, None)?;
-//! assert!(matches!(plan.status, Status::Optimal | Status::Feasible { .. }), "{:?}", plan.status);
+//! assert!(plan.status.has_plan(), "{:?}", plan.status);
 //! // Every planned position keeps the clearance: the table's Big-M rows hold.
 //! assert!(plan.states.iter().all(|x| scene.clearance([x[0], x[1]]) >= clearance - 1e-6));
 //! // It leaves the straight line to the goal, to pass the table on one side.

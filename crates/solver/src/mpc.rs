@@ -282,7 +282,13 @@ pub struct Horizon {
 
 /// The most steps a [`Horizon`] may have: 20 s at a 0.1 s period. The
 /// condensed Hessian is dense in the horizon's inputs, so its memory grows
-/// as the square of the steps (5000 asked for 33 GB).
+/// as the square of the steps (5000 asked for 33 GB). This is a bound on
+/// what may be built, not a practical horizon: every step near an obstacle
+/// adds binaries, and the search grows steeply with them (the `mpc_step`
+/// bench's growth with H, docs/PERFORMANCE.md). The controller plans 15
+/// steps; for long horizons round furniture, expect the node or time limit
+/// to end the search ([`Status::Feasible`], [`Status::NodeLimit`],
+/// [`Status::TimeLimit`]).
 pub const MAX_HORIZON_STEPS: usize = 200;
 
 impl Horizon {
@@ -544,6 +550,15 @@ fn pose_trajectory(
             reason: format!("{goal:?} is not finite"),
         });
     }
+    // A start outside the walls is bad input, not a plan: the bounds never
+    // exclude the start (a start a little too near a wall may back away), so
+    // it would be "solved" Optimal, standing still.
+    if scene.walls.inner_distance([x0[0], x0[1]]) < 0.0 {
+        return Err(SolverError::Mpc {
+            field: "start",
+            reason: format!("({}, {}) is outside the walls {:?}", x0[0], x0[1], scene.walls),
+        });
+    }
     let w = &scene.walls;
     // Each step's clearance from the walls at x_lo, x_hi, y_lo and y_hi:
     // the margin, plus the footprint's extent towards each.
@@ -765,6 +780,7 @@ pub struct ManipulationProblem<'a, const NX: usize> {
 
 /// Builds `opt_manipulate`.
 pub fn opt_manipulate<const NX: usize>(p: &ManipulationProblem<'_, NX>) -> Result<Built, SolverError> {
+    check_goal(p.scene, p.goal)?;
     if p.linear.len() != p.horizon.steps {
         return Err(SolverError::Mpc {
             field: "linear",
@@ -867,8 +883,29 @@ pub fn opt_manipulate<const NX: usize>(p: &ManipulationProblem<'_, NX>) -> Resul
     Ok(b)
 }
 
+/// Refuses a goal the room cannot hold: outside the walls, or inside an
+/// obstacle. Planned for, such a goal would be approached as near as the
+/// clearance lets and the plan reported `Optimal`, for ever short of it.
+fn check_goal(scene: &Scene, goal: [f64; 3]) -> Result<(), SolverError> {
+    let p = [goal[0], goal[1]];
+    if scene.walls.inner_distance(p) < 0.0 {
+        return Err(SolverError::Mpc {
+            field: "goal",
+            reason: format!("({}, {}) is outside the walls {:?}", goal[0], goal[1], scene.walls),
+        });
+    }
+    if let Some(o) = scene.obstacles.iter().find(|o| o.separation(p) < 0.0) {
+        return Err(SolverError::Mpc {
+            field: "goal",
+            reason: format!("({}, {}) is inside obstacle `{}`", goal[0], goal[1], o.name),
+        });
+    }
+    Ok(())
+}
+
 /// The path problem without dynamics: the poses alone, whose solution is the
-/// nominal trajectory the dynamics are linearized along.
+/// nominal trajectory the dynamics are linearized along. A goal outside the
+/// walls or inside an obstacle is an error.
 pub fn nominal_traj(
     start: [f64; 3],
     goal: [f64; 3],
@@ -877,6 +914,7 @@ pub fn nominal_traj(
     scene: &Scene,
     clearance: f64,
 ) -> Result<Built, SolverError> {
+    check_goal(scene, goal)?;
     nominal_traj_stepped(start, goal, horizon, weights, scene, &[clearance])
 }
 
@@ -884,6 +922,12 @@ pub fn nominal_traj(
 /// h ≥ 1 (one per step, or one for all). A start nearer the room than the clearance
 /// wanted can then ramp up to it, where one clearance would make the first
 /// step infeasible.
+///
+/// Unlike [`nominal_traj`], it takes a goal the room cannot hold, and plans
+/// towards it as near as the clearances let: it serves a robot's path to a
+/// target that may be blocked (a grasp pose by a wall, or behind the object
+/// it is to take), a guide to drive along rather than a place to reach.
+/// Compare the plan's last pose with the goal to tell the two apart.
 pub fn nominal_traj_stepped(
     start: [f64; 3],
     goal: [f64; 3],
@@ -948,6 +992,7 @@ pub fn opt_motion(p: &MotionProblem<'_>) -> Result<Built, SolverError> {
         field: "robot",
         reason: e.to_string(),
     })?;
+    check_goal(p.scene, p.goal)?;
     let (steps, dt) = (p.horizon.steps, p.horizon.dt);
     let mut b = pose_trajectory(
         "r",

@@ -535,6 +535,49 @@ fn bad_problems_are_errors_not_panics() {
 }
 
 #[test]
+fn a_start_or_goal_the_room_cannot_hold_is_an_error_not_an_optimal_plan() {
+    // Each of these was "solved" Optimal: the start outside the walls stood
+    // still (the bounds never exclude the start), and a goal in a wall or in
+    // the cabinet was approached as near as the clearance let, for ever.
+    let s = scene(vec![rect("cabinet", 2.6, 3.4, 1.1, 1.9)]);
+    let h = Horizon {
+        steps: 10,
+        dt: 0.1,
+        rate: [0.5, 0.5, 1.0],
+        terminal: None,
+    };
+    let cases = [
+        ([7.0, 1.5, 0.0], [4.0, 1.5, 0.0], "start", "outside the walls"),
+        ([1.0, 1.5, 0.0], [9.0, 1.5, 0.0], "goal", "outside the walls"),
+        ([1.0, 1.5, 0.0], [3.0, 1.5, 0.0], "goal", "inside obstacle `cabinet`"),
+    ];
+    for (start, goal, field, why) in cases {
+        let err = nominal_traj(start, goal, &h, &WEIGHTS, &s, 0.2)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains(field) && err.contains(why), "{start:?} → {goal:?}: {err}");
+    }
+    // A goal beside the cabinet, within the clearance but outside it, is a
+    // goal the plan approaches as near as it may: not an error.
+    let near = nominal_traj([1.0, 1.5, 0.0], [2.5, 1.5, 0.0], &h, &WEIGHTS, &s, 0.2).expect("builds");
+    let plan = near
+        .solve(&mut ClarabelNode::default(), &BnbSettings::new(), None)
+        .expect("solves");
+    assert!(plan.status.has_plan(), "{:?}", plan.status);
+    // The robot's path problem takes a blocked target on purpose, and stops
+    // short of it: a guide towards a grasp pose that may be by a wall.
+    let blocked = nominal_traj_stepped([1.0, 1.5, 0.0], [3.0, 1.5, 0.0], &h, &WEIGHTS, &s, &[0.2])
+        .expect("builds")
+        .solve(&mut ClarabelNode::default(), &BnbSettings::new(), None)
+        .expect("solves");
+    assert!(blocked.status.has_plan(), "{:?}", blocked.status);
+    let last = blocked.states.last().expect("a plan");
+    assert!(last[0] < 2.6 - 0.2 + 1e-6, "{last:?}");
+    assert!(!Status::Infeasible.has_plan() && !Status::NodeLimit.has_plan());
+    assert!(Status::Feasible { gap: 0.5 }.has_plan());
+}
+
+#[test]
 fn scene_clearance_is_the_largest_inflation_a_point_stays_outside() {
     let table = rect("table", 1.0, 2.0, 1.0, 1.5);
     let s = scene(vec![table.clone()]);
