@@ -175,6 +175,24 @@ pub fn parse_trajectory(text: &str, origin: &str, legs: usize) -> Result<Traject
 }
 
 impl Trajectory {
+    /// Refuses a sample whose leg is not one of the object's `legs`, at the
+    /// first such sample (line i + 2): a trajectory parsed or built for
+    /// another object than the one it is learned with.
+    pub fn check_legs(&self, legs: usize) -> Result<(), LearnError> {
+        match self.leg.iter().position(|&l| l >= legs) {
+            Some(i) => Err(data_err(
+                &self.origin,
+                i + 2,
+                format!(
+                    "leg {} is not a leg of this object, which has legs 0..{}",
+                    self.leg[i],
+                    legs.saturating_sub(1)
+                ),
+            )),
+            None => Ok(()),
+        }
+    }
+
     /// Checks what [`parse_trajectory`] guarantees, for a trajectory built in
     /// code: one leg, force, pose and heading per time, every value finite,
     /// and times strictly increasing at most [`MAX_SAMPLE_GAP`] apart. An

@@ -343,17 +343,10 @@ pub fn transitions<const NX: usize>(
     let mut out = Vec::new();
     for traj in trajectories {
         traj.check()?;
+        traj.check_legs(legs.len())?;
         let range = traj.state_range::<NX>();
         for i in range.start..range.end.saturating_sub(1) {
-            let leg = *legs.get(traj.leg[i]).ok_or_else(|| LearnError::Data {
-                origin: traj.origin.clone(),
-                line: i + 2,
-                reason: format!(
-                    "leg {} is not a leg of this object, which has legs 0..{}",
-                    traj.leg[i],
-                    legs.len().saturating_sub(1)
-                ),
-            })?;
+            let leg = legs[traj.leg[i]];
             out.push(Transition {
                 x: traj.state::<NX>(i),
                 next: traj.state::<NX>(i + 1),

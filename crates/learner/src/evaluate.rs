@@ -54,6 +54,7 @@ fn roll<M: Dynamics<NX, NP>, const NX: usize, const NP: usize>(
     period: f64,
     substeps: u32,
 ) -> Result<Rollout, LearnError> {
+    traj.check_legs(legs.len())?;
     // Every model is evaluated over the same samples, 1..=n−2, where the
     // inertial models have a central-difference velocity.
     let (first, last) = (1, traj.len() - 2);
@@ -81,11 +82,7 @@ fn roll<M: Dynamics<NX, NP>, const NX: usize, const NP: usize>(
         if i == last {
             break;
         }
-        let leg = *legs.get(traj.leg[i]).ok_or_else(|| LearnError::Data {
-            origin: traj.origin.clone(),
-            line: i + 2,
-            reason: format!("leg {} is not a leg of this object", traj.leg[i]),
-        })?;
+        let leg = legs[traj.leg[i]];
         let u = crate::density::interval_force(traj, i);
         let profile = crate::density::force_profile(traj, i, true);
         let cfg = StepConfig::new(traj.t[i + 1] - traj.t[i], substeps)?;

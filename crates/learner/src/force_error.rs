@@ -101,17 +101,7 @@ pub fn force_samples<const NX: usize>(
     let mut out = Vec::new();
     for traj in trajectories {
         traj.check()?;
-        if let Some(i) = traj.leg.iter().position(|&l| l >= legs.len()) {
-            return Err(LearnError::Data {
-                origin: traj.origin.clone(),
-                line: i + 2,
-                reason: format!(
-                    "leg {} is not a leg of this object, which has legs 0..{}",
-                    traj.leg[i],
-                    legs.len().saturating_sub(1)
-                ),
-            });
-        }
+        traj.check_legs(legs.len())?;
         if traj.len() < smoother.window {
             continue;
         }
