@@ -312,9 +312,29 @@ pub fn run(scenario_dir: &Path, out_dir: &Path, check: bool, plot: bool, two_axi
         }
         for rel in &present {
             if !files.contains_key(rel) {
+                if generator_named(rel) {
+                    bail!(
+                        "{} is not made by the generator: remove it or run `cargo xtask datasets`",
+                        out_dir.join(rel).display()
+                    );
+                }
                 bail!(
-                    "{} is not made by the generator: remove it or run `cargo xtask datasets`",
+                    "{} is not a file the generator names: move it out (`learn` reads every CSV of a train folder)",
                     out_dir.join(rel).display()
+                );
+            }
+        }
+        // Recordings in a folder the generator does not own (no truth.toml)
+        // would be learned from as well: a datasets folder that checks holds
+        // the generator's files alone.
+        for object in list(out_dir)?.into_iter().filter(|p| p.is_dir()) {
+            if !object.join("truth.toml").is_file()
+                && let Some(csv) = recordings(&object)?.first()
+            {
+                bail!(
+                    "{} holds recordings the generator did not write ({}, with no truth.toml in the folder)",
+                    object.display(),
+                    csv.display()
                 );
             }
         }
@@ -329,7 +349,13 @@ pub fn run(scenario_dir: &Path, out_dir: &Path, check: bool, plot: bool, two_axi
             }
         }
         let mut bytes = 0;
-        for (rel, text) in &files {
+        // Each object's truth.toml first: it marks the folder as the
+        // generator's, so a run stopped half way can be run again.
+        let truth_first = files
+            .iter()
+            .filter(|(rel, _)| rel.ends_with("truth.toml"))
+            .chain(files.iter().filter(|(rel, _)| !rel.ends_with("truth.toml")));
+        for (rel, text) in truth_first {
             let path = out_dir.join(rel);
             if let Some(parent) = path.parent() {
                 fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;

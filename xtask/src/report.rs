@@ -175,9 +175,12 @@ pub(crate) fn write(
     if sel.objects.iter().any(|o| o == "walker") {
         for &task in &sel.tasks {
             let path = trajectory_path(&o.out, task);
+            let key = configs
+                .get(&(Phase::Sim, "walker".to_string(), task))
+                .map(|(c, _)| c.as_str());
             note(
                 "trajectories",
-                trajectory_figure(&path, o, loaded, task, pool).map_err(|e| e.to_string().into()),
+                trajectory_figure(&path, key, o, loaded, task, pool).map_err(|e| e.to_string().into()),
             );
         }
     }
@@ -798,12 +801,16 @@ fn error_scatter(path: &Path, object: &str, aggs: &BTreeMap<Key, Agg>, sel: &Sel
 /// (they are deterministic) to draw both object paths over the room.
 fn trajectory_figure(
     path: &Path,
+    key: Option<&str>,
     o: &Options,
     loaded: &scenarios::Loaded,
     task: u32,
     pool: &rayon::ThreadPool,
 ) -> Result<()> {
-    if path.exists() {
+    // Drawn already for this configuration (seed, posterior, scenarios): a
+    // figure of another seed's trials, left by an earlier run in the same
+    // folder, is drawn again.
+    if path.exists() && key.is_some_and(|k| figure_key(path).as_deref() == Some(k)) {
         return Ok(());
     }
     let (draws, _) = posterior(&o.out, "walker")?;
@@ -831,7 +838,16 @@ fn trajectory_figure(
     });
     let mpc = runs[0].as_ref().map_err(|e| anyhow!("{e:#}"))?;
     let lqr = runs[1].as_ref().map_err(|e| anyhow!("{e:#}"))?;
-    draw_trajectories(path, &cell, task, [mpc, lqr])
+    draw_trajectories(path, key, &cell, task, [mpc, lqr])
+}
+
+/// The configuration a trajectory figure was drawn for, from the key file beside it.
+fn figure_key(path: &Path) -> Option<String> {
+    fs::read_to_string(key_path(path)).ok().map(|k| k.trim().to_string())
+}
+
+fn key_path(figure: &Path) -> std::path::PathBuf {
+    figure.with_extension("svg.key")
 }
 
 /// The trajectory figure of a walker task from its trial 0 with MPC and
@@ -839,6 +855,7 @@ fn trajectory_figure(
 /// only when it is missing.
 pub(crate) fn draw_trajectories(
     path: &Path,
+    key: Option<&str>,
     cell: &caster_trials::Cell,
     task: u32,
     [mpc, lqr]: [&Outcome; 2],
@@ -851,7 +868,12 @@ pub(crate) fn draw_trajectories(
         &[("MPC", &mpc.history, mpc.success), ("LQR", &lqr.history, lqr.success)],
         &format!("walker task {task}"),
     )
-    .map_err(|e| anyhow!("drawing {}: {e}", path.display()))
+    .map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
+    let file = key_path(path);
+    match key {
+        Some(k) => fs::write(&file, k).with_context(|| format!("cannot write {}", file.display())),
+        None => Ok(()),
+    }
 }
 
 /// Where the trajectory figure of a walker task goes.

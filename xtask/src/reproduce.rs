@@ -450,7 +450,15 @@ fn models(o: &Options, objects: &[String], sampler: &SamplerConfig) -> Result<()
     let bytes: Vec<&[u8]> = parts.iter().map(|p| p.as_bytes()).collect();
     let key = hex(fnv(&bytes));
     let key_file = out.join("cache_key");
-    if fs::read_to_string(&key_file).is_ok_and(|k| k.trim() == key) && out.join("errors.json").exists() {
+    // The key file holds the inputs' hash and that of the errors.json written
+    // with them: one rewritten since (`cargo xtask evaluate-models` into the
+    // same folder, for fewer objects or other data) is evaluated again.
+    let errors_hash = || fs::read(out.join("errors.json")).ok().map(|b| hex(fnv(&[&b])));
+    let cached = match (fs::read_to_string(&key_file), errors_hash()) {
+        (Ok(k), Some(errors)) => k.trim() == format!("{key} {errors}"),
+        _ => false,
+    };
+    if cached {
         say("models: cached");
         return Ok(());
     }
@@ -466,7 +474,9 @@ fn models(o: &Options, objects: &[String], sampler: &SamplerConfig) -> Result<()
         })
     })?;
     fs::create_dir_all(&out)?;
-    fs::write(&key_file, &key).with_context(|| format!("cannot write {}", key_file.display()))?;
+    let errors =
+        errors_hash().with_context(|| format!("evaluate-models wrote no {}", out.join("errors.json").display()))?;
+    fs::write(&key_file, format!("{key} {errors}")).with_context(|| format!("cannot write {}", key_file.display()))?;
     pb.inc(1);
     pb.finish_with_message("done");
     Ok(())
@@ -549,6 +559,7 @@ fn trials_phase(
 ) -> Result<()> {
     let (plant, n, latency, region, methods) = protocol(phase, trials);
     let mut cells = BTreeMap::new();
+    let mut configs = BTreeMap::new();
     let mut todo = Vec::new();
     for (object, task) in phase_cells(phase, objects, tasks) {
         let (draws, posterior_hash) = posterior(&o.out, &object)?;
@@ -568,6 +579,7 @@ fn trials_phase(
                 }
             }
         }
+        configs.insert((object.clone(), task), config);
         cells.insert((object, task), cell);
     }
     let total: usize = todo.len();
@@ -639,10 +651,15 @@ fn trials_phase(
     let firsts = firsts.into_inner().map_err(|_| anyhow!("a trial thread panicked"))?;
     for (task, runs) in firsts {
         let path = report::trajectory_path(&o.out, task);
+        let walker = ("walker".to_string(), task);
         match &runs {
-            [Some(mpc), Some(lqr)] => {
-                report::draw_trajectories(&path, &cells[&("walker".to_string(), task)], task, [mpc, lqr])?
-            }
+            [Some(mpc), Some(lqr)] => report::draw_trajectories(
+                &path,
+                configs.get(&walker).map(String::as_str),
+                &cells[&walker],
+                task,
+                [mpc, lqr],
+            )?,
             // One of the two ran again: a figure from before is stale, and
             // the report draws it afresh.
             _ if path.exists() => {
@@ -790,6 +807,18 @@ mod tests {
             full.iter().all(|o| both.contains(o)),
             "the first seed's trials are kept"
         );
+        let report: serde_json::Value =
+            serde_json::from_str(&fs::read_to_string(a.join("report.json")).expect("report")).expect("json");
+        assert_eq!(
+            report["sim"]["walker"]["1"]["mpc"]["trials"], 2,
+            "the current seed's trials only"
+        );
+        assert_ne!(figure(&a), drawn, "the figure is of seed 8's trials");
+        // Back to the first seed: every trial is cached, and the figure left
+        // by seed 8 is drawn again for seed 7's.
+        run(&options(&a, 2)).expect("the first seed again");
+        assert_eq!(outcomes(&a), both);
+        assert_eq!(figure(&a), drawn);
         let _ = fs::remove_dir_all(&base);
     }
 

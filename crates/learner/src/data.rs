@@ -129,7 +129,7 @@ pub fn parse_trajectory(text: &str, origin: &str, legs: usize) -> Result<Traject
                 origin,
                 line_no,
                 format!(
-                    "leg {leg} is not a leg of this object, which has legs 0..{}",
+                    "leg {leg} is not a leg of this object, which has legs 0 to {}",
                     legs.saturating_sub(1)
                 ),
             ));
@@ -184,7 +184,7 @@ impl Trajectory {
                 &self.origin,
                 i + 2,
                 format!(
-                    "leg {} is not a leg of this object, which has legs 0..{}",
+                    "leg {} is not a leg of this object, which has legs 0 to {}",
                     self.leg[i],
                     legs.saturating_sub(1)
                 ),

@@ -188,7 +188,7 @@ fn a_trajectory_parsed_for_more_legs_than_the_object_has_is_refused_at_its_first
     let data = [parse_trajectory(text, "003.csv", 4).unwrap()];
     let err = refused(force_samples::<6>(&data, &legs(&spec), Smoother::DEFAULT));
     assert!(
-        matches!(err, LearnError::Data { line, .. } if line == row + 2) && err.to_string().contains("legs 0..2"),
+        matches!(err, LearnError::Data { line, .. } if line == row + 2) && err.to_string().contains("legs 0 to 2"),
         "{err}"
     );
 }

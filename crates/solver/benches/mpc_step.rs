@@ -235,7 +235,9 @@ fn benches(c: &mut Criterion) {
     let mut all_warm = Vec::new();
     let mut all_cold = Vec::new();
     let mut per_task = Vec::new();
-    println!("mpc_step: opt_manipulate, walker, H = 15, 40 closed-loop steps per task (build + solve)");
+    println!(
+        "mpc_step: opt_manipulate, walker, H = 15, 40 closed-loop steps per task (the solve; each problem built beforehand)"
+    );
     for (task, label) in tasks.iter().zip(labels) {
         let steps = closed_loop(task, &scene, horizon, 40, clearance);
         if steps.is_empty() {

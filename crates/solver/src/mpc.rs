@@ -887,6 +887,13 @@ pub fn opt_manipulate<const NX: usize>(p: &ManipulationProblem<'_, NX>) -> Resul
 /// obstacle. Planned for, such a goal would be approached as near as the
 /// clearance lets and the plan reported `Optimal`, for ever short of it.
 fn check_goal(scene: &Scene, goal: [f64; 3]) -> Result<(), SolverError> {
+    // First, since the distances below fold NaN away (max and min skip it).
+    if !goal.iter().all(|v| v.is_finite()) {
+        return Err(SolverError::Mpc {
+            field: "goal",
+            reason: format!("{goal:?} is not finite"),
+        });
+    }
     let p = [goal[0], goal[1]];
     if scene.walls.inner_distance(p) < 0.0 {
         return Err(SolverError::Mpc {
@@ -986,7 +993,10 @@ pub struct MotionProblem<'a> {
 /// two binaries per step, left (ω ≥ 0, |v| ≤ R ω) and right (ω ≤ 0,
 /// |v| ≤ −R ω), straight when neither; each by Big-M with M from the
 /// variable bounds. The kinematics are the robot model's exact arc step,
-/// linearized by dual numbers along the nominal commands.
+/// linearized by dual numbers along the nominal commands. A grasp pose
+/// outside the walls or inside an obstacle is an error here, where
+/// [`nominal_traj_stepped`] plans towards one: the controller steers its
+/// robot by the latter, to grasp poses that may be blocked.
 pub fn opt_motion(p: &MotionProblem<'_>) -> Result<Built, SolverError> {
     p.robot.validate().map_err(|e| SolverError::Mpc {
         field: "robot",

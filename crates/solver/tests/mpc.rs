@@ -559,16 +559,53 @@ fn a_start_or_goal_the_room_cannot_hold_is_an_error_not_an_optimal_plan() {
     }
     // A goal beside the cabinet, within the clearance but outside it, is a
     // goal the plan approaches as near as it may: not an error.
+    let err = nominal_traj([1.0, 1.5, 0.0], [f64::NAN, 1.5, 0.0], &h, &WEIGHTS, &s, 0.2).unwrap_err();
+    assert!(err.to_string().contains("not finite"), "{err}");
+    // The manipulation problem refuses a blocked goal as the path problem does.
+    let p = PointMassWheelParams {
+        m: 2.5,
+        inertia: 0.15,
+        x_c: 0.0,
+        y_c: 0.0,
+        mu_x: 50.0,
+        mu_y: 15.0,
+        theta_mu: 0.0,
+    };
+    let states = vec![SVector::<f64, 6>::new(1.0, 1.5, 0.0, 0.0, 0.0, 0.0); h.steps + 1];
+    let inputs = vec![Vec2::zeros(); h.steps];
+    let linear = linearize::<PointMassWheel, 6, 7>(&states, &inputs, &Vec2::new(0.2, 0.0), &p, &StepConfig::PAPER)
+        .expect("lengths");
+    let err = opt_manipulate(&ManipulationProblem {
+        footprint: None,
+        start: states[0],
+        goal: [3.0, 1.5, 0.0],
+        linear: &linear,
+        horizon: h,
+        weights: WEIGHTS,
+        force: ForceLimits {
+            headings: vec![0.0],
+            axial: 20.0,
+            lateral: 3.0,
+        },
+        scene: &s,
+        clearance: 0.2,
+        step_clearance: None,
+        force_rate: 0.0,
+        previous_force: None,
+        soft_clearance: None,
+    })
+    .unwrap_err();
+    assert!(err.to_string().contains("inside obstacle `cabinet`"), "{err}");
     let near = nominal_traj([1.0, 1.5, 0.0], [2.5, 1.5, 0.0], &h, &WEIGHTS, &s, 0.2).expect("builds");
     let plan = near
-        .solve(&mut ClarabelNode::default(), &BnbSettings::new(), None)
+        .solve(&mut ClarabelNode::default(), &settings(), None)
         .expect("solves");
     assert!(plan.status.has_plan(), "{:?}", plan.status);
     // The robot's path problem takes a blocked target on purpose, and stops
     // short of it: a guide towards a grasp pose that may be by a wall.
     let blocked = nominal_traj_stepped([1.0, 1.5, 0.0], [3.0, 1.5, 0.0], &h, &WEIGHTS, &s, &[0.2])
         .expect("builds")
-        .solve(&mut ClarabelNode::default(), &BnbSettings::new(), None)
+        .solve(&mut ClarabelNode::default(), &settings(), None)
         .expect("solves");
     assert!(blocked.status.has_plan(), "{:?}", blocked.status);
     let last = blocked.states.last().expect("a plan");
