@@ -259,30 +259,41 @@ fn check_ownership(dir: &Path, files: &BTreeMap<PathBuf, String>, present: &[Pat
         .filter_map(|rel| rel.components().next().map(|c| Path::new(c.as_os_str())))
         .collect();
     for object in objects {
-        let folder = dir.join(object);
-        if folder.join("truth.toml").is_file() {
-            continue;
-        }
-        if let Some(csv) = recordings(&folder)?.first() {
-            bail!(
-                "{} holds recordings the generator did not write ({}, with no truth.toml in the \
-                 folder): keep your own data in another folder, or give `--dir` an empty one",
-                folder.display(),
-                csv.display()
-            );
-        }
+        refuse_foreign(&dir.join(object))?;
     }
     if let Some(rel) = present
         .iter()
         .find(|rel| !files.contains_key(*rel) && !generator_named(rel))
     {
+        return Err(stray(&dir.join(rel)));
+    }
+    Ok(())
+}
+
+/// Refuses an object folder that holds recordings but not the generator's
+/// `truth.toml`: someone else's data, which `learn` would read with the rest.
+fn refuse_foreign(folder: &Path) -> Result<()> {
+    if folder.join("truth.toml").is_file() {
+        return Ok(());
+    }
+    if let Some(csv) = recordings(folder)?.first() {
         bail!(
-            "{} is not a file the generator names, in a folder it writes: move it out \
-             (`learn` reads every CSV of a train folder)",
-            dir.join(rel).display()
+            "{} holds recordings the generator did not write ({}, with no truth.toml in the \
+             folder): keep your own data in another folder, or give `--dir` an empty one",
+            folder.display(),
+            csv.display()
         );
     }
     Ok(())
+}
+
+/// The error for a CSV the generator would never name, in a folder of its own.
+fn stray(path: &Path) -> anyhow::Error {
+    anyhow::anyhow!(
+        "{} is not a file the generator names, in a folder it writes: move it out \
+         (`learn` reads every CSV of a train folder)",
+        path.display()
+    )
 }
 
 /// `cargo xtask datasets [--check] [--plot]`.
@@ -318,25 +329,12 @@ pub fn run(scenario_dir: &Path, out_dir: &Path, check: bool, plot: bool, two_axi
                         out_dir.join(rel).display()
                     );
                 }
-                bail!(
-                    "{} is not a file the generator names: move it out (`learn` reads every CSV of a train folder)",
-                    out_dir.join(rel).display()
-                );
+                return Err(stray(&out_dir.join(rel)));
             }
         }
-        // Recordings in a folder the generator does not own (no truth.toml)
-        // would be learned from as well: a datasets folder that checks holds
-        // the generator's files alone.
+        // A datasets folder that checks holds the generator's files alone.
         for object in list(out_dir)?.into_iter().filter(|p| p.is_dir()) {
-            if !object.join("truth.toml").is_file()
-                && let Some(csv) = recordings(&object)?.first()
-            {
-                bail!(
-                    "{} holds recordings the generator did not write ({}, with no truth.toml in the folder)",
-                    object.display(),
-                    csv.display()
-                );
-            }
+            refuse_foreign(&object)?;
         }
         report(&format!("datasets: all {} files match the generator", files.len()));
     } else {

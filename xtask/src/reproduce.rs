@@ -381,20 +381,33 @@ fn learning_key(o: &Options, object: &str, kind: ModelKind, sampler: &SamplerCon
     ])))
 }
 
-/// The hash of a posterior folder's `draws.csv`, if it has one.
-fn draws_hash(dir: &Path) -> Option<String> {
-    fs::read(dir.join("draws.csv")).ok().map(|bytes| hex(fnv(&[&bytes])))
+/// The hash of a file, if it can be read.
+fn file_hash(path: &Path) -> Option<String> {
+    fs::read(path).ok().map(|bytes| hex(fnv(&[&bytes])))
 }
 
-/// Whether the posterior in `dir` is the one `key`'s inputs gave. Its
-/// `cache_key` holds that key and the hash of the draws written with it, so
-/// a posterior rewritten since (`cargo xtask learn` into the same folder,
-/// with other settings) is learned again rather than taken as cached.
-fn posterior_cached(dir: &Path, key: &str) -> bool {
-    match (fs::read_to_string(dir.join("cache_key")), draws_hash(dir)) {
-        (Ok(k), Some(draws)) => k.trim() == format!("{key} {draws}") && dir.join("summary.json").exists(),
+/// A phase's cache: `dir/cache_key` holds the hash of the inputs (`key`)
+/// and that of the `output` file written from them. An output rewritten
+/// since by another command into the same folder (`cargo xtask learn` with
+/// other settings, `evaluate-models` for fewer objects) no longer matches,
+/// so the phase runs again rather than take it as its own.
+fn cached(dir: &Path, key: &str, output: &str) -> bool {
+    match (fs::read_to_string(dir.join("cache_key")), file_hash(&dir.join(output))) {
+        (Ok(k), Some(out)) => k.trim() == format!("{key} {out}"),
         _ => false,
     }
+}
+
+/// Records that `dir`'s `output` was made from `key`'s inputs (see [`cached`]).
+fn write_cache_key(dir: &Path, key: &str, output: &str) -> Result<()> {
+    let out = file_hash(&dir.join(output)).with_context(|| format!("no {} written", dir.join(output).display()))?;
+    let file = dir.join("cache_key");
+    fs::write(&file, format!("{key} {out}")).with_context(|| format!("cannot write {}", file.display()))
+}
+
+/// Whether the posterior in `dir` is the one `key`'s inputs gave ([`cached`] on its draws).
+fn posterior_cached(dir: &Path, key: &str) -> bool {
+    cached(dir, key, "draws.csv") && dir.join("summary.json").exists()
 }
 
 fn learning(o: &Options, objects: &[String], sampler: &SamplerConfig) -> Result<()> {
@@ -403,7 +416,6 @@ fn learning(o: &Options, objects: &[String], sampler: &SamplerConfig) -> Result<
         for kind in ModelKind::ALL {
             let dir = o.out.join("learn").join(object).join(model_cli_name(kind));
             let key = learning_key(o, object, kind, sampler)?;
-            let key_file = dir.join("cache_key");
             let cached = posterior_cached(&dir, &key);
             pb.set_message(format!("{object} {}", model_cli_name(kind)));
             if !cached {
@@ -420,10 +432,7 @@ fn learning(o: &Options, objects: &[String], sampler: &SamplerConfig) -> Result<
                     })
                 })
                 .with_context(|| format!("learning {object} {}", model_cli_name(kind)))?;
-                let draws = draws_hash(&dir)
-                    .with_context(|| format!("learning {object} {}: no draws.csv written", model_cli_name(kind)))?;
-                fs::write(&key_file, format!("{key} {draws}"))
-                    .with_context(|| format!("cannot write {}", key_file.display()))?;
+                write_cache_key(&dir, &key, "draws.csv")?;
             }
             pb.inc(1);
         }
@@ -442,23 +451,14 @@ fn models(o: &Options, objects: &[String], sampler: &SamplerConfig) -> Result<()
             let key = fs::read_to_string(&k)
                 .with_context(|| format!("{} missing: run the learning phase first", k.display()))?;
             // The draws as they are now, whatever the key file says.
-            let draws = draws_hash(&dir).unwrap_or_default();
+            let draws = file_hash(&dir.join("draws.csv")).unwrap_or_default();
             parts.push(format!("{object} {} {draws}", key.trim()));
         }
     }
     parts.push(hex(hash_tree(&o.datasets)?));
     let bytes: Vec<&[u8]> = parts.iter().map(|p| p.as_bytes()).collect();
     let key = hex(fnv(&bytes));
-    let key_file = out.join("cache_key");
-    // The key file holds the inputs' hash and that of the errors.json written
-    // with them: one rewritten since (`cargo xtask evaluate-models` into the
-    // same folder, for fewer objects or other data) is evaluated again.
-    let errors_hash = || fs::read(out.join("errors.json")).ok().map(|b| hex(fnv(&[&b])));
-    let cached = match (fs::read_to_string(&key_file), errors_hash()) {
-        (Ok(k), Some(errors)) => k.trim() == format!("{key} {errors}"),
-        _ => false,
-    };
-    if cached {
+    if cached(&out, &key, "errors.json") {
         say("models: cached");
         return Ok(());
     }
@@ -473,10 +473,7 @@ fn models(o: &Options, objects: &[String], sampler: &SamplerConfig) -> Result<()
             objects: objects.to_vec(),
         })
     })?;
-    fs::create_dir_all(&out)?;
-    let errors =
-        errors_hash().with_context(|| format!("evaluate-models wrote no {}", out.join("errors.json").display()))?;
-    fs::write(&key_file, format!("{key} {errors}")).with_context(|| format!("cannot write {}", key_file.display()))?;
+    write_cache_key(&out, &key, "errors.json")?;
     pb.inc(1);
     pb.finish_with_message("done");
     Ok(())
@@ -830,7 +827,7 @@ mod tests {
         fs::write(dir.join("draws.csv"), "chain,draw,m\n0,0,1.0\n").expect("write");
         fs::write(dir.join("summary.json"), "{}").expect("write");
         assert!(!posterior_cached(&dir, "k"), "no key file");
-        let draws = draws_hash(&dir).expect("draws");
+        let draws = file_hash(&dir.join("draws.csv")).expect("draws");
         fs::write(dir.join("cache_key"), format!("k {draws}")).expect("write");
         assert!(posterior_cached(&dir, "k"));
         assert!(!posterior_cached(&dir, "other inputs"));

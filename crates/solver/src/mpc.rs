@@ -538,18 +538,8 @@ fn pose_trajectory(
     }
     // Step h ≥ 1 keeps clearance[h − 1] (or the one value).
     let at = |h: usize| clearance[(h.max(1) - 1).min(clearance.len() - 1)];
-    if !x0.iter().all(|v| v.is_finite()) {
-        return Err(SolverError::Mpc {
-            field: "start",
-            reason: format!("{x0:?} is not finite"),
-        });
-    }
-    if !goal.iter().all(|v| v.is_finite()) {
-        return Err(SolverError::Mpc {
-            field: "goal",
-            reason: format!("{goal:?} is not finite"),
-        });
-    }
+    finite("start", x0)?;
+    finite("goal", &goal)?;
     // A start outside the walls is bad input, not a plan: the bounds never
     // exclude the start (a start a little too near a wall may back away), so
     // it would be "solved" Optimal, standing still.
@@ -883,17 +873,23 @@ pub fn opt_manipulate<const NX: usize>(p: &ManipulationProblem<'_, NX>) -> Resul
     Ok(b)
 }
 
+/// Refuses a pose or state with a NaN or infinite entry, naming `field`.
+fn finite(field: &'static str, v: &[f64]) -> Result<(), SolverError> {
+    if v.iter().all(|x| x.is_finite()) {
+        return Ok(());
+    }
+    Err(SolverError::Mpc {
+        field,
+        reason: format!("{v:?} is not finite"),
+    })
+}
+
 /// Refuses a goal the room cannot hold: outside the walls, or inside an
 /// obstacle. Planned for, such a goal would be approached as near as the
 /// clearance lets and the plan reported `Optimal`, for ever short of it.
 fn check_goal(scene: &Scene, goal: [f64; 3]) -> Result<(), SolverError> {
     // First, since the distances below fold NaN away (max and min skip it).
-    if !goal.iter().all(|v| v.is_finite()) {
-        return Err(SolverError::Mpc {
-            field: "goal",
-            reason: format!("{goal:?} is not finite"),
-        });
-    }
+    finite("goal", &goal)?;
     let p = [goal[0], goal[1]];
     if scene.walls.inner_distance(p) < 0.0 {
         return Err(SolverError::Mpc {

@@ -46,6 +46,37 @@ const WEIGHTS: Weights = Weights {
     effort: 1e-4,
 };
 
+/// A manipulation problem with hard clearances of 0.2 m about the origin,
+/// the gripper's limits along heading 0 and no force smoothing: the base the
+/// bad-input cases change one field of.
+fn plain<'a>(
+    start: SVector<f64, 6>,
+    goal: [f64; 3],
+    linear: &'a [caster_model::LinearStep<6>],
+    horizon: Horizon,
+    scene: &'a Scene,
+) -> ManipulationProblem<'a, 6> {
+    ManipulationProblem {
+        footprint: None,
+        start,
+        goal,
+        linear,
+        horizon,
+        weights: WEIGHTS,
+        force: ForceLimits {
+            headings: vec![0.0],
+            axial: 20.0,
+            lateral: 3.0,
+        },
+        scene,
+        clearance: 0.2,
+        step_clearance: None,
+        force_rate: 0.0,
+        previous_force: None,
+        soft_clearance: None,
+    }
+}
+
 fn distance_to(obstacle: &Obstacle, p: [f64; 2]) -> f64 {
     let d = query::distance(
         &Pose::new(Vector::new(p[0], p[1]), 0.0),
@@ -510,26 +541,7 @@ fn bad_problems_are_errors_not_panics() {
     assert!(Obstacle::from_points("dent", &dented).is_err());
     let collinear = [[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]];
     assert!(Obstacle::from_points("flat", &collinear).is_err());
-    let start = SVector::<f64, 6>::zeros();
-    let err = opt_manipulate(&ManipulationProblem {
-        footprint: None,
-        start,
-        goal: [1.0, 1.0, 0.0],
-        linear: &[],
-        horizon: h,
-        weights: WEIGHTS,
-        force: ForceLimits {
-            headings: vec![0.0],
-            axial: 20.0,
-            lateral: 3.0,
-        },
-        scene: &s,
-        clearance: 0.2,
-        step_clearance: None,
-        force_rate: 0.0,
-        previous_force: None,
-        soft_clearance: None,
-    });
+    let err = opt_manipulate(&plain(SVector::zeros(), [1.0, 1.0, 0.0], &[], h, &s));
     assert!(err.is_err());
     let _ = PointMassWheel::KIND;
 }
@@ -557,8 +569,6 @@ fn a_start_or_goal_the_room_cannot_hold_is_an_error_not_an_optimal_plan() {
             .to_string();
         assert!(err.contains(field) && err.contains(why), "{start:?} → {goal:?}: {err}");
     }
-    // A goal beside the cabinet, within the clearance but outside it, is a
-    // goal the plan approaches as near as it may: not an error.
     let err = nominal_traj([1.0, 1.5, 0.0], [f64::NAN, 1.5, 0.0], &h, &WEIGHTS, &s, 0.2).unwrap_err();
     assert!(err.to_string().contains("not finite"), "{err}");
     // The manipulation problem refuses a blocked goal as the path problem does.
@@ -575,27 +585,10 @@ fn a_start_or_goal_the_room_cannot_hold_is_an_error_not_an_optimal_plan() {
     let inputs = vec![Vec2::zeros(); h.steps];
     let linear = linearize::<PointMassWheel, 6, 7>(&states, &inputs, &Vec2::new(0.2, 0.0), &p, &StepConfig::PAPER)
         .expect("lengths");
-    let err = opt_manipulate(&ManipulationProblem {
-        footprint: None,
-        start: states[0],
-        goal: [3.0, 1.5, 0.0],
-        linear: &linear,
-        horizon: h,
-        weights: WEIGHTS,
-        force: ForceLimits {
-            headings: vec![0.0],
-            axial: 20.0,
-            lateral: 3.0,
-        },
-        scene: &s,
-        clearance: 0.2,
-        step_clearance: None,
-        force_rate: 0.0,
-        previous_force: None,
-        soft_clearance: None,
-    })
-    .unwrap_err();
+    let err = opt_manipulate(&plain(states[0], [3.0, 1.5, 0.0], &linear, h, &s)).unwrap_err();
     assert!(err.to_string().contains("inside obstacle `cabinet`"), "{err}");
+    // A goal beside the cabinet, within the clearance but outside it, is a
+    // goal the plan approaches as near as it may: not an error.
     let near = nominal_traj([1.0, 1.5, 0.0], [2.5, 1.5, 0.0], &h, &WEIGHTS, &s, 0.2).expect("builds");
     let plan = near
         .solve(&mut ClarabelNode::default(), &settings(), None)
