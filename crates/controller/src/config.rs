@@ -208,6 +208,11 @@ pub struct ControllerConfig {
     /// heading within this of its nominal one [rad]: room for the plan to
     /// turn off the nominal headings, and the object off the plan.
     pub heading_band: f64,
+    /// With `footprint_clearance`, when no plan keeps the obstacles' faces
+    /// alone, plan again with the footprint's own faces as separating lines
+    /// too (`solver::Footprint::own_faces`): exact clearances off an
+    /// obstacle's corners, at several times the nodes.
+    pub own_faces: bool,
     /// The most branch-and-bound nodes a solve may take. A node limit, not a
     /// time limit, so that the same seed gives the same run on any machine.
     pub node_limit: usize,
@@ -280,6 +285,7 @@ impl Default for ControllerConfig {
             path_node_solver: NodeSolverChoice::Clarabel,
             footprint_clearance: true,
             heading_band: 0.1,
+            own_faces: true,
         }
     }
 }

@@ -292,10 +292,16 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
     /// ratchet as [`Self::step_clearances`], for the same reasons). Negative
     /// when the start's band reaches over a face: the band is a margin, not
     /// a contact, and the plan has to turn or back out of it.
-    pub fn footprint_margins(&self, start: [f64; 3]) -> Vec<f64> {
-        let has = self
-            .scene
-            .footprint_clearance(start, &self.footprint(), self.config.heading_band);
+    /// With `own_faces`, the start's margin is measured as a plan with the
+    /// footprint's own faces keeps it ([`Footprint::own_faces`]), which is
+    /// more off an obstacle's corner.
+    pub fn footprint_margins(&self, start: [f64; 3], own_faces: bool) -> Vec<f64> {
+        let (vertices, band) = (self.footprint(), self.config.heading_band);
+        let has = if own_faces {
+            self.scene.footprint_clearance_with_own_faces(start, &vertices, band)
+        } else {
+            self.scene.footprint_clearance(start, &vertices, band)
+        };
         let base = (has - 0.01).min(REACH_MARGIN);
         (1..=self.config.horizon)
             .map(|k| (base + CLEARANCE_RISE * k as f64).min(REACH_MARGIN))
@@ -389,25 +395,47 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
                     max_slack: c.preferred_clearance,
                 });
             let extra = preferred.map_or(0.0, |p| p.max_slack);
-            let attempts = [
-                (&nominal_headings, preferred, extra),
-                (&held, preferred, extra),
-                (&nominal_headings, soft, 0.0),
+            // The obstacles' faces alone are conservative off their corners;
+            // with the footprint's own faces too the clearances are exact
+            // there (`Footprint::own_faces`), at several times the search's
+            // nodes. So they come in only when neither heading has a plan
+            // without them: the blue chair turned in task 3's corner, whose
+            // reach across the 0.8 m gap beside the bedside table the
+            // table's faces alone overstate (docs/controller.md, twenty-sixth
+            // pass).
+            let own = self.config.footprint_clearance && self.config.own_faces;
+            let mut attempts = vec![
+                (&nominal_headings, preferred, extra, false),
+                (&held, preferred, extra, false),
             ];
+            if own {
+                attempts.push((&nominal_headings, preferred, extra, true));
+            }
+            if soft.is_some() {
+                attempts.push((&nominal_headings, soft, 0.0, own));
+            }
             let mut p = None;
             let vertices = self.footprint();
-            // The footprint's margins depend on the start alone, not on the attempt's headings.
-            let margins = self
-                .config
-                .footprint_clearance
-                .then(|| self.footprint_margins([x[0], x[1], x[2]]));
-            for (headings, soft_clearance, extra) in attempts.into_iter().take(if soft.is_some() { 3 } else { 2 }) {
+            // The footprint's margins depend on the start alone, not on the
+            // attempt's headings; they are measured as the attempt keeps them.
+            let start = [x[0], x[1], x[2]];
+            let margins = self.config.footprint_clearance.then(|| {
+                let with_own = if own {
+                    self.footprint_margins(start, true)
+                } else {
+                    Vec::new()
+                };
+                [self.footprint_margins(start, false), with_own]
+            });
+            for (headings, soft_clearance, extra, own_faces) in attempts {
                 let (step_clearance, footprint) = match &margins {
                     Some(margins) => {
+                        let margins = &margins[usize::from(own_faces)];
                         let footprint = Footprint {
                             vertices: &vertices,
                             headings,
                             band: self.config.heading_band,
+                            own_faces,
                         };
                         (margins.iter().map(|m| m + extra).collect::<Vec<f64>>(), Some(footprint))
                     }

@@ -84,6 +84,20 @@ impl Scene {
     /// it stops rather than drives on (max over an empty or NaN list of
     /// extents would have read as infinitely clear).
     pub fn footprint_clearance(&self, pose: [f64; 3], vertices: &[[f64; 2]], band: f64) -> f64 {
+        self.footprint_margin(pose, vertices, band, false)
+    }
+
+    /// [`Scene::footprint_clearance`] with the footprint's own faces among
+    /// the separating lines too, as a plan with [`Footprint::own_faces`]
+    /// keeps it: at least `footprint_clearance`, and still at most the true
+    /// distance. At `band` 0 it is, for each convex obstacle, the polygons'
+    /// largest gap along a face normal of either, so positive exactly when
+    /// they do not touch.
+    pub fn footprint_clearance_with_own_faces(&self, pose: [f64; 3], vertices: &[[f64; 2]], band: f64) -> f64 {
+        self.footprint_margin(pose, vertices, band, true)
+    }
+
+    fn footprint_margin(&self, pose: [f64; 3], vertices: &[[f64; 2]], band: f64, own_faces: bool) -> f64 {
         let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
         if vertices.is_empty() || !vertices.iter().all(|v| finite(v)) || !finite(&pose) || !finite(&[band]) {
             return f64::NEG_INFINITY;
@@ -91,10 +105,14 @@ impl Scene {
         let p = [pose[0], pose[1]];
         let margin = |(n, d): ([f64; 2], f64)| d - extent(vertices, pose[2], band, n);
         let walls = WALL_NORMALS.into_iter().zip(self.walls.face_distances(p)).map(margin);
-        let obstacles = self
-            .obstacles
-            .iter()
-            .map(|o| o.faces(p).map(margin).fold(f64::NEG_INFINITY, f64::max));
+        let own = own_faces.then(|| OwnFaces::new(vertices, band));
+        let obstacles = self.obstacles.iter().map(|o| {
+            let by_own = own
+                .iter()
+                .flat_map(|own| own.against(pose[2], o))
+                .map(|(n, b)| n[0] * p[0] + n[1] * p[1] - b);
+            o.faces(p).map(margin).chain(by_own).fold(f64::NEG_INFINITY, f64::max)
+        });
         walls.chain(obstacles).fold(f64::INFINITY, f64::min)
     }
 
@@ -161,6 +179,13 @@ pub struct Footprint<'a> {
     /// heading [rad, ≥ 0]: a margin for the plan turning off the nominal
     /// headings, and the true object off the plan.
     pub band: f64,
+    /// Also separate the footprint from each obstacle by the footprint's own
+    /// faces, not only the obstacle's: exact for convex
+    /// polygons at the step's heading, where the obstacle's faces alone are
+    /// conservative off its corners. Up to one binary more per face and
+    /// (step, obstacle) pair near a corner, and a weaker relaxation: the
+    /// search takes several times the nodes.
+    pub own_faces: bool,
 }
 
 impl Footprint<'_> {
@@ -264,6 +289,75 @@ impl FaceReach {
 /// φ lies in the band, else at an end of it.
 pub(crate) fn extent(vertices: &[[f64; 2]], theta: f64, band: f64, n: [f64; 2]) -> f64 {
     FaceReach::new(vertices, n).at(theta, band, &band_ends(theta, band))
+}
+
+/// The footprint's own faces as separating directions. For two convex
+/// polygons at fixed headings, a separating line exists iff one exists
+/// along a face normal of either, so the obstacle's faces alone are
+/// conservative off its corners: a footprint turned beside a corner is
+/// separated only by one of its own faces. For each footprint edge, its
+/// body-frame normal ñ pointing away from the vertices' mean, and the most
+/// the footprint reaches along ñ over the band, max over |φ| ≤ band and
+/// vertices c of ñ·R(φ)c. The reach does not depend on the heading θ it is
+/// taken at: ñ turns with the body, R(θ)ñ · R(θ + φ)c = ñ · R(φ)c.
+#[derive(Clone, Debug)]
+pub(crate) struct OwnFaces {
+    faces: Vec<([f64; 2], f64)>,
+}
+
+impl OwnFaces {
+    pub(crate) fn new(vertices: &[[f64; 2]], band: f64) -> Self {
+        let n = vertices.len() as f64;
+        let mean = vertices
+            .iter()
+            .fold([0.0, 0.0], |m, v| [m[0] + v[0] / n, m[1] + v[1] / n]);
+        let ends = band_ends(0.0, band);
+        let faces = (0..vertices.len())
+            .filter_map(|i| {
+                let (a, b) = (vertices[i], vertices[(i + 1) % vertices.len()]);
+                let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
+                let len = ex.hypot(ey);
+                if len.is_nan() || len <= 1e-9 {
+                    return None;
+                }
+                let mut normal = [ey / len, -ex / len];
+                if normal[0] * (a[0] - mean[0]) + normal[1] * (a[1] - mean[1]) < 0.0 {
+                    normal = [-normal[0], -normal[1]];
+                }
+                // FaceReach measures along −n.
+                let reach = FaceReach::new(vertices, [-normal[0], -normal[1]]).at(0.0, band, &ends);
+                Some((normal, reach))
+            })
+            .collect();
+        OwnFaces { faces }
+    }
+
+    /// Each face at heading `theta` against `obstacle`, as a half-plane
+    /// n·p ≥ b that keeps the footprint at origin p (turned within the
+    /// band) on the near side of the face's line and the obstacle beyond
+    /// it: n = −R(θ)ñ, b = max over the obstacle's vertices v of n·v plus
+    /// the reach. Without a clearance; add it to b.
+    pub(crate) fn against<'a>(
+        &'a self,
+        theta: f64,
+        obstacle: &'a Obstacle,
+    ) -> impl Iterator<Item = ([f64; 2], f64)> + 'a {
+        let (s, c) = theta.sin_cos();
+        self.faces.iter().map(move |(m, reach)| {
+            let n = [-(c * m[0] - s * m[1]), -(s * m[0] + c * m[1])];
+            let far = obstacle
+                .shape
+                .points()
+                .iter()
+                .map(|v| n[0] * v.x + n[1] * v.y)
+                .fold(f64::NEG_INFINITY, f64::max);
+            (n, far + reach)
+        })
+    }
+
+    pub(crate) fn len(&self) -> usize {
+        self.faces.len()
+    }
 }
 
 /// Horizon, step and the pose-rate limits ξ̇_max = (ẋ, ẏ, θ̇) of the planned body.
@@ -593,7 +687,21 @@ fn pose_trajectory(
             .collect(),
         None => Vec::new(),
     };
-    let mut moved = bare.clone();
+    // And the footprint's own faces after the obstacle's, their normals
+    // turning with each step's heading (`OwnFaces`).
+    let own = footprint
+        .filter(|f| f.own_faces)
+        .map(|f| OwnFaces::new(f.vertices, f.band));
+    let mut moved: Vec<HalfSpaces> = bare
+        .iter()
+        .map(|h| {
+            let extra = own.as_ref().map_or(0, OwnFaces::len);
+            let mut h = h.clone();
+            h.normals.extend(std::iter::repeat_n([0.0, 0.0], extra));
+            h.offsets.extend(std::iter::repeat_n(0.0, extra));
+            h
+        })
+        .collect();
     // One inflation per distinct clearance, shared by the steps that keep it.
     let mut inflated: Vec<(f64, Vec<HalfSpaces>)> = Vec::new();
     for &c in clearance {
@@ -688,9 +796,26 @@ fn pose_trajectory(
             let halves = match footprint {
                 Some(f) => {
                     let ends = f.band_ends(h);
-                    for ((half, bare), reach) in moved.iter_mut().zip(&bare).zip(&bare_reach) {
+                    for (o, ((half, bare), reach)) in moved.iter_mut().zip(&bare).zip(&bare_reach).enumerate() {
                         for ((offset, b), r) in half.offsets.iter_mut().zip(&bare.offsets).zip(reach) {
                             *offset = b + clearance + r.at_step(f, h, &ends);
+                        }
+                        if let Some(own) = &own {
+                            // An own face is worth a binary only where it
+                            // holds and every obstacle face fails: near the
+                            // obstacle's corners. Elsewhere in the box it
+                            // adds no position (even with the whole slack),
+                            // and only doubles the search; it is marked as
+                            // holding nowhere, and presolve fixes it.
+                            let k = bare.offsets.len();
+                            let inside = bounds
+                                .clipped(half.normals[..k].iter().copied().zip(half.offsets[..k].iter().copied()));
+                            for (j, (n, b)) in own.against(f.heading(h), &scene.obstacles[o]).enumerate() {
+                                let b = b + clearance;
+                                let gains = inside.iter().any(|p| n[0] * p[0] + n[1] * p[1] + give >= b);
+                                half.normals[k + j] = n;
+                                half.offsets[k + j] = if gains { b } else { f64::INFINITY };
+                            }
                         }
                     }
                     moved.as_slice()

@@ -139,6 +139,40 @@ impl Bounds {
     }
 }
 
+impl Bounds {
+    /// The part of the box where n·p ≤ b for every given (n, b), as the
+    /// vertices of a convex polygon (empty when there is none): the box
+    /// clipped by each half-plane in turn.
+    pub(crate) fn clipped(&self, halves: impl IntoIterator<Item = ([f64; 2], f64)>) -> Vec<[f64; 2]> {
+        let mut poly = vec![
+            [self.x_lo, self.y_lo],
+            [self.x_hi, self.y_lo],
+            [self.x_hi, self.y_hi],
+            [self.x_lo, self.y_hi],
+        ];
+        for (n, b) in halves {
+            if poly.is_empty() {
+                break;
+            }
+            let over = |p: &[f64; 2]| n[0] * p[0] + n[1] * p[1] - b;
+            let mut next = Vec::with_capacity(poly.len() + 1);
+            for i in 0..poly.len() {
+                let (a, c) = (poly[i], poly[(i + 1) % poly.len()]);
+                let (da, dc) = (over(&a), over(&c));
+                if da <= 0.0 {
+                    next.push(a);
+                }
+                if (da < 0.0 && dc > 0.0) || (da > 0.0 && dc < 0.0) {
+                    let t = da / (da - dc);
+                    next.push([a[0] + t * (c[0] - a[0]), a[1] + t * (c[1] - a[1])]);
+                }
+            }
+            poly = next;
+        }
+        poly
+    }
+}
+
 /// What presolve did to one (step, obstacle) pair, summed.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Presolve {
@@ -244,6 +278,55 @@ pub fn add_outside(
             }
             miqp.add_row(format!("any_{}_{step}", h.name), &sum, Sense::Ge, 1.0);
             created
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::FRAC_1_SQRT_2;
+
+    /// The clipped polygon against a grid of points: a point of the box
+    /// keeps every half-plane iff it lies in the polygon (its convex hull
+    /// of vertices), up to rounding at the edges.
+    #[test]
+    fn a_clipped_box_holds_exactly_the_points_that_keep_every_half_plane() {
+        let b = Bounds {
+            x_lo: -1.0,
+            x_hi: 2.0,
+            y_lo: 0.5,
+            y_hi: 1.5,
+        };
+        let cases: [&[([f64; 2], f64)]; 4] = [
+            &[([1.0, 0.0], 1.0)],
+            &[([0.6, 0.8], 1.2), ([-1.0, 0.0], 0.5), ([0.0, -1.0], -0.7)],
+            &[([1.0, 0.0], -2.0)],
+            &[([FRAC_1_SQRT_2, -FRAC_1_SQRT_2], 0.0), ([-0.8, -0.6], -0.2)],
+        ];
+        for halves in cases {
+            let poly = b.clipped(halves.iter().copied());
+            let inside_poly = |p: [f64; 2]| {
+                poly.len() >= 3
+                    && (0..poly.len()).all(|i| {
+                        let (a, c) = (poly[i], poly[(i + 1) % poly.len()]);
+                        (c[0] - a[0]) * (p[1] - a[1]) - (c[1] - a[1]) * (p[0] - a[0]) >= -1e-9
+                    })
+            };
+            let mut kept = 0;
+            for i in 0..=60 {
+                for j in 0..=40 {
+                    let p = [b.x_lo + 3.0 * f64::from(i) / 60.0, b.y_lo + f64::from(j) / 40.0];
+                    let keeps = halves.iter().map(|(n, c)| n[0] * p[0] + n[1] * p[1] - c);
+                    let worst = keeps.fold(f64::NEG_INFINITY, f64::max);
+                    if worst.abs() < 1e-6 {
+                        continue;
+                    }
+                    assert_eq!(worst < 0.0, inside_poly(p), "{halves:?} at {p:?}: {poly:?}");
+                    kept += usize::from(worst < 0.0);
+                }
+            }
+            assert_eq!(kept == 0, poly.len() < 3, "{halves:?}: {poly:?}");
         }
     }
 }

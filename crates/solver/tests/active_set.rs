@@ -246,6 +246,7 @@ fn manipulation(start: [f64; 3], goal: [f64; 3], footprint: bool, soft: bool) ->
             vertices: &vertices,
             headings: &headings,
             band: 0.1,
+            own_faces: false,
         }),
     };
     opt_manipulate(&p).expect("valid")

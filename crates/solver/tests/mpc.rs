@@ -995,6 +995,136 @@ fn footprint_clearance_never_exceeds_the_exact_distance_and_is_exact_beside_a_fa
     }
 }
 
+/// With the footprint's own faces among the separating lines, the clearance
+/// lies between the obstacles' faces alone and the exact distance, and at a
+/// band of 0 it is positive exactly when the polygons do not touch (two
+/// convex polygons are apart iff a face normal of one separates them).
+#[test]
+fn own_faces_clearance_lies_between_the_obstacle_faces_and_the_exact_distance() {
+    let s = scene(vec![
+        rect("bed", 1.0, 4.0, 0.8, 2.6),
+        Obstacle::from_points("table", &[[0.6, 3.0], [1.4, 2.9], [1.2, 3.6]]).expect("convex"),
+    ]);
+    let (mut gained, mut separated) = (0, 0);
+    for i in 0..25 {
+        for j in 0..20 {
+            for k in 0..8 {
+                let pose = [
+                    0.1 + 0.2 * f64::from(i),
+                    0.1 + 0.2 * f64::from(j),
+                    0.4 * f64::from(k) + 0.1,
+                ];
+                let exact = footprint_distance(&s, pose, &RACK);
+                let faces = s.footprint_clearance(pose, &RACK, 0.0);
+                let own = s.footprint_clearance_with_own_faces(pose, &RACK, 0.0);
+                assert!(faces <= own + 1e-12, "{pose:?}: {faces} > {own}");
+                assert!(own <= exact + 1e-9, "{pose:?}: {own} > exact {exact}");
+                assert_eq!(own > 1e-9, exact > 1e-9, "{pose:?}: own {own}, exact {exact}");
+                separated += usize::from(exact > 1e-9);
+                gained += usize::from(own > 1e-9 && faces <= 0.0);
+                for band in [0.1, 0.3] {
+                    let banded = s.footprint_clearance_with_own_faces(pose, &RACK, band);
+                    let worst = (-10..=10)
+                        .map(|t| {
+                            footprint_distance(&s, [pose[0], pose[1], pose[2] + band * f64::from(t) / 10.0], &RACK)
+                        })
+                        .fold(f64::INFINITY, f64::min);
+                    assert!(banded <= worst + 1e-9, "{pose:?} band {band}: {banded} > {worst}");
+                }
+            }
+        }
+    }
+    assert!(separated > 300, "{separated} separated poses");
+    assert!(
+        gained > 20,
+        "the own faces separate {gained} poses the obstacles' faces do not"
+    );
+}
+
+/// A 0.6 m square turned 0.3 rad in the 0.8 m gap between a table and the
+/// wall (the blue chair in task 3's corner): by the table's faces its reach
+/// of 0.375 m each way leaves no room, though its lowest corner is already
+/// past the table's, so there is no plan. With its own faces the plan slides
+/// it out along the wall, every step the margin clear by the exact distance.
+#[test]
+fn own_faces_plan_a_turned_square_out_of_a_gap_the_obstacle_faces_close() {
+    const SQUARE: [[f64; 2]; 4] = [[-0.3, -0.3], [0.3, -0.3], [0.3, 0.3], [-0.3, 0.3]];
+    let s = scene(vec![rect("table", 0.0, 0.5, 2.7, 3.2)]);
+    let heading = std::f64::consts::PI + 0.3;
+    let start = SVector::<f64, 6>::new(0.75, 3.59, heading, 0.0, 0.0, 0.0);
+    let goal = [2.0, 3.59, heading];
+    let margin = 0.03;
+    let at_start = [start[0], start[1], heading];
+    let (faces, own) = (
+        s.footprint_clearance(at_start, &SQUARE, 0.0),
+        s.footprint_clearance_with_own_faces(at_start, &SQUARE, 0.0),
+    );
+    assert!(faces < margin && own > margin, "{faces}, {own}");
+    let horizon = Horizon {
+        steps: 15,
+        dt: 0.1,
+        rate: [0.3, 0.3, 1e-4],
+        terminal: None,
+    };
+    let states = vec![start; 16];
+    let inputs = vec![Vec2::zeros(); horizon.steps];
+    // A grasp on the line through the centre of mass (0, −0.03) along the
+    // world's +x at this heading, so that a pull along the wall does not
+    // turn it (the heading may move only 1e-4 rad a step).
+    let along = [-(0.3f64).cos(), (0.3f64).sin()];
+    let leg = Vec2::new(0.3 * along[0], -0.03 + 0.3 * along[1]);
+    let linear =
+        linearize::<PointMassWheel, 6, 7>(&states, &inputs, &leg, &walker(), &StepConfig::PAPER).expect("lengths");
+    let margins = vec![margin; horizon.steps];
+    let plan = |own_faces: bool| {
+        opt_manipulate(&ManipulationProblem {
+            start,
+            goal,
+            linear: &linear,
+            horizon,
+            weights: WEIGHTS,
+            force: ForceLimits {
+                headings: vec![heading],
+                axial: 20.0,
+                lateral: 10.0,
+            },
+            scene: &s,
+            clearance: 0.0,
+            step_clearance: Some(&margins),
+            force_rate: 0.0,
+            previous_force: None,
+            soft_clearance: None,
+            footprint: Some(Footprint {
+                vertices: &SQUARE,
+                headings: &[heading],
+                band: 0.0,
+                own_faces,
+            }),
+        })
+        .expect("valid")
+        .solve(&mut ClarabelNode::default(), &settings(), None)
+        .expect("solves")
+    };
+    assert_eq!(plan(false).status, Status::Infeasible);
+    let with = plan(true);
+    assert_eq!(with.status, Status::Optimal);
+    assert!(
+        with.states[15][0] - start[0] > 0.04,
+        "it slides out: {:?}",
+        with.states[15]
+    );
+    // Where the table's faces alone forbid it: below its top face's row and
+    // left of its right face's, 0.375 m of reach and the margin from each.
+    let reach = 0.3 * (0.3f64.cos() + 0.3f64.sin());
+    let forbidden = |x: &Vec<f64>| x[1] < 3.2 + reach + margin && x[0] < 0.5 + reach + margin;
+    assert!(with.states[1..].iter().all(forbidden), "{:?}", with.states);
+    for x in &with.states[1..] {
+        let d = footprint_distance(&s, [x[0], x[1], x[2]], &SQUARE);
+        // The heading moves at most 1.5e-4 rad, 0.07 mm at the vertices.
+        assert!(d >= margin - 1e-4, "{x:?}: {d}");
+    }
+}
+
 /// The 0.8 m corridor between the bed and the wall fits the rack lengthwise
 /// (0.5 m wide) but not its 1.03 m circumscribed disk: with its footprint
 /// the plan drives down the corridor keeping the margin at every vertex;
@@ -1049,6 +1179,7 @@ fn a_footprint_plan_keeps_every_vertex_clear_where_the_circumscribed_disk_does_n
             vertices: &RACK,
             headings: &[0.0],
             band: 0.0,
+            own_faces: false,
         }),
         0.0,
     );
@@ -1176,6 +1307,7 @@ fn a_footprints_extent_is_its_reach_maximised_over_the_heading_band() {
                 vertices: &vertices,
                 headings: &headings,
                 band,
+                own_faces: false,
             };
             for a in [0.0, 0.7, 1.6, 2.5, -1.2] {
                 let n = [f64::cos(a + k as f64), f64::sin(a + k as f64)];
