@@ -206,6 +206,14 @@ const CACHE_HEADING: f64 = 0.02;
 /// each step, and a plan that keeps exactly the reach grazes the face.
 const REACH_MARGIN: f64 = 0.03;
 
+/// [`REACH_MARGIN`] for a plan that also separates by the footprint's own
+/// faces [m]. The obstacles' faces alone keep a footprint off a corner
+/// farther than they say, a margin the exact test gives up. At 3 cm the
+/// contact plant's walker, planned past the bed's corner in task 3, met
+/// it in 4 of 50 trials (none without own faces); at 5 cm in 1, with the
+/// blue chair's task 3 unchanged (docs/controller.md, twenty-sixth pass).
+const OWN_FACES_MARGIN: f64 = 0.05;
+
 /// How much a planned step's clearance may exceed the previous step's (and
 /// the first step's the start's, less the 1 cm margin of
 /// [`MpcPlanner::clearance_at`]) [m].
@@ -294,7 +302,8 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
     /// a contact, and the plan has to turn or back out of it.
     /// With `own_faces`, the start's margin is measured as a plan with the
     /// footprint's own faces keeps it ([`Footprint::own_faces`]), which is
-    /// more off an obstacle's corner.
+    /// more off an obstacle's corner, and the margin rises to
+    /// [`OWN_FACES_MARGIN`].
     pub fn footprint_margins(&self, start: [f64; 3], own_faces: bool) -> Vec<f64> {
         let (vertices, band) = (self.footprint(), self.config.heading_band);
         let has = if own_faces {
@@ -302,9 +311,10 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
         } else {
             self.scene.footprint_clearance(start, &vertices, band)
         };
-        let base = (has - 0.01).min(REACH_MARGIN);
+        let target = if own_faces { OWN_FACES_MARGIN } else { REACH_MARGIN };
+        let base = (has - 0.01).min(target);
         (1..=self.config.horizon)
-            .map(|k| (base + CLEARANCE_RISE * k as f64).min(REACH_MARGIN))
+            .map(|k| (base + CLEARANCE_RISE * k as f64).min(target))
             .collect()
     }
 

@@ -178,7 +178,8 @@ impl Bounds {
 pub struct Presolve {
     /// Pairs dropped because some side holds everywhere in the reachable box.
     pub pairs_dropped: usize,
-    /// Sides whose binary was fixed to 0 (unreachable within the box).
+    /// Sides whose binary was fixed to 0: unreachable within the box, or
+    /// one of the footprint's own faces that adds no position in it.
     pub sides_fixed: usize,
     /// Pairs left with a single side: a plain linear row, no binary.
     pub pairs_linear: usize,
