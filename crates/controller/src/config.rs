@@ -210,8 +210,9 @@ pub struct ControllerConfig {
     pub heading_band: f64,
     /// With `footprint_clearance`, when no plan keeps the obstacles' faces
     /// alone, plan again with the footprint's own faces as separating lines
-    /// too (`solver::Footprint::own_faces`): exact clearances off an
-    /// obstacle's corners, at several times the nodes.
+    /// too (`solver::Footprint::own_faces`), whose clearances the
+    /// obstacles' faces alone overstate off their corners, at several
+    /// times the nodes.
     pub own_faces: bool,
     /// The most branch-and-bound nodes a solve may take. A node limit, not a
     /// time limit, so that the same seed gives the same run on any machine.

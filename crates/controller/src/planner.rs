@@ -303,7 +303,7 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
     /// With `own_faces`, the start's margin is measured as a plan with the
     /// footprint's own faces keeps it ([`Footprint::own_faces`]), which is
     /// more off an obstacle's corner, and the margin rises to
-    /// [`OWN_FACES_MARGIN`].
+    /// `OWN_FACES_MARGIN` (5 cm).
     pub fn footprint_margins(&self, start: [f64; 3], own_faces: bool) -> Vec<f64> {
         let (vertices, band) = (self.footprint(), self.config.heading_band);
         let has = if own_faces {
@@ -406,8 +406,8 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
                 });
             let extra = preferred.map_or(0.0, |p| p.max_slack);
             // The obstacles' faces alone are conservative off their corners;
-            // with the footprint's own faces too the clearances are exact
-            // there (`Footprint::own_faces`), at several times the search's
+            // with the footprint's own faces too, only corner to corner
+            // (`Footprint::own_faces`), at several times the search's
             // nodes. So they come in only when neither heading has a plan
             // without them: the blue chair turned in task 3's corner, whose
             // reach across the 0.8 m gap beside the bedside table the

@@ -180,9 +180,11 @@ pub struct Footprint<'a> {
     /// headings, and the true object off the plan.
     pub band: f64,
     /// Also separate the footprint from each obstacle by the footprint's own
-    /// faces, not only the obstacle's: exact for convex
-    /// polygons at the step's heading, where the obstacle's faces alone are
-    /// conservative off its corners. Up to one binary more per face and
+    /// faces, not only the obstacle's. For convex polygons at the step's
+    /// heading the test is then exact at a zero margin (the polygons are
+    /// apart iff a face of one separates them), and with a margin it is
+    /// conservative only corner to corner; the obstacle's faces alone are
+    /// conservative off all its corners. Up to one binary more per face and
     /// (step, obstacle) pair near a corner, and a weaker relaxation: the
     /// search takes several times the nodes.
     pub own_faces: bool,

@@ -194,7 +194,8 @@ pub struct SideKey {
     pub step: usize,
     /// Obstacle index.
     pub obstacle: usize,
-    /// Side index.
+    /// Side index: the obstacle's faces in order, then, with
+    /// `Footprint::own_faces`, the footprint's own faces in order.
     pub side: usize,
 }
 
