@@ -1125,6 +1125,146 @@ fn own_faces_plan_a_turned_square_out_of_a_gap_the_obstacle_faces_close() {
     }
 }
 
+/// The rows a plan with own faces builds against one obstacle, presolve's
+/// drops and fixes and the pruning of own faces included, against brute
+/// force: at every step, a point of the step's box keeps some side's row
+/// iff the footprint there, at the step's heading, keeps the margin by
+/// `footprint_clearance_with_own_faces` over all of both polygons' faces
+/// (no face pruned), and every such point is the margin clear by parry's
+/// exact distance.
+#[test]
+fn own_face_rows_keep_exactly_the_positions_the_unpruned_test_keeps() {
+    const SQUARE: [[f64; 2]; 4] = [[-0.3, -0.3], [0.3, -0.3], [0.3, 0.3], [-0.3, 0.3]];
+    // Walls far off, so that only the table's rows decide.
+    let s = Scene {
+        walls: Bounds {
+            x_lo: 0.0,
+            x_hi: 10.0,
+            y_lo: 0.0,
+            y_hi: 10.0,
+        },
+        obstacles: vec![rect("table", 4.0, 4.5, 4.0, 4.5)],
+    };
+    let margin = 0.03;
+    let (mut kept, mut refused, mut own_rows, mut fixed) = (0, 0, 0, 0);
+    for (start, heading) in [
+        ([4.75, 4.85], 0.3),
+        ([4.9, 4.9], 0.8),
+        ([3.6, 3.5], -0.5),
+        ([5.2, 4.2], 0.0),
+    ] {
+        let x0 = SVector::<f64, 6>::new(start[0], start[1], heading, 0.0, 0.0, 0.0);
+        let horizon = Horizon {
+            steps: 10,
+            dt: 0.1,
+            rate: [0.3, 0.3, 1e-4],
+            terminal: None,
+        };
+        let linear = linearize::<PointMassWheel, 6, 7>(
+            &vec![x0; 11],
+            &[Vec2::zeros(); 10],
+            &Vec2::new(0.26, 0.26),
+            &walker(),
+            &StepConfig::PAPER,
+        )
+        .expect("lengths");
+        let margins = vec![margin; horizon.steps];
+        let built = opt_manipulate(&ManipulationProblem {
+            start: x0,
+            goal: [7.0, 7.0, heading],
+            linear: &linear,
+            horizon,
+            weights: WEIGHTS,
+            force: ForceLimits {
+                headings: vec![heading],
+                axial: 20.0,
+                lateral: 10.0,
+            },
+            scene: &s,
+            clearance: 0.0,
+            step_clearance: Some(&margins),
+            force_rate: 0.0,
+            previous_force: None,
+            soft_clearance: None,
+            footprint: Some(Footprint {
+                vertices: &SQUARE,
+                headings: &[heading],
+                band: 0.0,
+                own_faces: true,
+            }),
+        })
+        .expect("valid");
+        let m = &built.miqp;
+        let var = |name: &str| m.names.iter().position(|n| n == name).expect(name);
+        // The table's four faces are sides 0–3, the square's own 4–7.
+        own_rows += m
+            .rows
+            .iter()
+            .filter(|r| r.name.starts_with("out_table_") && r.name.rsplit('_').next().is_some_and(|i| i >= "4"))
+            .count();
+        fixed += built.presolve.sides_fixed;
+        for h in 1..=horizon.steps {
+            let (px, py) = (var(&format!("x_x_{h}")), var(&format!("x_y_{h}")));
+            let rows: Vec<_> = m
+                .rows
+                .iter()
+                .filter(|r| r.name.starts_with(&format!("out_table_{h}_")))
+                .collect();
+            for i in 0..=40 {
+                for j in 0..=40 {
+                    let p = [
+                        m.lb[px] + (m.ub[px] - m.lb[px]) * f64::from(i) / 40.0,
+                        m.lb[py] + (m.ub[py] - m.lb[py]) * f64::from(j) / 40.0,
+                    ];
+                    // A side's row with its binary at 1 (the Big-M term
+                    // then cancels its part of the right-hand side).
+                    let holds = |r: &&caster_solver::Row| {
+                        let lhs: f64 = r
+                            .terms
+                            .iter()
+                            .map(|&(k, a)| {
+                                if k == px {
+                                    a * p[0]
+                                } else if k == py {
+                                    a * p[1]
+                                } else {
+                                    a
+                                }
+                            })
+                            .sum();
+                        lhs >= r.rhs - 1e-9
+                    };
+                    // No row: presolve dropped the pair, a side holds everywhere.
+                    let by_rows = rows.is_empty() || rows.iter().any(holds);
+                    let pose = [p[0], p[1], heading];
+                    let by_test = s.footprint_clearance_with_own_faces(pose, &SQUARE, 0.0) - margin;
+                    if by_test.abs() < 1e-7 {
+                        continue;
+                    }
+                    assert_eq!(
+                        by_rows,
+                        by_test > 0.0,
+                        "step {h} at {p:?}, heading {heading}: {by_test}"
+                    );
+                    if by_rows {
+                        kept += 1;
+                        let d = footprint_distance(&s, pose, &SQUARE);
+                        assert!(d >= margin - 1e-9, "step {h} at {p:?}: {d}");
+                    } else {
+                        refused += 1;
+                    }
+                }
+            }
+        }
+        assert!(m.infeasible.is_none(), "{start:?}: {:?}", m.infeasible);
+    }
+    assert!(kept > 10_000 && refused > 1000, "{kept} kept, {refused} refused");
+    assert!(
+        own_rows > 10 && fixed > 20,
+        "{own_rows} own-face rows, {fixed} sides fixed"
+    );
+}
+
 /// The 0.8 m corridor between the bed and the wall fits the rack lengthwise
 /// (0.5 m wide) but not its 1.03 m circumscribed disk: with its footprint
 /// the plan drives down the corridor keeping the margin at every vertex;
