@@ -1041,6 +1041,49 @@ fn own_faces_clearance_lies_between_the_obstacle_faces_and_the_exact_distance() 
     );
 }
 
+/// The blue chair's 0.6 m square footprint.
+const SQUARE: [[f64; 2]; 4] = [[-0.3, -0.3], [0.3, -0.3], [0.3, 0.3], [-0.3, 0.3]];
+
+/// The manipulation problem of the square held at `heading` (the heading
+/// may move only as the horizon's rate lets it), keeping `margins` face by
+/// face with a zero band, with or without its own faces.
+fn square_problem(
+    scene: &Scene,
+    start: SVector<f64, 6>,
+    goal: [f64; 3],
+    linear: &[caster_model::LinearStep<6>],
+    horizon: Horizon,
+    margins: &[f64],
+    own_faces: bool,
+) -> caster_solver::Built {
+    let heading = start[2];
+    opt_manipulate(&ManipulationProblem {
+        start,
+        goal,
+        linear,
+        horizon,
+        weights: WEIGHTS,
+        force: ForceLimits {
+            headings: vec![heading],
+            axial: 20.0,
+            lateral: 10.0,
+        },
+        scene,
+        clearance: 0.0,
+        step_clearance: Some(margins),
+        force_rate: 0.0,
+        previous_force: None,
+        soft_clearance: None,
+        footprint: Some(Footprint {
+            vertices: &SQUARE,
+            headings: &[heading],
+            band: 0.0,
+            own_faces,
+        }),
+    })
+    .expect("valid")
+}
+
 /// A 0.6 m square turned 0.3 rad in the 0.8 m gap between a table and the
 /// wall (the blue chair in task 3's corner): by the table's faces its reach
 /// of 0.375 m each way leaves no room, though its lowest corner is already
@@ -1048,7 +1091,6 @@ fn own_faces_clearance_lies_between_the_obstacle_faces_and_the_exact_distance() 
 /// it out along the wall, every step the margin clear by the exact distance.
 #[test]
 fn own_faces_plan_a_turned_square_out_of_a_gap_the_obstacle_faces_close() {
-    const SQUARE: [[f64; 2]; 4] = [[-0.3, -0.3], [0.3, -0.3], [0.3, 0.3], [-0.3, 0.3]];
     let s = scene(vec![rect("table", 0.0, 0.5, 2.7, 3.2)]);
     let heading = std::f64::consts::PI + 0.3;
     let start = SVector::<f64, 6>::new(0.75, 3.59, heading, 0.0, 0.0, 0.0);
@@ -1077,33 +1119,9 @@ fn own_faces_plan_a_turned_square_out_of_a_gap_the_obstacle_faces_close() {
         linearize::<PointMassWheel, 6, 7>(&states, &inputs, &leg, &walker(), &StepConfig::PAPER).expect("lengths");
     let margins = vec![margin; horizon.steps];
     let plan = |own_faces: bool| {
-        opt_manipulate(&ManipulationProblem {
-            start,
-            goal,
-            linear: &linear,
-            horizon,
-            weights: WEIGHTS,
-            force: ForceLimits {
-                headings: vec![heading],
-                axial: 20.0,
-                lateral: 10.0,
-            },
-            scene: &s,
-            clearance: 0.0,
-            step_clearance: Some(&margins),
-            force_rate: 0.0,
-            previous_force: None,
-            soft_clearance: None,
-            footprint: Some(Footprint {
-                vertices: &SQUARE,
-                headings: &[heading],
-                band: 0.0,
-                own_faces,
-            }),
-        })
-        .expect("valid")
-        .solve(&mut ClarabelNode::default(), &settings(), None)
-        .expect("solves")
+        square_problem(&s, start, goal, &linear, horizon, &margins, own_faces)
+            .solve(&mut ClarabelNode::default(), &settings(), None)
+            .expect("solves")
     };
     assert_eq!(plan(false).status, Status::Infeasible);
     let with = plan(true);
@@ -1134,7 +1152,6 @@ fn own_faces_plan_a_turned_square_out_of_a_gap_the_obstacle_faces_close() {
 /// exact distance.
 #[test]
 fn own_face_rows_keep_exactly_the_positions_the_unpruned_test_keeps() {
-    const SQUARE: [[f64; 2]; 4] = [[-0.3, -0.3], [0.3, -0.3], [0.3, 0.3], [-0.3, 0.3]];
     // Walls far off, so that only the table's rows decide.
     let s = Scene {
         walls: Bounds {
@@ -1169,31 +1186,7 @@ fn own_face_rows_keep_exactly_the_positions_the_unpruned_test_keeps() {
         )
         .expect("lengths");
         let margins = vec![margin; horizon.steps];
-        let built = opt_manipulate(&ManipulationProblem {
-            start: x0,
-            goal: [7.0, 7.0, heading],
-            linear: &linear,
-            horizon,
-            weights: WEIGHTS,
-            force: ForceLimits {
-                headings: vec![heading],
-                axial: 20.0,
-                lateral: 10.0,
-            },
-            scene: &s,
-            clearance: 0.0,
-            step_clearance: Some(&margins),
-            force_rate: 0.0,
-            previous_force: None,
-            soft_clearance: None,
-            footprint: Some(Footprint {
-                vertices: &SQUARE,
-                headings: &[heading],
-                band: 0.0,
-                own_faces: true,
-            }),
-        })
-        .expect("valid");
+        let built = square_problem(&s, x0, [7.0, 7.0, heading], &linear, horizon, &margins, true);
         let m = &built.miqp;
         let var = |name: &str| m.names.iter().position(|n| n == name).expect(name);
         // The table's four faces are sides 0–3, the square's own 4–7.
