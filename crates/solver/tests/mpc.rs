@@ -1058,28 +1058,20 @@ fn square_problem(
 ) -> caster_solver::Built {
     let heading = start[2];
     opt_manipulate(&ManipulationProblem {
-        start,
-        goal,
-        linear,
-        horizon,
-        weights: WEIGHTS,
         force: ForceLimits {
             headings: vec![heading],
             axial: 20.0,
             lateral: 10.0,
         },
-        scene,
         clearance: 0.0,
         step_clearance: Some(margins),
-        force_rate: 0.0,
-        previous_force: None,
-        soft_clearance: None,
         footprint: Some(Footprint {
             vertices: &SQUARE,
             headings: &[heading],
             band: 0.0,
             own_faces,
         }),
+        ..plain(start, goal, linear, horizon, scene)
     })
     .expect("valid")
 }
