@@ -427,32 +427,25 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
             let mut p = None;
             let vertices = self.footprint();
             // The footprint's margins depend on the start alone, not on the
-            // attempt's headings; they are measured as the attempt keeps them.
+            // attempt's headings; they are measured as the attempt keeps them,
+            // the own faces' only once an attempt takes them (most steps plan
+            // by the first).
             let start = [x[0], x[1], x[2]];
-            let margins = self.config.footprint_clearance.then(|| {
-                let with_own = if own {
-                    self.footprint_margins(start, true)
-                } else {
-                    Vec::new()
-                };
-                [self.footprint_margins(start, false), with_own]
-            });
+            let mut margins: [Option<Vec<f64>>; 2] = [None, None];
             for (headings, soft_clearance, extra, own_faces) in attempts {
-                let (step_clearance, footprint) = match &margins {
-                    Some(margins) => {
-                        let margins = &margins[usize::from(own_faces)];
-                        let footprint = Footprint {
-                            vertices: &vertices,
-                            headings,
-                            band: self.config.heading_band,
-                            own_faces,
-                        };
-                        (margins.iter().map(|m| m + extra).collect::<Vec<f64>>(), Some(footprint))
-                    }
-                    None => {
-                        let disk = self.step_clearances([x[0], x[1], x[2]], headings);
-                        (disk.iter().map(|m| m + extra).collect(), None)
-                    }
+                let (step_clearance, footprint) = if self.config.footprint_clearance {
+                    let margins =
+                        margins[usize::from(own_faces)].get_or_insert_with(|| self.footprint_margins(start, own_faces));
+                    let footprint = Footprint {
+                        vertices: &vertices,
+                        headings,
+                        band: self.config.heading_band,
+                        own_faces,
+                    };
+                    (margins.iter().map(|m| m + extra).collect::<Vec<f64>>(), Some(footprint))
+                } else {
+                    let disk = self.step_clearances(start, headings);
+                    (disk.iter().map(|m| m + extra).collect(), None)
                 };
                 let built = opt_manipulate(&ManipulationProblem {
                     start: *x,

@@ -255,19 +255,9 @@ fn manipulation_plan(
     };
     let solve = |linear: &[caster_model::LinearStep<6>]| {
         let p = ManipulationProblem {
-            footprint: None,
-            start,
-            goal,
-            linear,
-            horizon,
-            weights: WEIGHTS,
             force: force.clone(),
-            scene: s,
             clearance: 0.36,
-            step_clearance: None,
-            force_rate: 0.0,
-            previous_force: None,
-            soft_clearance: None,
+            ..plain(start, goal, linear, horizon, s)
         };
         opt_manipulate(&p)
             .expect("valid")
@@ -572,19 +562,11 @@ fn a_start_or_goal_the_room_cannot_hold_is_an_error_not_an_optimal_plan() {
     let err = nominal_traj([1.0, 1.5, 0.0], [f64::NAN, 1.5, 0.0], &h, &WEIGHTS, &s, 0.2).unwrap_err();
     assert!(err.to_string().contains("not finite"), "{err}");
     // The manipulation problem refuses a blocked goal as the path problem does.
-    let p = PointMassWheelParams {
-        m: 2.5,
-        inertia: 0.15,
-        x_c: 0.0,
-        y_c: 0.0,
-        mu_x: 50.0,
-        mu_y: 15.0,
-        theta_mu: 0.0,
-    };
     let states = vec![SVector::<f64, 6>::new(1.0, 1.5, 0.0, 0.0, 0.0, 0.0); h.steps + 1];
     let inputs = vec![Vec2::zeros(); h.steps];
-    let linear = linearize::<PointMassWheel, 6, 7>(&states, &inputs, &Vec2::new(0.2, 0.0), &p, &StepConfig::PAPER)
-        .expect("lengths");
+    let linear =
+        linearize::<PointMassWheel, 6, 7>(&states, &inputs, &Vec2::new(0.2, 0.0), &walker(), &StepConfig::PAPER)
+            .expect("lengths");
     let err = opt_manipulate(&plain(states[0], [3.0, 1.5, 0.0], &linear, h, &s)).unwrap_err();
     assert!(err.to_string().contains("inside obstacle `cabinet`"), "{err}");
     // A goal beside the cabinet, within the clearance but outside it, is a
