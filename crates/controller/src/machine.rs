@@ -135,6 +135,27 @@ const MOTION_MARGIN: f64 = 0.005;
 /// How close to a leg the robot's body may drive [m] (`Controller::around_legs`).
 const LEG_MARGIN: f64 = 0.01;
 
+/// How near the room [m] an object's footprint must be for the robot,
+/// /// driving, to keep its body off the legs as with `avoid_legs`. On the
+/// contact plant, chairs let go 2–4 cm from the bed were bumped into it
+/// (docs/controller.md, twenty-seventh pass); farther out, keeping off the
+/// legs cost more trials than it saved (the same pass, at 15 cm).
+const LEGS_NEAR_ROOM: f64 = 0.08;
+
+/// The longest escape from between the legs, in control periods: 3 s, time
+/// for a quarter turn (the robot backs where that is nearer) and 10 cm.
+const ESCAPE_PERIODS: u64 = 30;
+
+/// How long [control periods] a robot whose escape did not get it clear
+/// drives as its path says, bumping the legs if it must: 5 s.
+const WEDGED_PERIODS: u64 = 50;
+
+/// The directions the escape from between the legs weighs.
+const ESCAPE_DIRECTIONS: usize = 24;
+
+/// Within this of its escape direction [rad], the robot drives along it.
+const ESCAPE_ALIGNED: f64 = 0.2;
+
 /// The speed [m/s] at which the robot backs off a leg it lost hold of: the
 /// grasp primitive's creep, reversed.
 const RETREAT_SPEED: f64 = 0.1;
@@ -259,6 +280,12 @@ pub struct Controller<P: Planner> {
     holding: bool,
     /// Periods left of backing off a leg that slipped out of the gripper.
     retreat: usize,
+    /// The periods the current escape from between the legs began and last
+    /// ran (`Controller::escape`).
+    escaping: Option<(u64, u64)>,
+    /// Until which period the robot, wedged, drives without keeping off
+    /// the legs.
+    wedged_until: Option<u64>,
 }
 
 impl<P: Planner> Controller<P> {
@@ -304,6 +331,8 @@ impl<P: Planner> Controller<P> {
             banned: None,
             holding: false,
             retreat: 0,
+            escaping: None,
+            wedged_until: None,
         })
     }
 
@@ -617,7 +646,11 @@ impl<P: Planner> Controller<P> {
     /// Algorithm 1 for another leg.
     fn guarded_motion(&mut self, input: &ControlInput, target: [f64; 3], leg: usize) -> Twist {
         let wanted = self.planner.motion(input, target);
-        let wanted = if self.config.avoid_legs {
+        // An escape that ran its course without getting clear leaves the
+        // robot wedged: it then drives as its path says for a while.
+        let wedged = self.wedged_until.is_some_and(|until| self.steps < until);
+        let keep_off_legs = !wedged && (self.config.avoid_legs || self.object_near_room(input));
+        let wanted = if keep_off_legs {
             self.around_legs(input, wanted)
         } else {
             wanted
@@ -632,9 +665,8 @@ impl<P: Planner> Controller<P> {
             // but count it as held back, so that a robot that cannot get on
             // still asks for another leg.
             let now = self.leg_gap_after(input, STOP);
-            let clear = |t: Twist| {
-                self.motion_guard(pose, t) == t && (!self.config.avoid_legs || self.legs_allow(input, now, t))
-            };
+            let clear =
+                |t: Twist| self.motion_guard(pose, t) == t && (!keep_off_legs || self.legs_allow(input, now, t));
             if let Some(t) = self.nearest_twist(pose, wanted, clear) {
                 twist = t;
             }
@@ -664,18 +696,95 @@ impl<P: Planner> Controller<P> {
     /// between them, and a robot that has just let go starts inside the
     /// planner's margin: on the model plant, where nothing stops the body,
     /// 22 of 80 trials drove it over 2 cm into a leg on the way to a grasp.
-    /// "Nearest" is by where the body would be; if no move qualifies, the
-    /// robot turns in place, which moves the body nowhere.
-    fn around_legs(&self, input: &ControlInput, wanted: Twist) -> Twist {
-        if self.leg_gap_after(input, wanted) >= LEG_MARGIN {
+    /// "Nearest" is by where the body would be. If no move qualifies, the
+    /// robot is wedged between legs, and it escapes (`Controller::escape`)
+    /// until `RETREAT_CLEARANCE` clear, whatever its path says meanwhile.
+    fn around_legs(&mut self, input: &ControlInput, wanted: Twist) -> Twist {
+        let now = self.leg_gap_after(input, STOP);
+        let escaping = self
+            .escaping
+            .is_some_and(|(_, last)| last + 1 == self.steps && now < RETREAT_CLEARANCE);
+        if escaping
+            && self
+                .escaping
+                .is_some_and(|(from, _)| self.steps - from >= ESCAPE_PERIODS)
+        {
+            self.escaping = None;
+            self.wedged_until = Some(self.steps + WEDGED_PERIODS);
             return wanted;
         }
-        let now = self.leg_gap_after(input, STOP);
-        self.nearest_twist(input.robot_pose, wanted, |t| self.legs_allow(input, now, t))
-            .unwrap_or(Twist {
+        if !escaping {
+            self.escaping = None;
+            if self.leg_gap_after(input, wanted) >= LEG_MARGIN {
+                return wanted;
+            }
+            if let Some(t) = self.nearest_twist(input.robot_pose, wanted, |t| self.legs_allow(input, now, t)) {
+                return t;
+            }
+        }
+        let from = self.escaping.map_or(self.steps, |(from, _)| from);
+        self.escaping = Some((from, self.steps));
+        self.escape(input, now, wanted)
+    }
+
+    /// The move out from between the legs: turn in place to the direction,
+    /// forwards or backwards, in which 3 cm most widens the body's gap to
+    /// the legs without bringing it within `MOTION_MARGIN` of the room, then
+    /// back or creep along it at `RETREAT_SPEED`. Turning in place towards
+    /// whatever the path said, as before, rocked the robot between the
+    /// path's command and this filter's (the walker's robot in task 3, let
+    /// go between its legs in the corner: 150 s, docs/controller.md,
+    /// twenty-seventh pass).
+    fn escape(&self, input: &ControlInput, now: f64, wanted: Twist) -> Twist {
+        let pose = input.robot_pose;
+        let centre = Vec2::new(pose[0], pose[1]);
+        let mut best: Option<(f64, f64)> = None;
+        for k in 0..ESCAPE_DIRECTIONS {
+            let a = k as f64 * std::f64::consts::TAU / ESCAPE_DIRECTIONS as f64;
+            let p = centre + Vec2::new(a.cos(), a.sin()) * 0.03;
+            if self.planner.room_distance([p.x, p.y]) - self.robot.body_radius < MOTION_MARGIN {
+                continue;
+            }
+            let gap = self.object.leg_gap(input.object_pose, p, self.robot.body_radius, None);
+            if gap > now + 1e-3 && best.is_none_or(|(g, _)| gap > g) {
+                best = Some((gap, a));
+            }
+        }
+        let Some((_, a)) = best else {
+            // Wedged between the legs and the room (the walker's robot in
+            // task 3, between two legs and the bedside table's corner with
+            // 8 mm to spare): creep on as the path says, since standing
+            // still there is the end of the trial.
+            return Twist {
+                v: wanted.v.clamp(-RETREAT_SPEED, RETREAT_SPEED),
+                omega: wanted.omega,
+            };
+        };
+        let ahead = wrap_angle(a - pose[2]);
+        let behind = wrap_angle(a + std::f64::consts::PI - pose[2]);
+        let (error, v) = if ahead.abs() <= behind.abs() {
+            (ahead, RETREAT_SPEED)
+        } else {
+            (behind, -RETREAT_SPEED)
+        };
+        if error.abs() > ESCAPE_ALIGNED {
+            Twist {
                 v: 0.0,
-                omega: if wanted.omega == 0.0 { 1.0 } else { wanted.omega },
-            })
+                omega: (3.0 * error).clamp(-1.0, 1.0),
+            }
+        } else {
+            Twist { v, omega: 2.0 * error }
+        }
+    }
+
+    /// Whether the object's footprint is within `LEGS_NEAR_ROOM` of the room:
+    /// there a bump of the body against a leg can push it into the room.
+    fn object_near_room(&self, input: &ControlInput) -> bool {
+        let p = input.object_pose;
+        if self.planner.room_distance([p[0], p[1]]) - self.object.radius > LEGS_NEAR_ROOM {
+            return false;
+        }
+        self.footprint_distance(p) < LEGS_NEAR_ROOM
     }
 
     /// The object's footprint at `pose`: its least distance to the room,

@@ -678,7 +678,8 @@ fn with_no_plan_a_held_object_about_to_touch_the_room_is_let_go() {
 fn a_robot_shoving_the_object_into_the_room_takes_its_body_off_the_legs() {
     // Driving to a grasp, the robot's body stands 5 mm from leg 1 (at +x,
     // +y), facing −x, and its path says drive on; the chair's footprint is
-    // 5 cm from a wall at x = −0.30.
+    // 10 cm from a wall at x = −0.35, beyond the distance at which the body
+    // keeps off the legs of a standing object.
     let object = [0.0, 0.0, 0.0];
     let g = chair();
     let r = robot();
@@ -686,7 +687,7 @@ fn a_robot_shoving_the_object_into_the_room_takes_its_body_off_the_legs() {
     let pose = [0.22 + g.leg_radius[1] + r.body_radius + now, 0.22, std::f64::consts::PI];
     let step = |vx: f64| {
         let mut c = controller(Some(1));
-        c.planner.wall = -0.30;
+        c.planner.wall = -0.35;
         let mut i = input(object, pose, None);
         i.object_velocity = [vx, 0.0, 0.0];
         c.step(&i)
@@ -695,14 +696,98 @@ fn a_robot_shoving_the_object_into_the_room_takes_its_body_off_the_legs() {
     // The chair still: the robot drives on as its path says.
     let still = step(0.0);
     assert_eq!((still.mode, still.twist), (Mode::RobotMotion, wanted));
-    // The chair moving at 0.16 m/s towards the wall, 2 mm from it in three
+    // The chair moving at 0.33 m/s towards the wall, 1 mm from it in three
     // periods: the robot's move takes its body further from the legs.
-    let shoving = step(-0.16);
+    let shoving = step(-0.33);
     assert_eq!(shoving.mode, Mode::RobotMotion);
     let t = shoving.twist;
     let ahead = r.step(pose, t.v, t.omega, 0.2);
     let gap = g.leg_gap(object, Vec2::new(ahead[0], ahead[1]), r.body_radius, None);
     assert!(gap > now, "gap {gap} after {t:?}");
+}
+
+/// A standing object within 8 cm of the room: the robot, driving, keeps
+/// its body off the legs, since a bump can push the object into the room
+/// (the contact plant's gray chair, docs/controller.md, twenty-seventh
+/// pass). The same drive beside an object far from the room goes on.
+#[test]
+fn beside_an_object_near_the_room_robot_motion_keeps_the_body_off_the_legs() {
+    let g = chair();
+    let r = robot();
+    let object = [0.0, 0.0, 0.0];
+    // The body 5 mm from leg 1 (at +x, +y), facing −x, its path driving on.
+    let start = [
+        0.22 + g.leg_radius[1] + r.body_radius + 0.005,
+        0.22,
+        std::f64::consts::PI,
+    ];
+    let drive = |wall: f64| {
+        let mut c = controller(Some(1));
+        c.planner.wall = wall;
+        let mut pose = start;
+        let mut least = f64::INFINITY;
+        for _ in 0..5 {
+            let d = c.step(&input(object, pose, None));
+            assert_eq!(d.mode, Mode::RobotMotion);
+            pose = r.step(pose, d.twist.v, d.twist.omega, 0.1);
+            least = least.min(g.leg_gap(object, Vec2::new(pose[0], pose[1]), r.body_radius, None));
+        }
+        least
+    };
+    // The footprint 5 cm from a wall at x = −0.30.
+    let near = drive(-0.30);
+    assert!(near >= 0.005 - 1e-9, "the body came within {near} m of a leg");
+    // 20 cm from it: the body goes into the leg, as the path says.
+    let far = drive(-0.45);
+    assert!(far < -0.05, "the drive stayed {far} m clear");
+}
+
+/// Wedged between two legs of an object near the room, its path driving
+/// it into one of them, the robot turns and backs or creeps out along the
+/// way that widens the gap, rather than rocking in place.
+#[test]
+fn a_robot_wedged_between_the_legs_escapes_without_touching_them() {
+    // A chair with its legs 0.42 m apart: the 0.34 m body centred between
+    // two of them keeps 2.1 cm from each, less than the 3 cm it backs off
+    // to.
+    let mut g = chair();
+    for leg in &mut g.legs {
+        *leg *= 0.21 / 0.22;
+    }
+    let r = robot();
+    let object = [0.0, 0.0, 0.0];
+    let mut planner = scripted(Some(1));
+    // The footprint 5 cm from a wall at x = −0.30.
+    planner.wall = -0.30;
+    let mut c = Controller::new(
+        planner,
+        ControllerConfig::default(),
+        r.clone(),
+        g.clone(),
+        [3.0, 0.0, 0.0],
+    )
+    .expect("valid");
+    // Between legs 1 (+x, +y) and 3 (+x, −y), facing leg 1.
+    let mut pose = [0.21, 0.0, std::f64::consts::FRAC_PI_2];
+    let gap = |pose: [f64; 3]| g.leg_gap(object, Vec2::new(pose[0], pose[1]), r.body_radius, None);
+    let start = gap(pose);
+    assert!((start - 0.021).abs() < 1e-9, "{start}");
+    let mut least = start;
+    let mut clear_at = None;
+    for k in 0..30 {
+        let d = c.step(&input(object, pose, None));
+        assert_eq!(d.mode, Mode::RobotMotion);
+        pose = r.step(pose, d.twist.v, d.twist.omega, 0.1);
+        least = least.min(gap(pose));
+        if gap(pose) >= 0.03 {
+            clear_at = Some(k);
+            break;
+        }
+    }
+    // It drives once within 0.2 rad of the way out, so its first
+    // centimetres may take a couple of millimetres of the gap.
+    assert!(least >= start - 3e-3, "the body came within {least} m of a leg");
+    assert!(clear_at.is_some(), "still {} m from the legs at {pose:?}", gap(pose));
 }
 
 #[test]
