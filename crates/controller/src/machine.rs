@@ -136,24 +136,31 @@ const MOTION_MARGIN: f64 = 0.005;
 const LEG_MARGIN: f64 = 0.01;
 
 /// How near the room [m] an object's footprint must be for the robot,
-/// /// driving, to keep its body off the legs as with `avoid_legs`. On the
-/// contact plant, chairs let go 2–4 cm from the bed were bumped into it
-/// (docs/controller.md, twenty-seventh pass); farther out, keeping off the
-/// legs cost more trials than it saved (the same pass, at 15 cm).
+/// driving, to keep its body off the legs as with `avoid_legs`. On the
+/// contact plant the body's bumps moved standing chairs, let go 2–13 cm
+/// from the bed, into it (docs/controller.md, twenty-seventh pass); at
+/// 15 cm, keeping off the legs cost more trials than it saved.
 const LEGS_NEAR_ROOM: f64 = 0.08;
 
-/// The longest escape from between the legs, in control periods: 3 s, time
-/// for a quarter turn (the robot backs where that is nearer) and 10 cm.
-const ESCAPE_PERIODS: u64 = 30;
+/// The longest escape from between the legs [s]: time for a quarter turn
+/// (the robot backs where that is nearer) and 10 cm. Escapes that follow
+/// one another within this share one clock, so that a path leading the
+/// robot back between the same legs cannot restart it.
+const ESCAPE_TIME: f64 = 3.0;
 
-/// How long [control periods] a robot whose escape did not get it clear
-/// drives as its path says, bumping the legs if it must: 5 s.
-const WEDGED_PERIODS: u64 = 50;
+/// How long [s] a robot whose escape did not get it clear drives as its
+/// path says, bumping the legs if it must (not with `avoid_legs`), or
+/// until it is `RETREAT_CLEARANCE` clear.
+const WEDGED_TIME: f64 = 5.0;
 
-/// The directions the escape from between the legs weighs.
+/// The directions the escape from between the legs weighs: 15° apart,
+/// finer than the 0.2 rad within which it drives.
 const ESCAPE_DIRECTIONS: usize = 24;
 
 /// Within this of its escape direction [rad], the robot drives along it.
+/// Aligning closer first (0.05 rad) left one robot turning in the pocket
+/// between the legs and the bedside table until its body met the table
+/// (docs/controller.md, twenty-seventh pass).
 const ESCAPE_ALIGNED: f64 = 0.2;
 
 /// The speed [m/s] at which the robot backs off a leg it lost hold of: the
@@ -648,6 +655,9 @@ impl<P: Planner> Controller<P> {
         let wanted = self.planner.motion(input, target);
         // An escape that ran its course without getting clear leaves the
         // robot wedged: it then drives as its path says for a while.
+        if self.leg_gap_after(input, STOP) >= RETREAT_CLEARANCE {
+            self.wedged_until = None;
+        }
         let wedged = self.wedged_until.is_some_and(|until| self.steps < until);
         let keep_off_legs = !wedged && (self.config.avoid_legs || self.object_near_room(input));
         let wanted = if keep_off_legs {
@@ -697,24 +707,18 @@ impl<P: Planner> Controller<P> {
     /// planner's margin: on the model plant, where nothing stops the body,
     /// 22 of 80 trials drove it over 2 cm into a leg on the way to a grasp.
     /// "Nearest" is by where the body would be. If no move qualifies, the
-    /// robot is wedged between legs, and it escapes (`Controller::escape`)
-    /// until `RETREAT_CLEARANCE` clear, whatever its path says meanwhile.
+    /// robot is between legs, and it escapes (`Controller::escape`) until
+    /// `RETREAT_CLEARANCE` clear, whatever its path says meanwhile. An
+    /// escape that is not clear in `ESCAPE_TIME` leaves the robot wedged:
+    /// without `avoid_legs`, it then drives as its path says for
+    /// `WEDGED_TIME`.
     fn around_legs(&mut self, input: &ControlInput, wanted: Twist) -> Twist {
+        let periods = |s: f64| (s / self.config.dt).round() as u64;
         let now = self.leg_gap_after(input, STOP);
         let escaping = self
             .escaping
             .is_some_and(|(_, last)| last + 1 == self.steps && now < RETREAT_CLEARANCE);
-        if escaping
-            && self
-                .escaping
-                .is_some_and(|(from, _)| self.steps - from >= ESCAPE_PERIODS)
-        {
-            self.escaping = None;
-            self.wedged_until = Some(self.steps + WEDGED_PERIODS);
-            return wanted;
-        }
         if !escaping {
-            self.escaping = None;
             if self.leg_gap_after(input, wanted) >= LEG_MARGIN {
                 return wanted;
             }
@@ -722,7 +726,15 @@ impl<P: Planner> Controller<P> {
                 return t;
             }
         }
-        let from = self.escaping.map_or(self.steps, |(from, _)| from);
+        let from = match self.escaping {
+            Some((from, last)) if self.steps - last <= periods(ESCAPE_TIME) => from,
+            _ => self.steps,
+        };
+        if self.steps - from >= periods(ESCAPE_TIME) && !self.config.avoid_legs {
+            self.escaping = None;
+            self.wedged_until = Some(self.steps + periods(WEDGED_TIME));
+            return wanted;
+        }
         self.escaping = Some((from, self.steps));
         self.escape(input, now, wanted)
     }
@@ -751,14 +763,19 @@ impl<P: Planner> Controller<P> {
             }
         }
         let Some((_, a)) = best else {
-            // Wedged between the legs and the room (the walker's robot in
-            // task 3, between two legs and the bedside table's corner with
-            // 8 mm to spare): creep on as the path says, since standing
-            // still there is the end of the trial.
-            return Twist {
+            // Hemmed in by the legs and the room: creep on as the path
+            // says, since standing still there ends the trial; with
+            // `avoid_legs`, which never drives into a leg, turn in place.
+            if self.config.avoid_legs {
+                return Twist {
+                    v: 0.0,
+                    omega: if wanted.omega == 0.0 { 1.0 } else { wanted.omega },
+                };
+            }
+            return self.robot.clip(Twist {
                 v: wanted.v.clamp(-RETREAT_SPEED, RETREAT_SPEED),
                 omega: wanted.omega,
-            };
+            });
         };
         let ahead = wrap_angle(a - pose[2]);
         let behind = wrap_angle(a + std::f64::consts::PI - pose[2]);
@@ -767,14 +784,14 @@ impl<P: Planner> Controller<P> {
         } else {
             (behind, -RETREAT_SPEED)
         };
-        if error.abs() > ESCAPE_ALIGNED {
+        self.robot.clip(if error.abs() > ESCAPE_ALIGNED {
             Twist {
                 v: 0.0,
                 omega: (3.0 * error).clamp(-1.0, 1.0),
             }
         } else {
             Twist { v, omega: 2.0 * error }
-        }
+        })
     }
 
     /// Whether the object's footprint is within `LEGS_NEAR_ROOM` of the room:

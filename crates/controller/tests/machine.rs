@@ -679,7 +679,7 @@ fn a_robot_shoving_the_object_into_the_room_takes_its_body_off_the_legs() {
     // Driving to a grasp, the robot's body stands 5 mm from leg 1 (at +x,
     // +y), facing −x, and its path says drive on; the chair's footprint is
     // 10 cm from a wall at x = −0.35, beyond the distance at which the body
-    // keeps off the legs of a standing object.
+    // keeps off the legs of an object near the room.
     let object = [0.0, 0.0, 0.0];
     let g = chair();
     let r = robot();
@@ -732,13 +732,18 @@ fn beside_an_object_near_the_room_robot_motion_keeps_the_body_off_the_legs() {
             pose = r.step(pose, d.twist.v, d.twist.omega, 0.1);
             least = least.min(g.leg_gap(object, Vec2::new(pose[0], pose[1]), r.body_radius, None));
         }
-        least
+        (least, pose)
     };
-    // The footprint 5 cm from a wall at x = −0.30.
-    let near = drive(-0.30);
+    // The footprint 5 cm from a wall at x = −0.30: the robot moves, but
+    // not into the leg.
+    let (near, end) = drive(-0.30);
     assert!(near >= 0.005 - 1e-9, "the body came within {near} m of a leg");
+    assert!(
+        (end[0] - start[0]).hypot(end[1] - start[1]) > 0.01,
+        "it stood still at {end:?}"
+    );
     // 20 cm from it: the body goes into the leg, as the path says.
-    let far = drive(-0.45);
+    let (far, _) = drive(-0.45);
     assert!(far < -0.05, "the drive stayed {far} m clear");
 }
 
