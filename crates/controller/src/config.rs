@@ -156,10 +156,13 @@ pub struct ControllerConfig {
     /// margin from a start inside it, pure pursuit's chords and the motion
     /// commands keep clear of the legs, and a manipulation step about to
     /// press the body into a leg repositions (`reposition_at_legs`). Off
-    /// by default: on
-    /// the `model` plant, where nothing stops the body, the controller
-    /// without it passes through legs, and with it loses more trials than
-    /// it saves (docs/controller.md, tenth pass).
+    /// by default: on the `model` plant, where nothing stops the body, the
+    /// controller without it passes through legs, and with it loses more
+    /// trials than it saves (docs/controller.md, tenth pass). Without it,
+    /// the motion commands still keep clear of the legs of an object
+    /// within 8 cm of the room, where a bump can push it into the room,
+    /// and a robot wedged between legs may push through them
+    /// (twenty-seventh pass).
     pub avoid_legs: bool,
     /// The fraction in (0, 1] of the gripper's axial and lateral force
     /// limits the manipulation plans may use. The grasp slips at the
