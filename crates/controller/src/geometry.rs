@@ -49,6 +49,21 @@ impl ObjectGeometry {
             .fold(0.0, f64::max)
     }
 
+    /// Whether the world point `p` lies within the footprint (convex and
+    /// counter-clockwise, as `caster_model::check_convex_ccw` checked it)
+    /// of the object at `object`: the robot's centre there is under it.
+    pub fn covers(&self, object: [f64; 3], p: Vec2<f64>) -> bool {
+        let local = rot(-object[2], p - Vec2::new(object[0], object[1]));
+        let n = self.footprint.len();
+        n >= 3
+            && (0..n).all(|i| {
+                let a = self.footprint[i];
+                let e = self.footprint[(i + 1) % n] - a;
+                let q = local - a;
+                e.x * q.y - e.y * q.x >= 0.0
+            })
+    }
+
     /// The inward approach heading to `leg` relative to the object frame: the
     /// robot comes from outside, along the leg's radial direction from the
     /// centre of mass, heading inwards.
@@ -205,6 +220,19 @@ pub(crate) mod tests {
         let half = grasp_target(gripper, now, next, 0.25);
         let left = (next - half) - (now - gripper) * 0.75;
         assert!(left.norm() < 1e-15, "{left}");
+    }
+
+    #[test]
+    fn a_point_is_under_the_footprint_by_its_faces_at_the_objects_pose() {
+        let g = chair();
+        // The 0.5 m square turned 45°: its corners on the axes, 0.354 m out.
+        let pose = [1.0, 2.0, std::f64::consts::FRAC_PI_4];
+        let at = |x: f64, y: f64| g.covers(pose, Vec2::new(1.0 + x, 2.0 + y));
+        assert!(at(0.0, 0.0));
+        assert!(at(0.34, 0.0) && at(0.0, -0.34));
+        assert!(!at(0.36, 0.0) && !at(0.0, 0.36));
+        // Unturned, (0.3, 0.0) would be outside; turned, (0.2, 0.2) is.
+        assert!(at(0.3, 0.0) && !at(0.2, 0.2));
     }
 
     /// The Create2 of scenarios/robot.toml, for the crate's unit tests.

@@ -148,10 +148,20 @@ const LEGS_NEAR_ROOM: f64 = 0.08;
 /// robot back between the same legs cannot restart it.
 const ESCAPE_TIME: f64 = 3.0;
 
-/// How long [s] a robot whose escape did not get it clear drives as its
-/// path says, bumping the legs if it must (not with `avoid_legs`), or
-/// until it is `RETREAT_CLEARANCE` clear.
+/// How long [s] a wedged robot drives as its path says, bumping the legs if
+/// it must (never with `avoid_legs`): after an escape that did not get it
+/// clear, or until it is `RETREAT_CLEARANCE` clear; after `FILTERED_TIME`,
+/// the whole time, since its body was that clear already.
 const WEDGED_TIME: f64 = 5.0;
+
+/// For how many seconds more than not keeping off the legs may change the
+/// path's command, with the robot under the object, before it takes itself
+/// for wedged (its path then says for `WEDGED_TIME`), though a move that
+/// keeps clear remains: the path's command and the filter's nearest move
+/// can take turns for good (the walker's robot in task 4, under the walker
+/// by the wall, rocked for 150 s 3–5 cm from its legs; docs/controller.md,
+/// twenty-eighth pass).
+const FILTERED_TIME: f64 = 5.0;
 
 /// The directions the escape from between the legs weighs: 15° apart,
 /// finer than the 0.2 rad within which it drives.
@@ -198,6 +208,11 @@ const AHEAD_PERIODS: f64 = 3.0;
 /// Periods in a row the guard may stop the robot before Algorithm 1
 /// chooses again without the leg it holds or drives to.
 const BLOCKED_STEPS: usize = 10;
+
+/// The whole control periods of `dt` in `seconds`.
+fn periods(dt: f64, seconds: f64) -> u64 {
+    (seconds / dt).round() as u64
+}
 
 /// Counts in `count` the periods in a row the guard turned a wanted move
 /// into STOP; true, and the count restarted, once there are `BLOCKED_STEPS`.
@@ -291,8 +306,13 @@ pub struct Controller<P: Planner> {
     /// ran (`Controller::escape`).
     escaping: Option<(u64, u64)>,
     /// Until which period the robot, wedged, drives without keeping off
-    /// the legs.
-    wedged_until: Option<u64>,
+    /// the legs, and whether that ends once it is `RETREAT_CLEARANCE` clear
+    /// of them.
+    wedged_until: Option<(u64, bool)>,
+    /// The periods that keeping off the legs changed the path's command,
+    /// less those it did not, never below zero, since the robot's centre
+    /// last came under the object (`FILTERED_TIME`).
+    filtered: u64,
 }
 
 impl<P: Planner> Controller<P> {
@@ -340,6 +360,7 @@ impl<P: Planner> Controller<P> {
             retreat: 0,
             escaping: None,
             wedged_until: None,
+            filtered: 0,
         })
     }
 
@@ -653,16 +674,39 @@ impl<P: Planner> Controller<P> {
     /// Algorithm 1 for another leg.
     fn guarded_motion(&mut self, input: &ControlInput, target: [f64; 3], leg: usize) -> Twist {
         let wanted = self.planner.motion(input, target);
-        // An escape that ran its course without getting clear leaves the
-        // robot wedged: it then drives as its path says for a while.
-        if self.leg_gap_after(input, STOP) >= RETREAT_CLEARANCE {
+        // An escape that ran its course without getting clear, or a path
+        // under the object that the filter kept changing, leaves the robot
+        // wedged: it then drives as its path says for a while.
+        if self.leg_gap_after(input, STOP) >= RETREAT_CLEARANCE
+            && self.wedged_until.is_some_and(|(_, ends_clear)| ends_clear)
+        {
             self.wedged_until = None;
         }
-        let wedged = self.wedged_until.is_some_and(|until| self.steps < until);
+        let wedged = self.wedged_until.is_some_and(|(until, _)| self.steps < until);
         let keep_off_legs = !wedged && (self.config.avoid_legs || self.object_near_room(input));
         let wanted = if keep_off_legs {
-            self.around_legs(input, wanted)
+            let filtered = self.around_legs(input, wanted);
+            let robot = Vec2::new(input.robot_pose[0], input.robot_pose[1]);
+            // Only under the object: beside it, the body's bumps moved the
+            // walker near the bed out of the plan's reach (the contact
+            // plant's task 3, two trials lost), and the rocking there ends.
+            self.filtered = if !self.object.covers(input.object_pose, robot) {
+                0
+            } else if filtered == wanted {
+                self.filtered.saturating_sub(1)
+            } else {
+                self.filtered + 1
+            };
+            if self.filtered >= periods(self.config.dt, FILTERED_TIME) && !self.config.avoid_legs {
+                self.filtered = 0;
+                self.escaping = None;
+                self.wedged_until = Some((self.steps + periods(self.config.dt, WEDGED_TIME), false));
+                wanted
+            } else {
+                filtered
+            }
         } else {
+            self.filtered = 0;
             wanted
         };
         let pose = input.robot_pose;
@@ -713,7 +757,7 @@ impl<P: Planner> Controller<P> {
     /// without `avoid_legs`, it then drives as its path says for
     /// `WEDGED_TIME`.
     fn around_legs(&mut self, input: &ControlInput, wanted: Twist) -> Twist {
-        let periods = |s: f64| (s / self.config.dt).round() as u64;
+        let periods = |s: f64| periods(self.config.dt, s);
         let now = self.leg_gap_after(input, STOP);
         let escaping = self
             .escaping
@@ -732,7 +776,7 @@ impl<P: Planner> Controller<P> {
         };
         if self.steps - from >= periods(ESCAPE_TIME) && !self.config.avoid_legs {
             self.escaping = None;
-            self.wedged_until = Some(self.steps + periods(WEDGED_TIME));
+            self.wedged_until = Some((self.steps + periods(WEDGED_TIME), true));
             return wanted;
         }
         self.escaping = Some((from, self.steps));

@@ -78,6 +78,9 @@ struct Scripted {
     excludes: Vec<Option<usize>>,
     /// How often the machine said a manipulation step follows a pause.
     interruptions: usize,
+    /// Where the robot's path heads, turning as it drives (none: straight
+    /// on).
+    towards: Option<[f64; 2]>,
 }
 
 impl Planner for Scripted {
@@ -112,8 +115,16 @@ impl Planner for Scripted {
             vec![p[0] + 0.01, p[1], p[2], 0.1, 0.0, 0.0],
         ]))
     }
-    fn motion(&mut self, _input: &ControlInput, _target: [f64; 3]) -> Twist {
-        Twist { v: 0.3, omega: 0.0 }
+    fn motion(&mut self, input: &ControlInput, _target: [f64; 3]) -> Twist {
+        let Some([x, y]) = self.towards else {
+            return Twist { v: 0.3, omega: 0.0 };
+        };
+        let p = input.robot_pose;
+        let error = caster_model::wrap_angle((y - p[1]).atan2(x - p[0]) - p[2]);
+        Twist {
+            v: if error.abs() < 0.5 { 0.3 } else { 0.0 },
+            omega: (2.0 * error).clamp(-1.0, 1.0),
+        }
     }
     fn interrupted(&mut self) {
         self.interruptions += 1;
@@ -134,6 +145,7 @@ fn scripted(leg: Option<usize>) -> Scripted {
         other: None,
         excludes: Vec::new(),
         interruptions: 0,
+        towards: None,
     }
 }
 
@@ -815,4 +827,54 @@ fn a_controller_with_a_bad_config_robot_or_goal_is_refused_by_name() {
     assert!(err.contains("max_speed"), "{err}");
     let err = build(ControllerConfig::default(), robot(), [3.0, f64::NAN, 0.0]).expect("refused");
     assert!(err.contains("goal"), "{err}");
+}
+
+/// Under an object near the room, its path heading out between two legs
+/// with too little room to keep clear of both, the robot does not rock
+/// for good between the path's command and the nearest clear move: once
+/// that filter has changed the path's command more often than not for
+/// 5 s, it drives as its path says.
+#[test]
+fn a_robot_whose_path_the_leg_filter_keeps_changing_drives_on_as_its_path_says() {
+    // Legs 0.40 m apart: the 0.34 m body between two of them keeps 1.1 cm
+    // from each, and only on their middle line.
+    let mut g = chair();
+    for leg in &mut g.legs {
+        *leg *= 0.20 / 0.22;
+    }
+    let r = robot();
+    let object = [0.0, 0.0, 0.0];
+    let mut planner = scripted(Some(1));
+    planner.wall = -0.30;
+    planner.towards = Some([1.5, 0.08]);
+    let mut c = Controller::new(
+        planner,
+        ControllerConfig::default(),
+        r.clone(),
+        g.clone(),
+        [3.0, 0.0, 0.0],
+    )
+    .expect("valid");
+    let gap = |pose: [f64; 3]| g.leg_gap(object, Vec2::new(pose[0], pose[1]), r.body_radius, None);
+    let mut pose = [0.0, 0.0, 0.8];
+    let mut out_at = None;
+    for k in 0..100 {
+        let d = c.step(&input(object, pose, None));
+        assert_eq!(d.mode, Mode::RobotMotion);
+        pose = r.step(pose, d.twist.v, d.twist.omega, 0.1);
+        // Before the 5 s are up it keeps off the legs (it rocks 2.6–4 cm
+        // from leg 1 from 0.5 s on).
+        if k < 50 {
+            assert!(
+                gap(pose) >= 0.01,
+                "at {k} the body came within {} m of a leg",
+                gap(pose)
+            );
+        }
+        if pose[0] > 0.6 {
+            out_at = Some(k);
+            break;
+        }
+    }
+    assert!(out_at.is_some(), "still under the object at {pose:?}");
 }
