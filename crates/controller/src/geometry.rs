@@ -50,8 +50,10 @@ impl ObjectGeometry {
     }
 
     /// Whether the world point `p` lies within the footprint (convex and
-    /// counter-clockwise, as `caster_model::check_convex_ccw` checked it)
-    /// of the object at `object`: the robot's centre there is under it.
+    /// counter-clockwise, as `caster_model::check_convex_ccw` checked it
+    /// for every scenario's object; a clockwise one covers nothing) of the
+    /// object at `object`, its edges included: the robot's centre there is
+    /// under it.
     pub fn covers(&self, object: [f64; 3], p: Vec2<f64>) -> bool {
         let local = rot(-object[2], p - Vec2::new(object[0], object[1]));
         let n = self.footprint.len();
@@ -233,6 +235,8 @@ pub(crate) mod tests {
         assert!(!at(0.36, 0.0) && !at(0.0, 0.36));
         // Unturned, (0.3, 0.0) would be outside; turned, (0.2, 0.2) is.
         assert!(at(0.3, 0.0) && !at(0.2, 0.2));
+        // On an edge: inside.
+        assert!(g.covers([0.0, 0.0, 0.0], Vec2::new(0.25, 0.1)));
     }
 
     /// The Create2 of scenarios/robot.toml, for the crate's unit tests.

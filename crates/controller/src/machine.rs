@@ -149,9 +149,10 @@ const LEGS_NEAR_ROOM: f64 = 0.08;
 const ESCAPE_TIME: f64 = 3.0;
 
 /// How long [s] a wedged robot drives as its path says, bumping the legs if
-/// it must (never with `avoid_legs`): after an escape that did not get it
-/// clear, or until it is `RETREAT_CLEARANCE` clear; after `FILTERED_TIME`,
-/// the whole time, since its body was that clear already.
+/// it must (never with `avoid_legs`). Wedged by an escape that did not get
+/// it clear, it stops sooner once `RETREAT_CLEARANCE` clear; wedged by
+/// `FILTERED_TIME`, whose rocking can be that clear, it drives the whole
+/// time, unless it stops driving first (a grasp).
 const WEDGED_TIME: f64 = 5.0;
 
 /// For how many seconds more than not keeping off the legs may change the
@@ -211,7 +212,7 @@ const BLOCKED_STEPS: usize = 10;
 
 /// The whole control periods of `dt` in `seconds`.
 fn periods(dt: f64, seconds: f64) -> u64 {
-    (seconds / dt).round() as u64
+    ((seconds / dt).round() as u64).max(1)
 }
 
 /// Counts in `count` the periods in a row the guard turned a wanted move
@@ -310,9 +311,13 @@ pub struct Controller<P: Planner> {
     /// of them.
     wedged_until: Option<(u64, bool)>,
     /// The periods that keeping off the legs changed the path's command,
-    /// less those it did not, never below zero, since the robot's centre
-    /// last came under the object (`FILTERED_TIME`).
+    /// less those it did not, never below zero (`FILTERED_TIME`). It
+    /// restarts whenever the robot's centre is not under the object, the
+    /// filter is off, or a period passed without robot motion; escape
+    /// periods leave it as it is.
     filtered: u64,
+    /// The last period of robot motion (`Controller::guarded_motion`).
+    guarded_at: Option<u64>,
 }
 
 impl<P: Planner> Controller<P> {
@@ -361,6 +366,7 @@ impl<P: Planner> Controller<P> {
             escaping: None,
             wedged_until: None,
             filtered: 0,
+            guarded_at: None,
         })
     }
 
@@ -674,6 +680,16 @@ impl<P: Planner> Controller<P> {
     /// Algorithm 1 for another leg.
     fn guarded_motion(&mut self, input: &ControlInput, target: [f64; 3], leg: usize) -> Twist {
         let wanted = self.planner.motion(input, target);
+        // A drive that follows a grasp or a pause is a new one: what the
+        // last drive counted of the filter's changes, and a wedge it left
+        // that does not end once clear, would carry over to other legs.
+        if self.guarded_at != self.steps.checked_sub(1) {
+            self.filtered = 0;
+            if self.wedged_until.is_some_and(|(_, ends_clear)| !ends_clear) {
+                self.wedged_until = None;
+            }
+        }
+        self.guarded_at = Some(self.steps);
         // An escape that ran its course without getting clear, or a path
         // under the object that the filter kept changing, leaves the robot
         // wedged: it then drives as its path says for a while.
@@ -686,18 +702,22 @@ impl<P: Planner> Controller<P> {
         let keep_off_legs = !wedged && (self.config.avoid_legs || self.object_near_room(input));
         let wanted = if keep_off_legs {
             let filtered = self.around_legs(input, wanted);
+            let escaped = self.escaping.is_some_and(|(_, last)| last == self.steps);
             let robot = Vec2::new(input.robot_pose[0], input.robot_pose[1]);
             // Only under the object: beside it, the body's bumps moved the
             // walker near the bed out of the plan's reach (the contact
             // plant's task 3, two trials lost), and the rocking there ends.
+            // An escape has its own clock and its own wedge.
             self.filtered = if !self.object.covers(input.object_pose, robot) {
                 0
+            } else if escaped {
+                self.filtered
             } else if filtered == wanted {
                 self.filtered.saturating_sub(1)
             } else {
                 self.filtered + 1
             };
-            if self.filtered >= periods(self.config.dt, FILTERED_TIME) && !self.config.avoid_legs {
+            if !escaped && self.filtered >= periods(self.config.dt, FILTERED_TIME) && !self.config.avoid_legs {
                 self.filtered = 0;
                 self.escaping = None;
                 self.wedged_until = Some((self.steps + periods(self.config.dt, WEDGED_TIME), false));

@@ -863,13 +863,14 @@ fn a_robot_whose_path_the_leg_filter_keeps_changing_drives_on_as_its_path_says()
         assert_eq!(d.mode, Mode::RobotMotion);
         pose = r.step(pose, d.twist.v, d.twist.omega, 0.1);
         // Before the 5 s are up it keeps off the legs (it rocks 2.6–4 cm
-        // from leg 1 from 0.5 s on).
+        // from leg 1 from 0.6 s on) and stays under the chair.
         if k < 50 {
             assert!(
                 gap(pose) >= 0.01,
                 "at {k} the body came within {} m of a leg",
                 gap(pose)
             );
+            assert!(pose[0] < 0.2, "out at {k}, before the filter had held it 5 s: {pose:?}");
         }
         if pose[0] > 0.6 {
             out_at = Some(k);
