@@ -1,7 +1,7 @@
 //! Planar geometry of grasping: legs in the world, approach headings, grasp poses, the
 //! stuck-between-legs test, and steering the gripper point.
 
-use caster_model::{Create2, Twist, Vec2, wrap_angle};
+use caster_model::{Create2, Twist, Vec2, inside_convex_ccw, wrap_angle};
 
 /// The object as the controller sees it: legs, centre of mass, footprint.
 #[derive(Clone, Debug, PartialEq)]
@@ -56,14 +56,7 @@ impl ObjectGeometry {
     /// under it.
     pub fn covers(&self, object: [f64; 3], p: Vec2<f64>) -> bool {
         let local = rot(-object[2], p - Vec2::new(object[0], object[1]));
-        let n = self.footprint.len();
-        n >= 3
-            && (0..n).all(|i| {
-                let a = self.footprint[i];
-                let e = self.footprint[(i + 1) % n] - a;
-                let q = local - a;
-                e.x * q.y - e.y * q.x >= 0.0
-            })
+        inside_convex_ccw(&self.footprint, local.into())
     }
 
     /// The inward approach heading to `leg` relative to the object frame: the

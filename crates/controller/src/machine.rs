@@ -693,8 +693,8 @@ impl<P: Planner> Controller<P> {
         // An escape that ran its course without getting clear, or a path
         // under the object that the filter kept changing, leaves the robot
         // wedged: it then drives as its path says for a while.
-        if self.leg_gap_after(input, STOP) >= RETREAT_CLEARANCE
-            && self.wedged_until.is_some_and(|(_, ends_clear)| ends_clear)
+        if self.wedged_until.is_some_and(|(_, ends_clear)| ends_clear)
+            && self.leg_gap_after(input, STOP) >= RETREAT_CLEARANCE
         {
             self.wedged_until = None;
         }
@@ -702,25 +702,7 @@ impl<P: Planner> Controller<P> {
         let keep_off_legs = !wedged && (self.config.avoid_legs || self.object_near_room(input));
         let wanted = if keep_off_legs {
             let filtered = self.around_legs(input, wanted);
-            let escaped = self.escaping.is_some_and(|(_, last)| last == self.steps);
-            let robot = Vec2::new(input.robot_pose[0], input.robot_pose[1]);
-            // Only under the object: beside it, the body's bumps moved the
-            // walker near the bed out of the plan's reach (the contact
-            // plant's task 3, two trials lost), and the rocking there ends.
-            // An escape has its own clock and its own wedge.
-            self.filtered = if !self.object.covers(input.object_pose, robot) {
-                0
-            } else if escaped {
-                self.filtered
-            } else if filtered == wanted {
-                self.filtered.saturating_sub(1)
-            } else {
-                self.filtered + 1
-            };
-            if !escaped && self.filtered >= periods(self.config.dt, FILTERED_TIME) && !self.config.avoid_legs {
-                self.filtered = 0;
-                self.escaping = None;
-                self.wedged_until = Some((self.steps + periods(self.config.dt, WEDGED_TIME), false));
+            if self.rocked_under(input, wanted, filtered) {
                 wanted
             } else {
                 filtered
@@ -801,6 +783,37 @@ impl<P: Planner> Controller<P> {
         }
         self.escaping = Some((from, self.steps));
         self.escape(input, now, wanted)
+    }
+
+    /// Counts a period in which keeping off the legs turned the path's
+    /// `wanted` command into `filtered` (`Controller::filtered`), and
+    /// whether that has now gone on under the object for `FILTERED_TIME`
+    /// more periods than not: the robot is then wedged, driving as its path
+    /// says for `WEDGED_TIME`. Never with `avoid_legs`.
+    fn rocked_under(&mut self, input: &ControlInput, wanted: Twist, filtered: Twist) -> bool {
+        // An escape has its own clock and its own wedge.
+        let escaped = self.escaping.is_some_and(|(_, last)| last == self.steps);
+        let robot = Vec2::new(input.robot_pose[0], input.robot_pose[1]);
+        // Only under the object: beside it, the body's bumps moved the
+        // walker near the bed out of the plan's reach (the contact plant's
+        // task 3, two trials lost), and the rocking there ends.
+        self.filtered = if !self.object.covers(input.object_pose, robot) {
+            0
+        } else if escaped {
+            self.filtered
+        } else if filtered == wanted {
+            self.filtered.saturating_sub(1)
+        } else {
+            self.filtered + 1
+        };
+        let dt = self.config.dt;
+        if escaped || self.config.avoid_legs || self.filtered < periods(dt, FILTERED_TIME) {
+            return false;
+        }
+        self.filtered = 0;
+        self.escaping = None;
+        self.wedged_until = Some((self.steps + periods(dt, WEDGED_TIME), false));
+        true
     }
 
     /// The move out from between the legs: turn in place to the direction,

@@ -759,6 +759,28 @@ fn beside_an_object_near_the_room_robot_motion_keeps_the_body_off_the_legs() {
     assert!(far < -0.05, "the drive stayed {far} m clear");
 }
 
+/// The chair at the origin with its legs `half` a side from its centre,
+/// its footprint 5 cm from a wall at x = −0.30, and a controller for leg 1
+/// whose path heads `towards` (none: straight on).
+fn narrow_chair_by_a_wall(half: f64, towards: Option<[f64; 2]>) -> (ObjectGeometry, Controller<Scripted>) {
+    let mut g = chair();
+    for leg in &mut g.legs {
+        *leg *= half / 0.22;
+    }
+    let mut planner = scripted(Some(1));
+    planner.wall = -0.30;
+    planner.towards = towards;
+    let c = Controller::new(
+        planner,
+        ControllerConfig::default(),
+        robot(),
+        g.clone(),
+        [3.0, 0.0, 0.0],
+    )
+    .expect("valid");
+    (g, c)
+}
+
 /// Wedged between two legs of an object near the room, its path driving
 /// it into one of them, the robot turns and backs or creeps out along the
 /// way that widens the gap, rather than rocking in place.
@@ -767,23 +789,9 @@ fn a_robot_wedged_between_the_legs_escapes_without_touching_them() {
     // A chair with its legs 0.42 m apart: the 0.34 m body centred between
     // two of them keeps 2.1 cm from each, less than the 3 cm it backs off
     // to.
-    let mut g = chair();
-    for leg in &mut g.legs {
-        *leg *= 0.21 / 0.22;
-    }
+    let (g, mut c) = narrow_chair_by_a_wall(0.21, None);
     let r = robot();
     let object = [0.0, 0.0, 0.0];
-    let mut planner = scripted(Some(1));
-    // The footprint 5 cm from a wall at x = −0.30.
-    planner.wall = -0.30;
-    let mut c = Controller::new(
-        planner,
-        ControllerConfig::default(),
-        r.clone(),
-        g.clone(),
-        [3.0, 0.0, 0.0],
-    )
-    .expect("valid");
     // Between legs 1 (+x, +y) and 3 (+x, −y), facing leg 1.
     let mut pose = [0.21, 0.0, std::f64::consts::FRAC_PI_2];
     let gap = |pose: [f64; 3]| g.leg_gap(object, Vec2::new(pose[0], pose[1]), r.body_radius, None);
@@ -838,23 +846,9 @@ fn a_controller_with_a_bad_config_robot_or_goal_is_refused_by_name() {
 fn a_robot_whose_path_the_leg_filter_keeps_changing_drives_on_as_its_path_says() {
     // Legs 0.40 m apart: the 0.34 m body between two of them keeps 1.1 cm
     // from each, and only on their middle line.
-    let mut g = chair();
-    for leg in &mut g.legs {
-        *leg *= 0.20 / 0.22;
-    }
+    let (g, mut c) = narrow_chair_by_a_wall(0.20, Some([1.5, 0.08]));
     let r = robot();
     let object = [0.0, 0.0, 0.0];
-    let mut planner = scripted(Some(1));
-    planner.wall = -0.30;
-    planner.towards = Some([1.5, 0.08]);
-    let mut c = Controller::new(
-        planner,
-        ControllerConfig::default(),
-        r.clone(),
-        g.clone(),
-        [3.0, 0.0, 0.0],
-    )
-    .expect("valid");
     let gap = |pose: [f64; 3]| g.leg_gap(object, Vec2::new(pose[0], pose[1]), r.body_radius, None);
     let mut pose = [0.0, 0.0, 0.8];
     let mut out_at = None;

@@ -16,6 +16,7 @@ use serde::Deserialize;
 
 use crate::dynamics::ModelKind;
 use crate::params::{Domain, FrictionOnlyParams, ParamSet, PointMassWheelParams, TwoWheelParams};
+use crate::polygon::inside_convex_ccw;
 
 /// Why an object description is rejected: the offending field's path and the reason.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
@@ -330,7 +331,7 @@ impl ObjectSpec {
         positive("inertia", self.inertia, "kg m²")?;
         check_footprint(&self.footprint)?;
         finite_point("com", self.com)?;
-        if !inside_convex(&self.footprint, self.com) {
+        if !inside_convex_ccw(&self.footprint, self.com) {
             return Err(SpecError::new(
                 "com",
                 format_args!("({}, {}) m is outside the footprint", self.com[0], self.com[1]),
@@ -389,7 +390,7 @@ impl ObjectSpec {
             ));
         }
         finite_point(&at("position"), leg.position)?;
-        if !inside_convex(&self.footprint, leg.position) {
+        if !inside_convex_ccw(&self.footprint, leg.position) {
             return Err(SpecError::new(
                 at("position"),
                 format_args!("({}, {}) m is outside the footprint", leg.position[0], leg.position[1]),
@@ -491,11 +492,6 @@ fn finite_point(field: &str, p: [f64; 2]) -> Result<(), SpecError> {
     }
 }
 
-/// The z component of (b − a) × (c − a).
-fn turn(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f64 {
-    (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
-}
-
 /// A footprint must be a simple, strictly convex, counter-clockwise polygon.
 fn check_footprint(footprint: &[[f64; 2]]) -> Result<(), SpecError> {
     crate::polygon::check_convex_ccw(footprint).map_err(|e| {
@@ -503,17 +499,6 @@ fn check_footprint(footprint: &[[f64; 2]]) -> Result<(), SpecError> {
             .vertex
             .map_or_else(|| "footprint".to_string(), |v| format!("footprint[{v}]"));
         SpecError::new(field, e.reason)
-    })
-}
-
-/// Whether `p` lies in the closed convex counter-clockwise polygon (boundary included, to rounding).
-fn inside_convex(polygon: &[[f64; 2]], p: [f64; 2]) -> bool {
-    let n = polygon.len();
-    (0..n).all(|i| {
-        let (a, b) = (polygon[i], polygon[(i + 1) % n]);
-        let len = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
-        // Signed distance of p from the edge line, positive inside.
-        turn(a, b, p) >= -1e-12 * len.max(1.0)
     })
 }
 

@@ -1,5 +1,6 @@
 //! The one check that a vertex list is a simple, strictly convex, counter-clockwise
-//! polygon, shared by object footprints, room obstacles and the solver's obstacles.
+//! polygon, shared by object footprints, room obstacles and the solver's obstacles,
+//! and the test of a point against such a polygon.
 
 /// Why a vertex list is not a simple convex counter-clockwise polygon: the
 /// offending vertex (if one is to blame) and the reason.
@@ -77,9 +78,36 @@ pub fn check_convex_ccw(points: &[[f64; 2]]) -> Result<(), PolygonError> {
     Ok(())
 }
 
+/// Whether `p` lies in the closed convex counter-clockwise polygon (one that
+/// [`check_convex_ccw`] accepts), its boundary included to rounding; a
+/// clockwise or degenerate one contains nothing off its boundary.
+pub fn inside_convex_ccw<P: Copy + Into<[f64; 2]>>(polygon: &[P], p: [f64; 2]) -> bool {
+    let n = polygon.len();
+    n >= 3
+        && (0..n).all(|i| {
+            let (a, b): ([f64; 2], [f64; 2]) = (polygon[i].into(), polygon[(i + 1) % n].into());
+            let len = (b[0] - a[0]).hypot(b[1] - a[1]);
+            // Signed distance of p from the edge line, positive inside.
+            let turn = (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]);
+            turn >= -1e-12 * len.max(1.0)
+        })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_point_is_inside_a_convex_polygon_by_every_edge_and_on_its_boundary() {
+        let square = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
+        assert!(inside_convex_ccw(&square, [0.5, 0.5]));
+        assert!(inside_convex_ccw(&square, [1.0, 0.3]) && inside_convex_ccw(&square, [0.0, 0.0]));
+        assert!(!inside_convex_ccw(&square, [1.0 + 1e-9, 0.3]) && !inside_convex_ccw(&square, [0.5, -0.1]));
+        let mut clockwise = square;
+        clockwise.reverse();
+        assert!(!inside_convex_ccw(&clockwise, [0.5, 0.5]));
+        assert!(!inside_convex_ccw(&square[..2], [0.5, 0.0]));
+    }
 
     #[test]
     fn a_square_listed_counter_clockwise_is_convex() {
