@@ -13,4 +13,14 @@ pub enum ControllerError {
     /// and every period would end with none.
     #[error("the goal {0:?} is not finite")]
     Goal([f64; 3]),
+    /// The object's footprint at the goal pose reaches into the walls or an
+    /// obstacle (by the planner's distance to the room): it can never stand
+    /// there, and every plan towards it would fail.
+    #[error("the goal {goal:?}: the object's footprint there is {depth:.3} m inside the room's walls or an obstacle")]
+    GoalBlocked {
+        /// The goal pose (x, y, θ).
+        goal: [f64; 3],
+        /// How deep the footprint's deepest sampled point is [m].
+        depth: f64,
+    },
 }

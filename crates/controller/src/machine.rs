@@ -182,6 +182,17 @@ const RETREAT_SPEED: f64 = 0.1;
 /// lost grasp.
 const RETREAT_CLEARANCE: f64 = 0.03;
 
+/// Within this of a leg [m], two periods on, a robot backing towards it
+/// slows to `RETREAT_SPEED` (`Controller::slow_near_legs`)...
+const SLOW_GAP: f64 = 0.03;
+
+/// ...when the object's footprint is within this of the room [m]: a bump
+/// at the top speed sent a standing blue chair 13 cm into the wall on the
+/// contact plant. Slowed beside any object, forwards and backwards, the
+/// contact plant's blue chair lost 10 of its 25 successes in task 1, to
+/// the time limit (docs/controller.md, twenty-ninth pass).
+const SLOW_NEAR_ROOM: f64 = 0.2;
+
 /// How near the room [m] the held object's footprint, carried three periods
 /// on at its measured velocity, may come before the robot stops
 /// (`Controller::object_nearing`).
@@ -336,7 +347,7 @@ impl<P: Planner> Controller<P> {
         if !goal.iter().all(|v| v.is_finite()) {
             return Err(ControllerError::Goal(goal));
         }
-        Ok(Controller {
+        let c = Controller {
             planner,
             config,
             robot,
@@ -367,7 +378,15 @@ impl<P: Planner> Controller<P> {
             wedged_until: None,
             filtered: 0,
             guarded_at: None,
-        })
+        };
+        let clearance = c.footprint_distance(goal);
+        if clearance < 0.0 {
+            return Err(ControllerError::GoalBlocked {
+                goal,
+                depth: -clearance,
+            });
+        }
+        Ok(c)
     }
 
     /// The current mode.
@@ -699,7 +718,7 @@ impl<P: Planner> Controller<P> {
             self.wedged_until = None;
         }
         let wedged = self.wedged_until.is_some_and(|(until, _)| self.steps < until);
-        let keep_off_legs = !wedged && (self.config.avoid_legs || self.object_near_room(input));
+        let keep_off_legs = !wedged && (self.config.avoid_legs || self.object_near_room(input, LEGS_NEAR_ROOM));
         let wanted = if keep_off_legs {
             let filtered = self.around_legs(input, wanted);
             if self.rocked_under(input, wanted, filtered) {
@@ -742,7 +761,31 @@ impl<P: Planner> Controller<P> {
         if held_back(&mut self.motion_blocked, wanted, held) {
             self.choose_without(leg);
         }
-        twist
+        self.slow_near_legs(input, twist)
+    }
+
+    /// `twist`, slowed along its own arc to `RETREAT_SPEED` when it backs
+    /// the body towards a leg, within `SLOW_GAP` of it two periods on, with
+    /// the object within `SLOW_NEAR_ROOM` of the room. Where the robot may
+    /// touch the legs (it does not keep off them), a bump at the 0.3 m/s top
+    /// speed kicks a standing chair on its free casters: the robot of the
+    /// blue chair's task 4 on the contact plant, backing into a leg, sent
+    /// the chair 13 cm into the wall. Only backing: slowed forwards too, the
+    /// contact plant's chairs lost 13 of their 105 successes in tasks 1 and
+    /// 4 (docs/controller.md, twenty-ninth pass).
+    fn slow_near_legs(&self, input: &ControlInput, twist: Twist) -> Twist {
+        if twist.v >= -RETREAT_SPEED || !self.object_near_room(input, SLOW_NEAR_ROOM) {
+            return twist;
+        }
+        let then = self.leg_gap_after(input, twist);
+        if then >= SLOW_GAP || then >= self.leg_gap_after(input, STOP) {
+            return twist;
+        }
+        let scale = RETREAT_SPEED / twist.v.abs();
+        Twist {
+            v: twist.v * scale,
+            omega: twist.omega * scale,
+        }
     }
 
     /// The command nearest `wanted` that keeps the robot's body `LEG_MARGIN`
@@ -871,14 +914,14 @@ impl<P: Planner> Controller<P> {
         })
     }
 
-    /// Whether the object's footprint is within `LEGS_NEAR_ROOM` of the room:
+    /// Whether the object's footprint is within `distance` of the room:
     /// there a bump of the body against a leg can push it into the room.
-    fn object_near_room(&self, input: &ControlInput) -> bool {
+    fn object_near_room(&self, input: &ControlInput, distance: f64) -> bool {
         let p = input.object_pose;
-        if self.planner.room_distance([p[0], p[1]]) - self.object.radius > LEGS_NEAR_ROOM {
+        if self.planner.room_distance([p[0], p[1]]) - self.object.radius > distance {
             return false;
         }
-        self.footprint_distance(p) < LEGS_NEAR_ROOM
+        self.footprint_distance(p) < distance
     }
 
     /// The object's footprint at `pose`: its least distance to the room,

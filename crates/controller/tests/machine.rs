@@ -81,6 +81,10 @@ struct Scripted {
     /// Where the robot's path heads, turning as it drives (none: straight
     /// on).
     towards: Option<[f64; 2]>,
+    /// An obstacle filling y < floor (none: no such obstacle).
+    floor: Option<f64>,
+    /// Whether the straight drive (no `towards`) is backwards.
+    backwards: bool,
 }
 
 impl Planner for Scripted {
@@ -117,7 +121,8 @@ impl Planner for Scripted {
     }
     fn motion(&mut self, input: &ControlInput, _target: [f64; 3]) -> Twist {
         let Some([x, y]) = self.towards else {
-            return Twist { v: 0.3, omega: 0.0 };
+            let v = if self.backwards { -0.3 } else { 0.3 };
+            return Twist { v, omega: 0.0 };
         };
         let p = input.robot_pose;
         let error = caster_model::wrap_angle((y - p[1]).atan2(x - p[0]) - p[2]);
@@ -133,7 +138,8 @@ impl Planner for Scripted {
         true
     }
     fn room_clearance(&self, point: [f64; 2]) -> f64 {
-        (self.wall - point[0]).abs()
+        let wall = (self.wall - point[0]).abs();
+        self.floor.map_or(wall, |y| wall.min(point[1] - y))
     }
 }
 
@@ -146,6 +152,8 @@ fn scripted(leg: Option<usize>) -> Scripted {
         excludes: Vec::new(),
         interruptions: 0,
         towards: None,
+        floor: None,
+        backwards: false,
     }
 }
 
@@ -759,6 +767,58 @@ fn beside_an_object_near_the_room_robot_motion_keeps_the_body_off_the_legs() {
     assert!(far < -0.05, "the drive stayed {far} m clear");
 }
 
+/// Where the robot may touch the legs, with the object's footprint 15 cm
+/// from a wall (beyond the 8 cm at which it keeps off them), a robot
+/// backing at its path's 0.3 m/s slows to 0.1 m/s once a leg is near
+/// behind it, bumping it no faster. Driving forwards into the leg, or
+/// backing with the object 25 cm from the wall, it is not slowed.
+#[test]
+fn a_robot_backing_into_a_leg_of_an_object_near_the_room_slows_to_a_creep_before_it() {
+    let g = chair();
+    let r = robot();
+    let object = [0.0, 0.0, 0.0];
+    let contact = 0.22 + g.leg_radius[1] + r.body_radius;
+    let drive = |wall: f64, backwards: bool| {
+        // 30 cm from leg 1 (at +x, +y), its path driving straight at the leg.
+        let heading = if backwards { 0.0 } else { std::f64::consts::PI };
+        let mut pose = [contact + 0.3, 0.22, heading];
+        let mut c = controller(Some(1));
+        c.planner.wall = wall;
+        c.planner.backwards = backwards;
+        let mut speeds = Vec::new();
+        for _ in 0..20 {
+            let d = c.step(&input(object, pose, None));
+            assert_eq!(d.mode, Mode::RobotMotion);
+            let gap = g.leg_gap(object, Vec2::new(pose[0], pose[1]), r.body_radius, None);
+            speeds.push((gap, d.twist.v));
+            pose = r.step(pose, d.twist.v, d.twist.omega, 0.1);
+        }
+        let end = g.leg_gap(object, Vec2::new(pose[0], pose[1]), r.body_radius, None);
+        (speeds, end)
+    };
+    let (speeds, end) = drive(-0.40, true);
+    assert!(
+        speeds.iter().any(|&(gap, v)| gap > 0.1 && (v + 0.3).abs() < 1e-12),
+        "it never backed at full speed: {speeds:?}"
+    );
+    for &(gap, v) in &speeds {
+        if gap < 0.03 {
+            assert!(v.abs() <= 0.1 + 1e-12, "{v} m/s with the body {gap} m from the leg");
+        }
+    }
+    assert!(
+        end < 0.0,
+        "the path's drive goes on into the leg, slowly; it stopped {end} m short"
+    );
+    for (wall, backwards, case) in [(-0.40, false, "forwards"), (-0.50, true, "25 cm from the room")] {
+        let (speeds, _) = drive(wall, backwards);
+        assert!(
+            speeds.iter().all(|&(_, v)| (v.abs() - 0.3).abs() < 1e-12),
+            "slowed, {case}: {speeds:?}"
+        );
+    }
+}
+
 /// The chair at the origin with its legs `half` a side from its centre,
 /// its footprint 5 cm from a wall at x = −0.30, and a controller for leg 1
 /// whose path heads `towards` (none: straight on).
@@ -835,6 +895,18 @@ fn a_controller_with_a_bad_config_robot_or_goal_is_refused_by_name() {
     assert!(err.contains("max_speed"), "{err}");
     let err = build(ControllerConfig::default(), robot(), [3.0, f64::NAN, 0.0]).expect("refused");
     assert!(err.contains("goal"), "{err}");
+    // A goal whose footprint, 0.5 m square about it, reaches 0.35 m into
+    // an obstacle filling y < 0.1; one whose footprint just clears it is fine.
+    let with_floor = |goal: [f64; 3]| {
+        let mut planner = scripted(Some(3));
+        planner.floor = Some(0.1);
+        Controller::new(planner, ControllerConfig::default(), robot(), chair(), goal)
+            .err()
+            .map(|e| e.to_string())
+    };
+    let err = with_floor([3.0, 0.0, 0.0]).expect("refused");
+    assert!(err.contains("goal") && err.contains("0.350 m inside"), "{err}");
+    assert_eq!(with_floor([3.0, 0.36, 0.0]), None);
 }
 
 /// Under an object near the room, its path heading out between two legs
