@@ -6,6 +6,9 @@ pub enum ControllerError {
     /// A configuration value is out of range ([`ControllerConfig::validate`](crate::ControllerConfig::validate)).
     #[error("{0}")]
     Config(String),
+    /// The object's geometry is unusable ([`ObjectGeometry::validate`](crate::ObjectGeometry::validate)).
+    #[error("{0}")]
+    Object(String),
     /// The robot description is unusable.
     #[error("robot: {0}")]
     Robot(#[from] caster_model::ModelError),
@@ -14,8 +17,11 @@ pub enum ControllerError {
     #[error("the goal {0:?} is not finite")]
     Goal([f64; 3]),
     /// The object's footprint at the goal pose reaches into the walls or an
-    /// obstacle (by the planner's distance to the room): it can never stand
-    /// there, and every plan towards it would fail.
+    /// obstacle, by the planner's distance to the room at points 2 cm apart
+    /// along the footprint's edges (so an obstacle's corner poking in
+    /// between two points by less than about 1 cm, or an obstacle wholly
+    /// under the footprint, is not seen): it can never stand there, and
+    /// every plan towards it would fail.
     #[error("the goal {goal:?}: the object's footprint there is {depth:.3} m inside the room's walls or an obstacle")]
     GoalBlocked {
         /// The goal pose (x, y, θ).

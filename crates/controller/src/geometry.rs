@@ -34,6 +34,54 @@ pub fn to_world(pose: [f64; 3], p: Vec2<f64>) -> Vec2<f64> {
 }
 
 impl ObjectGeometry {
+    /// Checks what the controller's geometry assumes: at least one leg, each
+    /// with a grasp flag and a non-negative radius, a footprint of three or
+    /// more vertices, and every coordinate, radius and limit finite. An
+    /// infinite vertex would make the edge scans sample forever. The
+    /// error names the field.
+    pub fn validate(&self) -> Result<(), String> {
+        let finite = |v: &Vec2<f64>| v.x.is_finite() && v.y.is_finite();
+        if self.legs.is_empty() {
+            return Err("object.legs: none".into());
+        }
+        if self.graspable.len() != self.legs.len() || self.leg_radius.len() != self.legs.len() {
+            return Err(format!(
+                "object: {} legs, but {} graspable flags and {} leg radii",
+                self.legs.len(),
+                self.graspable.len(),
+                self.leg_radius.len()
+            ));
+        }
+        if let Some(i) = self.legs.iter().position(|l| !finite(l)) {
+            return Err(format!("object.legs[{i}]: {:?} is not finite", self.legs[i]));
+        }
+        if let Some(i) = self.leg_radius.iter().position(|r| !(r.is_finite() && *r >= 0.0)) {
+            return Err(format!(
+                "object.leg_radius[{i}]: {} must be finite and non-negative",
+                self.leg_radius[i]
+            ));
+        }
+        if self.footprint.len() < 3 {
+            return Err(format!(
+                "object.footprint: {} vertices, at least 3 needed",
+                self.footprint.len()
+            ));
+        }
+        if let Some(i) = self.footprint.iter().position(|v| !finite(v)) {
+            return Err(format!("object.footprint[{i}]: {:?} is not finite", self.footprint[i]));
+        }
+        for (field, value) in [
+            ("object.com", if finite(&self.com) { 0.0 } else { f64::NAN }),
+            ("object.radius", self.radius),
+            ("object.lateral_force_max", self.lateral_force_max),
+        ] {
+            if !value.is_finite() {
+                return Err(format!("{field}: not finite"));
+            }
+        }
+        Ok(())
+    }
+
     /// How far the footprint reaches along the unit world direction `n` at
     /// heading `theta`, either way: max over vertices c of |n · R(θ) c|. An
     /// origin outside a convex obstacle's face-offset (square-cornered)
@@ -202,6 +250,29 @@ pub fn go_to(robot: &Create2, pose: [f64; 3], target: [f64; 3]) -> Twist {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
+
+    #[test]
+    fn a_geometry_with_a_missing_or_non_finite_part_is_refused_by_field() {
+        assert_eq!(chair().validate(), Ok(()));
+        let refused = |edit: fn(&mut ObjectGeometry)| {
+            let mut g = chair();
+            edit(&mut g);
+            g.validate().expect_err("refused")
+        };
+        assert!(refused(|g| g.legs.clear()).contains("object.legs"));
+        assert!(
+            refused(|g| {
+                g.leg_radius.pop();
+            })
+            .contains("leg radii")
+        );
+        assert!(refused(|g| g.legs[1].y = f64::NAN).contains("object.legs[1]"));
+        assert!(refused(|g| g.leg_radius[0] = -0.01).contains("object.leg_radius[0]"));
+        assert!(refused(|g| g.footprint.truncate(2)).contains("at least 3"));
+        assert!(refused(|g| g.footprint[0].x = f64::NEG_INFINITY).contains("object.footprint[0]"));
+        assert!(refused(|g| g.radius = f64::INFINITY).contains("object.radius"));
+        assert!(refused(|g| g.com.x = f64::NAN).contains("object.com"));
+    }
 
     #[test]
     fn the_grasp_target_interpolates_between_the_plan_and_the_planned_leg() {

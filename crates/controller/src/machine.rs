@@ -182,6 +182,9 @@ const RETREAT_SPEED: f64 = 0.1;
 /// lost grasp.
 const RETREAT_CLEARANCE: f64 = 0.03;
 
+/// How far [m] the goal's footprint may reach into the room, for rounding.
+const GOAL_TOUCH: f64 = 1e-9;
+
 /// Within this of a leg [m], two periods on, a robot backing towards it
 /// slows to `RETREAT_SPEED` (`Controller::slow_near_legs`)...
 const SLOW_GAP: f64 = 0.03;
@@ -344,6 +347,7 @@ impl<P: Planner> Controller<P> {
     ) -> Result<Self, ControllerError> {
         config.validate().map_err(ControllerError::Config)?;
         robot.validate()?;
+        object.validate().map_err(ControllerError::Object)?;
         if !goal.iter().all(|v| v.is_finite()) {
             return Err(ControllerError::Goal(goal));
         }
@@ -379,8 +383,10 @@ impl<P: Planner> Controller<P> {
             filtered: 0,
             guarded_at: None,
         };
+        // A goal against a wall is fine; rounding can leave its touching
+        // footprint a hair inside.
         let clearance = c.footprint_distance(goal);
-        if clearance < 0.0 {
+        if clearance < -GOAL_TOUCH {
             return Err(ControllerError::GoalBlocked {
                 goal,
                 depth: -clearance,
@@ -757,6 +763,7 @@ impl<P: Planner> Controller<P> {
             let away = |t: Twist| self.motion_guard(pose, t) == t && self.legs_allow(input, now, t);
             twist = self.nearest_twist(pose, wanted, away).unwrap_or(STOP);
         }
+        // Before the slowing: a robot slowed near a leg is not held back.
         let held = if twist == wanted { twist } else { STOP };
         if held_back(&mut self.motion_blocked, wanted, held) {
             self.choose_without(leg);
@@ -766,13 +773,15 @@ impl<P: Planner> Controller<P> {
 
     /// `twist`, slowed along its own arc to `RETREAT_SPEED` when it backs
     /// the body towards a leg, within `SLOW_GAP` of it two periods on, with
-    /// the object within `SLOW_NEAR_ROOM` of the room. Where the robot may
-    /// touch the legs (it does not keep off them), a bump at the 0.3 m/s top
-    /// speed kicks a standing chair on its free casters: the robot of the
-    /// blue chair's task 4 on the contact plant, backing into a leg, sent
-    /// the chair 13 cm into the wall. Only backing: slowed forwards too, the
-    /// contact plant's chairs lost 13 of their 105 successes in tasks 1 and
-    /// 4 (docs/controller.md, twenty-ninth pass).
+    /// the object within `SLOW_NEAR_ROOM` of the room: in every drive,
+    /// also while keeping off the legs (1–3 cm from one) and while wedged.
+    /// A bump at the 0.3 m/s top speed kicks a standing chair on its free
+    /// casters: the robot of the blue chair's task 4 on the contact plant,
+    /// backing into a leg, sent the chair 13 cm into the wall. Only backing:
+    /// slowed forwards too, the contact plant's chairs lost 13 of their 105
+    /// successes in tasks 1 and 4 (docs/controller.md, twenty-ninth pass).
+    /// The slowed command ends a third of the way along the arc the guards
+    /// passed, at a point they did not check, so it is checked again.
     fn slow_near_legs(&self, input: &ControlInput, twist: Twist) -> Twist {
         if twist.v >= -RETREAT_SPEED || !self.object_near_room(input, SLOW_NEAR_ROOM) {
             return twist;
@@ -782,9 +791,14 @@ impl<P: Planner> Controller<P> {
             return twist;
         }
         let scale = RETREAT_SPEED / twist.v.abs();
-        Twist {
+        let slowed = Twist {
             v: twist.v * scale,
             omega: twist.omega * scale,
+        };
+        if self.motion_guard(input.robot_pose, slowed) == slowed {
+            slowed
+        } else {
+            STOP
         }
     }
 

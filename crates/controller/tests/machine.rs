@@ -83,8 +83,8 @@ struct Scripted {
     towards: Option<[f64; 2]>,
     /// An obstacle filling y < floor (none: no such obstacle).
     floor: Option<f64>,
-    /// Whether the straight drive (no `towards`) is backwards.
-    backwards: bool,
+    /// A fixed command for the path to give, over `towards`.
+    drive: Option<Twist>,
 }
 
 impl Planner for Scripted {
@@ -120,9 +120,11 @@ impl Planner for Scripted {
         ]))
     }
     fn motion(&mut self, input: &ControlInput, _target: [f64; 3]) -> Twist {
+        if let Some(t) = self.drive {
+            return t;
+        }
         let Some([x, y]) = self.towards else {
-            let v = if self.backwards { -0.3 } else { 0.3 };
-            return Twist { v, omega: 0.0 };
+            return Twist { v: 0.3, omega: 0.0 };
         };
         let p = input.robot_pose;
         let error = caster_model::wrap_angle((y - p[1]).atan2(x - p[0]) - p[2]);
@@ -153,7 +155,7 @@ fn scripted(leg: Option<usize>) -> Scripted {
         interruptions: 0,
         towards: None,
         floor: None,
-        backwards: false,
+        drive: None,
     }
 }
 
@@ -778,42 +780,54 @@ fn a_robot_backing_into_a_leg_of_an_object_near_the_room_slows_to_a_creep_before
     let r = robot();
     let object = [0.0, 0.0, 0.0];
     let contact = 0.22 + g.leg_radius[1] + r.body_radius;
-    let drive = |wall: f64, backwards: bool| {
-        // 30 cm from leg 1 (at +x, +y), its path driving straight at the leg.
+    let drive = |wall: f64, backwards: bool, omega: f64| {
+        // 30 cm from leg 1 (at +x, +y), its path driving at the leg.
         let heading = if backwards { 0.0 } else { std::f64::consts::PI };
         let mut pose = [contact + 0.3, 0.22, heading];
         let mut c = controller(Some(1));
         c.planner.wall = wall;
-        c.planner.backwards = backwards;
+        c.planner.drive = Some(Twist {
+            v: if backwards { -0.3 } else { 0.3 },
+            omega,
+        });
         let mut speeds = Vec::new();
         for _ in 0..20 {
             let d = c.step(&input(object, pose, None));
             assert_eq!(d.mode, Mode::RobotMotion);
             let gap = g.leg_gap(object, Vec2::new(pose[0], pose[1]), r.body_radius, None);
-            speeds.push((gap, d.twist.v));
+            speeds.push((gap, d.twist));
             pose = r.step(pose, d.twist.v, d.twist.omega, 0.1);
         }
         let end = g.leg_gap(object, Vec2::new(pose[0], pose[1]), r.body_radius, None);
         (speeds, end)
     };
-    let (speeds, end) = drive(-0.40, true);
-    assert!(
-        speeds.iter().any(|&(gap, v)| gap > 0.1 && (v + 0.3).abs() < 1e-12),
-        "it never backed at full speed: {speeds:?}"
-    );
-    for &(gap, v) in &speeds {
-        if gap < 0.03 {
-            assert!(v.abs() <= 0.1 + 1e-12, "{v} m/s with the body {gap} m from the leg");
-        }
-    }
-    assert!(
-        end < 0.0,
-        "the path's drive goes on into the leg, slowly; it stopped {end} m short"
-    );
-    for (wall, backwards, case) in [(-0.40, false, "forwards"), (-0.50, true, "25 cm from the room")] {
-        let (speeds, _) = drive(wall, backwards);
+    // Straight back, and on an arc whose curvature the slowing keeps.
+    for omega in [0.0, 0.2] {
+        let (speeds, end) = drive(-0.40, true, omega);
         assert!(
-            speeds.iter().all(|&(_, v)| (v.abs() - 0.3).abs() < 1e-12),
+            speeds.iter().any(|&(gap, t)| gap > 0.1 && (t.v + 0.3).abs() < 1e-12),
+            "it never backed at full speed: {speeds:?}"
+        );
+        for &(gap, t) in &speeds {
+            if gap < 0.03 {
+                assert!(t.v.abs() <= 0.1 + 1e-12, "{t:?} with the body {gap} m from the leg");
+            }
+            if t.v != 0.0 {
+                assert!(
+                    (t.omega / t.v + omega / 0.3).abs() < 1e-9,
+                    "{t:?} is off the path's arc"
+                );
+            }
+        }
+        assert!(
+            end < 0.0,
+            "the path's drive goes on into the leg, slowly; it stopped {end} m short"
+        );
+    }
+    for (wall, backwards, case) in [(-0.40, false, "forwards"), (-0.50, true, "25 cm from the room")] {
+        let (speeds, _) = drive(wall, backwards, 0.0);
+        assert!(
+            speeds.iter().all(|&(_, t)| (t.v.abs() - 0.3).abs() < 1e-12),
             "slowed, {case}: {speeds:?}"
         );
     }
@@ -907,6 +921,23 @@ fn a_controller_with_a_bad_config_robot_or_goal_is_refused_by_name() {
     let err = with_floor([3.0, 0.0, 0.0]).expect("refused");
     assert!(err.contains("goal") && err.contains("0.350 m inside"), "{err}");
     assert_eq!(with_floor([3.0, 0.36, 0.0]), None);
+    // Touching it, as a goal against a wall does, is fine.
+    assert_eq!(with_floor([3.0, 0.35, 0.0]), None);
+    // An object whose footprint has an infinite vertex is refused by name,
+    // not scanned for ever.
+    let mut bad_object = chair();
+    bad_object.footprint[2].x = f64::INFINITY;
+    let err = Controller::new(
+        scripted(Some(3)),
+        ControllerConfig::default(),
+        robot(),
+        bad_object,
+        [3.0, 0.0, 0.0],
+    )
+    .err()
+    .map(|e| e.to_string())
+    .expect("refused");
+    assert!(err.contains("object.footprint[2]"), "{err}");
 }
 
 /// Under an object near the room, its path heading out between two legs
