@@ -240,6 +240,31 @@ fn a_controller_period_other_than_the_simulators_is_refused_by_name() {
 }
 
 #[test]
+fn a_goal_tolerance_outside_the_success_region_is_refused_by_name() {
+    let ok = walker_task_1();
+    let tasks = caster_scenario::parse_tasks(&common::read("tasks.toml"), "tasks.toml").expect("shipped");
+    for tolerance in [[5.0, 3.0], [0.1, 0.16], [0.08, 0.2]] {
+        let config = caster_controller::ControllerConfig {
+            goal_tolerance: tolerance,
+            ..ok.config.clone()
+        };
+        let err = Cell::new(&ok.spec, &ok.robot, &ok.room, &tasks[0], config, None)
+            .err()
+            .expect("refused");
+        let text = err.to_string();
+        assert!(
+            text.contains("controller.goal_tolerance") && text.contains("0.1 m"),
+            "{text}"
+        );
+    }
+    let config = caster_controller::ControllerConfig {
+        goal_tolerance: [0.099, 0.199],
+        ..ok.config.clone()
+    };
+    assert!(Cell::new(&ok.spec, &ok.robot, &ok.room, &tasks[0], config, None).is_ok());
+}
+
+#[test]
 fn a_trial_with_a_nan_time_limit_a_long_latency_or_an_empty_region_is_refused_by_name() {
     let cell = walker_task_1();
     let ok = short_spec(PlantKind::Hifi, 0);

@@ -92,7 +92,7 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         objects.retain(|o| args.objects.contains(o));
     }
     let out = args.results.join("models");
-    fs::create_dir_all(&out)?;
+    fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
     let mut rows = Vec::new();
     let mut overlays: Vec<(String, Vec<Rollout>)> = Vec::new();
     for object in &objects {
@@ -182,7 +182,9 @@ pub fn run(args: &EvalArgs) -> Result<()> {
             })
         })
         .collect();
-    fs::write(out.join("errors.json"), serde_json::to_string_pretty(&json)? + "\n")?;
+    let errors = out.join("errors.json");
+    fs::write(&errors, serde_json::to_string_pretty(&json)? + "\n")
+        .with_context(|| format!("cannot write {}", errors.display()))?;
     bars(&out.join("errors.svg"), &objects, &rows)?;
     overlay(&out.join("trajectories.svg"), &overlays)?;
     say(&format!("wrote {}", out.display()));

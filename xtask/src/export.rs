@@ -34,6 +34,18 @@ pub fn run(scenario_dir: &Path, object: &str, task_id: u32, step: usize, out: &P
         .iter()
         .find(|t| t.id == task_id)
         .ok_or_else(|| anyhow!("no task {task_id} in {}", scenario_dir.join("tasks.toml").display()))?;
+    // The checks `simulate` makes, so that a task it refuses (a start in
+    // the furniture, a goal boxed in, a controller period the loop cannot
+    // run) is refused here too, naming the file and field, rather than
+    // exported as a problem no trial would pose.
+    caster_scenario::validate_task(&loaded.room, &loaded.robot, spec, task)?;
+    let config = loaded.controller.for_object(&spec.name)?;
+    caster_trials::Cell::new(spec, &loaded.robot, &loaded.room, task, config, None).with_context(|| {
+        format!(
+            "the cell of `{object}` in task {task_id} (controller settings from {})",
+            loaded.controller.origin
+        )
+    })?;
     // The planner's model: Φ1 at the object's prior means (a learned
     // posterior mean replaces it once `cargo xtask learn` has run).
     let priors = spec
@@ -217,4 +229,36 @@ fn nominal_problem(
         previous_force: None,
         soft_clearance: None,
     })?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_task_that_simulate_refuses_is_refused_here_too_by_field() {
+        let root = crate::workspace_root().join("scenarios");
+        let dir = std::env::temp_dir().join(format!("caster-export-test-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(dir.join("objects")).expect("mkdir");
+        for name in ["robot.toml", "room.toml", "controller.toml", "objects/walker.toml"] {
+            std::fs::copy(root.join(name), dir.join(name)).expect("copy");
+        }
+        let tasks = std::fs::read_to_string(root.join("tasks.toml")).expect("tasks");
+        let start = "robot_start = [4.5, 2.0, 3.141592653589793]";
+        assert!(tasks.contains(start), "task 1's robot start moved; update this test");
+        // Past the wall at x = 5 m.
+        std::fs::write(
+            dir.join("tasks.toml"),
+            tasks.replacen(start, "robot_start = [5.1, 2.0, 3.141592653589793]", 1),
+        )
+        .expect("write");
+        let out = dir.join("step.mps");
+        for step in [0, 3] {
+            let err = format!("{:#}", run(&dir, "walker", 1, step, &out).expect_err("refused"));
+            assert!(err.contains("robot_start"), "step {step}: {err}");
+            assert!(!out.exists(), "step {step}: a problem was written");
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

@@ -149,6 +149,9 @@ pub(crate) fn trial_seed(base: u64, phase: Phase, object: &str, task: u32, trial
     z ^ (z >> 31)
 }
 
+/// The most worker threads `--jobs` may ask for.
+pub(crate) const MAX_JOBS: usize = 1024;
+
 /// One line of `trials.jsonl`.
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub(crate) struct Record {
@@ -291,12 +294,32 @@ pub fn run(o: &Options) -> Result<()> {
             bail!("missing dataset {}: run `cargo xtask datasets`", train.display());
         }
     }
+    if phase_cells(Phase::Physical, &objects, &tasks).is_empty() {
+        let which = PAPER_PHYSICAL
+            .iter()
+            .map(|p| p.0.to_string())
+            .collect::<Vec<_>>()
+            .join(" and ");
+        let what = format!("the physical-style trials are the walker's tasks {which}, as the paper's");
+        if o.only == Some(Phase::Physical) {
+            bail!("--only physical: {what}, and --objects and --tasks select none of them");
+        }
+        if o.only.is_none() {
+            eprintln!("note: {what}; --objects and --tasks select none, so the report's section 4 is empty");
+        }
+    }
     let trials = if o.quick { o.trials.min(5) } else { o.trials };
     if trials == 0 {
         bail!("--trials must be at least 1");
     }
-    if o.jobs == Some(0) {
-        bail!("--jobs must be at least 1 (leave it out for one per core)");
+    match o.jobs {
+        Some(0) => bail!("--jobs must be at least 1 (leave it out for one per core)"),
+        // Each worker is an OS thread with its own stack: a mistyped count
+        // asked for a hundred million of them and hung.
+        Some(j) if j > MAX_JOBS => {
+            bail!("--jobs {j}: at most {MAX_JOBS} (leave it out for one per core; results do not depend on it)")
+        }
+        _ => {}
     }
     let jobs = o
         .jobs
@@ -734,6 +757,31 @@ mod tests {
             .collect();
         v.sort();
         v
+    }
+
+    #[test]
+    fn a_worker_or_trial_count_out_of_range_is_refused_before_any_work() {
+        let out = std::env::temp_dir().join(format!("caster-reproduce-counts-{}", std::process::id()));
+        let _ = fs::remove_dir_all(&out);
+        let refused = |o: Options| run(&o).expect_err("refused").to_string();
+        assert!(refused(options(&out, 0)).contains("--jobs must be at least 1"));
+        let err = refused(options(&out, MAX_JOBS + 1));
+        assert!(err.contains("--jobs 1025: at most 1024"), "{err}");
+        let err = refused(Options {
+            trials: 0,
+            ..options(&out, 1)
+        });
+        assert!(err.contains("--trials must be at least 1"), "{err}");
+        let err = refused(Options {
+            only: Some(Phase::Physical),
+            tasks: vec![3],
+            ..options(&out, 1)
+        });
+        assert!(
+            err.contains("--only physical") && err.contains("tasks 1 and 2"),
+            "{err}"
+        );
+        assert!(!out.exists(), "nothing was written");
     }
 
     #[test]

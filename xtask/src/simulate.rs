@@ -42,7 +42,10 @@ pub struct Options {
 /// object's posterior would plan with the wrong object without a word.
 pub(crate) fn read_draws(dir: &Path, object: &str) -> Result<Vec<Draw>> {
     let summary = dir.join("summary.json");
-    if let Ok(text) = std::fs::read_to_string(&summary) {
+    // A folder without a summary is a user's own draws, checked by their
+    // columns alone; a summary that is there but unreadable is an error.
+    if summary.exists() {
+        let text = std::fs::read_to_string(&summary).with_context(|| format!("cannot read {}", summary.display()))?;
         let json: serde_json::Value =
             serde_json::from_str(&text).with_context(|| format!("{} is not JSON", summary.display()))?;
         for (key, want) in [("object", object), ("model", "point-mass")] {
@@ -280,6 +283,12 @@ mod tests {
         write(&format!("{header}\n{row}\n\n3.2,0.2\n"));
         let err = format!("{:#}", read_draws(&dir, "walker").expect_err("refused"));
         assert!(err.contains(":4:") && err.contains("2 fields"), "{err}");
+        // A summary that is there but not text is refused, not taken for
+        // absent: its object check would have been skipped.
+        write(&format!("{header}\n{row}\n"));
+        std::fs::write(dir.join("summary.json"), b"{\"object\": \"walker\xff\"}").expect("write");
+        let err = format!("{:#}", read_draws(&dir, "walker").expect_err("refused"));
+        assert!(err.contains("cannot read") && err.contains("summary.json"), "{err}");
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

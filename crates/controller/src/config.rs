@@ -353,10 +353,14 @@ impl ControllerConfig {
                 self.force_fraction
             ));
         }
-        if self.horizon == 0 || self.replan_every == 0 || self.node_limit == 0 {
-            return Err(
-                "controller.horizon, controller.replan_every and controller.node_limit must be at least 1".into(),
-            );
+        for (field, value) in [
+            ("horizon", self.horizon),
+            ("replan_every", self.replan_every),
+            ("node_limit", self.node_limit),
+        ] {
+            if value == 0 {
+                return Err(format!("controller.{field} = 0 must be at least 1"));
+            }
         }
         if self.horizon > MAX_HORIZON {
             return Err(format!(

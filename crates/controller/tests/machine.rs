@@ -902,7 +902,16 @@ fn a_controller_with_a_bad_config_robot_or_goal_is_refused_by_name() {
         ..ControllerConfig::default()
     };
     let err = build(bad_config, robot(), [3.0, 0.0, 0.0]).expect("refused");
-    assert!(err.contains("controller.horizon"), "{err}");
+    assert!(err.contains("controller.horizon = 0"), "{err}");
+    let bad_config = ControllerConfig {
+        replan_every: 0,
+        ..ControllerConfig::default()
+    };
+    let err = build(bad_config, robot(), [3.0, 0.0, 0.0]).expect("refused");
+    assert!(
+        err.contains("controller.replan_every = 0") && !err.contains("horizon"),
+        "{err}"
+    );
     let mut bad_robot = robot();
     bad_robot.max_speed = f64::NAN;
     let err = build(ControllerConfig::default(), bad_robot, [3.0, 0.0, 0.0]).expect("refused");

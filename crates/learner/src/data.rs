@@ -35,6 +35,24 @@ pub struct Trajectory {
     pub robot_heading: Vec<f64>,
 }
 
+/// The largest magnitude each column of [`COLUMNS`] may take, with its unit.
+/// Finite but absurd values (a coordinate of 1e6 m, a force of 1e300 N) are
+/// a unit slip or a damaged file; within these the sums the learner forms
+/// stay well inside `f64`. Positions are the scenario files' own bound
+/// (`caster_model::polygon::MAX_COORDINATE`); times allow Unix timestamps.
+pub const COLUMN_LIMITS: [(f64, &str); 10] = [
+    (1e10, "s"),
+    (f64::INFINITY, ""),
+    (1e4, "N"),
+    (1e4, "N"),
+    (caster_model::polygon::MAX_COORDINATE, "m"),
+    (caster_model::polygon::MAX_COORDINATE, "m"),
+    (1e4, "rad"),
+    (caster_model::polygon::MAX_COORDINATE, "m"),
+    (caster_model::polygon::MAX_COORDINATE, "m"),
+    (1e4, "rad"),
+];
+
 fn data_err(origin: &str, line: usize, reason: impl Into<String>) -> LearnError {
     LearnError::Data {
         origin: origin.to_string(),
@@ -52,7 +70,8 @@ pub const MAX_SAMPLE_GAP: f64 = 1.0;
 /// legs the object has (a `leg` value must index one of them).
 ///
 /// Rejects, naming the line: a missing, unknown or repeated column, a row
-/// with the wrong number of fields, a field that is not a finite number, a
+/// with the wrong number of fields, a field that is not a finite number or
+/// lies beyond its [`COLUMN_LIMITS`], a
 /// `leg` that is not an index below `legs`, and a time that does not
 /// increase or that jumps by more than [`MAX_SAMPLE_GAP`]. A file with fewer than 3 samples is rejected as too short.
 /// Headings are unwrapped: each is moved by a multiple of 2π to be within π
@@ -119,6 +138,17 @@ pub fn parse_trajectory(text: &str, origin: &str, legs: usize) -> Result<Traject
                     origin,
                     line_no,
                     format!("`{}` = {raw} is not finite", COLUMNS[k]),
+                ));
+            }
+            let (limit, unit) = COLUMN_LIMITS[k];
+            if value.abs() > limit {
+                return Err(data_err(
+                    origin,
+                    line_no,
+                    format!(
+                        "`{}` = {raw} is beyond ±{limit:e} {unit}, more than a recording of a room holds",
+                        COLUMNS[k]
+                    ),
                 ));
             }
             *slot = value;

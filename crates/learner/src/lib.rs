@@ -77,7 +77,7 @@ pub mod sampler;
 pub mod transform;
 
 pub use caster_model::GradDual;
-pub use data::{COLUMNS, Trajectory, parse_trajectory};
+pub use data::{COLUMN_LIMITS, COLUMNS, Trajectory, parse_trajectory};
 pub use density::{
     DEFAULT_LEVELS, DEFAULT_SUBSTEPS, DensityError, ForceHold, GAIN_NAMES, Integrator, Interval, LogDensity,
     NoiseModel, ParamDual, Posterior, Transition, Velocity, force_profile, param_jacobian_with, posterior,

@@ -88,6 +88,31 @@ fn nan_inf_and_garbage_name_the_line() {
 }
 
 #[test]
+fn a_finite_but_absurd_value_names_the_line_and_column() {
+    for (column, row) in [
+        ("`x`", "0.2,1,0.0,1.0,1e6,0.03,-3.0,0,0,0"),
+        ("`fx`", "0.2,1,1e300,1.0,0.0,0.03,-3.0,0,0,0"),
+        ("`robot_theta`", "0.2,1,0.0,1.0,0.0,0.03,-3.0,0,0,-2e4"),
+    ] {
+        let mut rows = GOOD;
+        rows[2] = row;
+        let (_, line, reason) = line_of(parse_trajectory(&file(&rows), "a.csv", 4).unwrap_err());
+        assert_eq!(line, 4, "{row}");
+        assert!(reason.contains(column) && reason.contains("beyond"), "{reason}");
+    }
+    // Unix timestamps are times too.
+    let rows: Vec<String> = GOOD
+        .iter()
+        .map(|r| {
+            let (t, rest) = r.split_once(',').expect("row");
+            format!("{},{rest}", 1.7e9 + t.parse::<f64>().expect("t"))
+        })
+        .collect();
+    let rows: Vec<&str> = rows.iter().map(String::as_str).collect();
+    assert!(parse_trajectory(&file(&rows), "unix.csv", 4).is_ok());
+}
+
+#[test]
 fn time_must_increase() {
     let mut rows = GOOD;
     rows[2] = "0.1,1,0.0,1.0,0.0,0.03,-3.0,0,0,0";

@@ -407,6 +407,23 @@ impl ObjectSpec {
                 ),
             ));
         }
+        // Two legs in one place are a copied line, not an object: they
+        // change which legs count as graspable, and the grasp of one would
+        // hold the other.
+        for (j, other) in self.legs[..i].iter().enumerate() {
+            let gap = (leg.position[0] - other.position[0]).hypot(leg.position[1] - other.position[1]);
+            let touching = (leg.diameter + other.diameter) / 2.0;
+            if gap < touching {
+                return Err(SpecError::new(
+                    at("position"),
+                    format_args!(
+                        "({}, {}) m overlaps legs[{j}] (`{}`): their centres are {gap:.3} m apart, \
+                         less than their radii's sum, {touching:.3} m",
+                        leg.position[0], leg.position[1], other.name
+                    ),
+                ));
+            }
+        }
         let contact = |key: &str| format!("legs[{i}].contact.{key}");
         match leg.contact {
             Contact::Wheel {
@@ -638,6 +655,13 @@ mod tests {
     #[test]
     fn footprint_finite() {
         assert_eq!(rejects(|s| s.footprint[1][0] = f64::NAN).field, "footprint[1]");
+    }
+
+    #[test]
+    fn a_leg_on_top_of_another_is_rejected_by_name() {
+        let e = rejects(|s| s.legs[1].position = s.legs[0].position);
+        assert_eq!(e.field, "legs[1].position");
+        assert!(e.reason.contains("overlaps legs[0]"), "{e}");
     }
 
     #[test]

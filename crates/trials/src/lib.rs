@@ -440,6 +440,10 @@ pub struct Cell {
     pub params: PointMassWheelParams,
 }
 
+/// The paper's success region, position [m] and heading [rad], which the
+/// controller's `goal_tolerance` is stated against.
+pub const PAPER_REGION: [f64; 2] = [0.1, 0.2];
+
 impl Cell {
     /// The cell of one object and task, planning with the mean of `draws`
     /// (the object's prior means when `None`).
@@ -464,6 +468,19 @@ impl Cell {
                 reason: format!(
                     "{} s, but the trials run the controller once per simulator period, {period} s",
                     config.dt
+                ),
+            });
+        }
+        // The trial scales the tolerance by its region over the paper's, so a
+        // tolerance at or past the paper's region stops the controller where
+        // no trial can succeed: every one would fail at once, "done".
+        if config.goal_tolerance[0] >= PAPER_REGION[0] || config.goal_tolerance[1] >= PAPER_REGION[1] {
+            return Err(TrialError::Invalid {
+                field: "controller.goal_tolerance",
+                reason: format!(
+                    "{:?}: where the controller stops must lie inside the paper's success region, \
+                     below {} m and {} rad (each trial scales both by its own region)",
+                    config.goal_tolerance, PAPER_REGION[0], PAPER_REGION[1]
                 ),
             });
         }
@@ -582,7 +599,7 @@ pub fn run_trial(cell: &Cell, t: &TrialSpec, trace: Option<&mut dyn FnMut(String
     )?;
     // The controller stops a little inside the success region (the default
     // tolerance is 0.8 of the paper's 0.1 m / 0.2 rad).
-    let scale = [t.region[0] / 0.1, t.region[1] / 0.2];
+    let scale = [t.region[0] / PAPER_REGION[0], t.region[1] / PAPER_REGION[1]];
     let config = ControllerConfig {
         goal_tolerance: [
             cell.config.goal_tolerance[0] * scale[0],
