@@ -39,7 +39,8 @@ fn mean_sd(v: &[f64]) -> (f64, f64) {
     (m, var.sqrt())
 }
 
-fn posterior_means(path: &Path, object: &str, kind: ModelKind) -> Result<Vec<f64>> {
+fn posterior_means(path: &Path, spec: &caster_model::ObjectSpec, kind: ModelKind) -> Result<Vec<f64>> {
+    let object = spec.name.as_str();
     let text = fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
     let v: serde_json::Value =
         serde_json::from_str(&text).with_context(|| format!("{} is not JSON", path.display()))?;
@@ -55,12 +56,30 @@ fn posterior_means(path: &Path, object: &str, kind: ModelKind) -> Result<Vec<f64
             );
         }
     }
+    let priors = match kind {
+        ModelKind::PointMassWheel => &spec.priors.point_mass_wheel,
+        ModelKind::TwoWheel => &spec.priors.two_wheel,
+        ModelKind::FrictionOnly => &spec.priors.friction_only,
+    };
     kind.param_names()
         .iter()
         .map(|n| {
-            v["params"][n]["mean"]
+            let mean = v["params"][n]["mean"]
                 .as_f64()
-                .ok_or_else(|| anyhow!("{}: no params.{n}.mean", path.display()))
+                .ok_or_else(|| anyhow!("{}: no params.{n}.mean", path.display()))?;
+            // A mean the sampler could not have drawn is an edited or a
+            // foreign file: rolled out, 1e300 kg gave NaN errors, not an error.
+            if let Some(p) = priors.get(*n)
+                && !(p.lower..=p.upper).contains(&mean)
+            {
+                bail!(
+                    "{}: params.{n}.mean = {mean:e} is outside its prior's support [{}, {}] in `{object}`'s object file",
+                    path.display(),
+                    p.lower,
+                    p.upper
+                );
+            }
+            Ok(mean)
         })
         .collect()
 }
@@ -129,7 +148,7 @@ pub fn run(args: &EvalArgs) -> Result<()> {
                     object_file: object_file.clone(),
                 })?;
             }
-            let means = posterior_means(&summary, object, kind)?;
+            let means = posterior_means(&summary, &spec, kind)?;
             let errors = evaluate(kind, &means, &legs, &test, FEEDBACK_S, args.substeps)
                 .with_context(|| format!("evaluating the posterior mean of {}", summary.display()))?;
             let open: Vec<f64> = errors.iter().map(|e| e.open_loop).collect();
@@ -304,4 +323,41 @@ fn overlay(path: &Path, overlays: &[(String, Vec<Rollout>)]) -> Result<()> {
     }
     root.present()?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_summary_mean_outside_its_prior_is_refused_by_name() {
+        let root = crate::workspace_root();
+        let spec = learn::load_object(&root.join("scenarios/objects/walker.toml")).expect("walker");
+        let kind = ModelKind::PointMassWheel;
+        let dir = std::env::temp_dir().join(format!("caster-evaluate-test-{}", std::process::id()));
+        fs::create_dir_all(&dir).expect("mkdir");
+        let path = dir.join("summary.json");
+        let write = |m: f64| {
+            let mut params = serde_json::Map::new();
+            for (n, p) in kind
+                .param_names()
+                .iter()
+                .zip(spec.priors.point_mass_wheel().expect("priors"))
+            {
+                let mean = if *n == "m" { m } else { p.mean };
+                params.insert((*n).into(), serde_json::json!({ "mean": mean }));
+            }
+            let json = serde_json::json!({"object": "walker", "model": "point-mass", "params": params});
+            fs::write(&path, json.to_string()).expect("write");
+        };
+        write(3.0);
+        assert_eq!(posterior_means(&path, &spec, kind).expect("read")[0], 3.0);
+        write(1e300);
+        let err = posterior_means(&path, &spec, kind).expect_err("refused").to_string();
+        assert!(
+            err.contains("params.m.mean = 1e300") && err.contains("support"),
+            "{err}"
+        );
+        let _ = fs::remove_dir_all(&dir);
+    }
 }

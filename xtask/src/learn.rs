@@ -111,6 +111,11 @@ pub fn run(args: &LearnArgs) -> Result<()> {
             args.model
         )
     })?;
+    // Refused whatever the likelihood: the force likelihood does not
+    // integrate, but summary.json records the value as the run's.
+    if args.substeps == 0 {
+        bail!("--substeps must be at least 1");
+    }
     let spec = load_object(&args.object_file)?;
     if spec.name != args.object {
         bail!(
@@ -426,4 +431,29 @@ fn pairs_svg(path: &Path, samples: &Samples, main: usize) -> Result<()> {
     }
     root.present()?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn zero_substeps_are_refused_whatever_the_likelihood() {
+        let root = crate::workspace_root();
+        for likelihood in [Likelihood::Force, Likelihood::Prediction] {
+            let args = LearnArgs {
+                object: "walker".into(),
+                model: "point-mass".into(),
+                sampler: SamplerConfig::default(),
+                likelihood,
+                substeps: 0,
+                out: std::env::temp_dir().join(format!("caster-learn-test-{}", std::process::id())),
+                dataset: root.join("datasets/walker/train"),
+                object_file: root.join("scenarios/objects/walker.toml"),
+            };
+            let err = run(&args).expect_err("refused").to_string();
+            assert!(err.contains("--substeps must be at least 1"), "{err}");
+            assert!(!args.out.exists(), "nothing was written");
+        }
+    }
 }

@@ -33,6 +33,8 @@ enum Task {
     /// and contact-plant trials; writes REPORT.md, report.json, trials.jsonl and
     /// figures/ under --out. Resumable: finished trials and cached posteriors
     /// are kept and skipped.
+    // `--latency -0.1` is a value to refuse by name, not a flag `-0`.
+    #[command(allow_negative_numbers = true)]
     Reproduce {
         /// Output folder [default: results, or results/quick with --quick, so
         /// that a quick run never replaces a full run's posteriors and report].
@@ -67,6 +69,8 @@ enum Task {
         datasets: PathBuf,
     },
     /// Closed-loop trials of the controller in the simulator.
+    // `--latency -0.1` is a value to refuse by name, not a flag `-0`.
+    #[command(allow_negative_numbers = true)]
     Simulate {
         /// The object, by file name in scenarios/objects.
         #[arg(long)]
@@ -121,6 +125,8 @@ enum Task {
     },
     /// Write the exact MIQP of one MPC step as free MPS (for Gurobi or SCIP)
     /// and print our own result on it as one JSON line.
+    // `--latency -0.1` is a value to refuse by name, not a flag `-0`.
+    #[command(allow_negative_numbers = true)]
     ExportMiqp {
         /// The object, by file name in scenarios/objects.
         #[arg(long)]
@@ -170,6 +176,8 @@ enum Task {
     },
     /// Sample a model's posterior for an object by NUTS and write
     /// <out>/<object>/<model>/{summary.json, draws.csv, trace.svg, pairs.svg}.
+    // `--latency -0.1` is a value to refuse by name, not a flag `-0`.
+    #[command(allow_negative_numbers = true)]
     Learn {
         /// The object (a name under scenarios/objects and datasets).
         #[arg(long, default_value = "walker")]
@@ -223,6 +231,8 @@ enum Task {
     /// errors.svg, trajectories.svg}. Learns missing posteriors first, into
     /// <results>/learn (all twelve at the defaults: about 10 minutes); with
     /// --draws 0, evaluates only the posteriors already there.
+    // `--latency -0.1` is a value to refuse by name, not a flag `-0`.
+    #[command(allow_negative_numbers = true)]
     EvaluateModels {
         /// Draws per chain for posteriors that must be learned first.
         #[arg(long, default_value_t = 5000)]
@@ -410,4 +420,34 @@ fn workspace_root() -> PathBuf {
     let manifest = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     // The parent, not `manifest/..`, so printed paths read `<root>/results`.
     manifest.parent().map_or_else(|| manifest.join(".."), PathBuf::from)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_negative_number_is_read_as_a_value_for_its_option_to_judge() {
+        let cli = Cli::try_parse_from([
+            "cargo xtask",
+            "simulate",
+            "--object",
+            "walker",
+            "--task",
+            "1",
+            "--latency",
+            "-0.1",
+        ])
+        .unwrap_or_else(|e| panic!("{e}"));
+        let Task::Simulate { latency, .. } = cli.task else {
+            panic!("not simulate")
+        };
+        assert_eq!(latency, -0.1);
+        // A u64 seed of -1 is clap's own error about the value, not about a flag `-1`.
+        let err = Cli::try_parse_from(["cargo xtask", "reproduce", "--seed", "-1"])
+            .err()
+            .expect("refused")
+            .to_string();
+        assert!(err.contains("invalid value '-1' for '--seed"), "{err}");
+    }
 }
