@@ -127,6 +127,10 @@ pub fn run(args: &LearnArgs) -> Result<()> {
         );
     }
     let data = load_dir(&args.dataset, spec.legs.len())?;
+    // Before the sampling, which can take minutes: an output path that is
+    // a file fails now, not after it.
+    let dir = args.out.join(&args.object).join(model_cli_name(kind));
+    fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let (density, how) = match args.likelihood {
         Likelihood::Force => (
             force_error_posterior(kind, &spec, &data, Smoother::DEFAULT)?,
@@ -164,8 +168,6 @@ pub fn run(args: &LearnArgs) -> Result<()> {
         .map(|j| summarize(&samples.column(j)))
         .collect::<Result<_, _>>()?;
 
-    let dir = args.out.join(&args.object).join(model_cli_name(kind));
-    fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let table = table(&samples, &summaries);
     say(&table);
     let draws = samples.total_draws();

@@ -91,7 +91,9 @@ pub use evaluate::{Prediction, Rollout, evaluate, predict};
 pub use force_error::{
     FORCE_NOISE_NAMES, ForceErrorPosterior, ForceSample, Smoother, force_error_posterior, force_samples,
 };
-pub use sampler::{ChainDraws, MAX_CHAINS, MIN_TUNE, MassMatrix, SamplerConfig, Samples, find_start, sample};
+pub use sampler::{
+    ChainDraws, MAX_CHAINS, MAX_DRAW_BYTES, MIN_TUNE, MassMatrix, SamplerConfig, Samples, find_start, sample,
+};
 pub use transform::ParamTransform;
 
 /// The command-line name of a model family: `point-mass`, `two-wheel`, `friction-only`.

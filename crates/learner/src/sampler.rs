@@ -18,6 +18,12 @@ pub const MIN_TUNE: usize = 10;
 /// and far more than R̂ needs (four).
 pub const MAX_CHAINS: usize = 1024;
 
+/// The most memory the kept draws may take, chains × draws × parameters ×
+/// 8 bytes: 8 GiB, about 98 million draws of Φ2's 11 parameters, some 5000
+/// times the paper's 20 000. A mistyped `--draws 1000000000000` asked for
+/// 24 TB and aborted.
+pub const MAX_DRAW_BYTES: usize = 8 << 30;
+
 /// How to sample.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SamplerConfig {
@@ -349,19 +355,22 @@ pub fn sample(density: &dyn LogDensity, cfg: &SamplerConfig) -> Result<Samples, 
             cfg.chains, cfg.draws
         )));
     }
-    // Every draw is kept in memory: refuse a table whose size does not fit in a usize.
+    // Every draw is kept in memory: refuse a table larger than
+    // `MAX_DRAW_BYTES` (or than a usize holds) before allocating it, rather
+    // than abort on the allocation.
     if cfg
         .chains
         .checked_mul(cfg.draws)
         .and_then(|n| n.checked_mul(density.dim().max(1)))
         .and_then(|n| n.checked_mul(size_of::<f64>()))
-        .is_none()
+        .is_none_or(|bytes| bytes > MAX_DRAW_BYTES)
     {
         return Err(LearnError::Settings(format!(
-            "{} chains of {} draws of {} values would not fit in memory",
+            "{} chains of {} draws of {} values would take more than the {} GiB the draws may (MAX_DRAW_BYTES)",
             cfg.chains,
             cfg.draws,
-            density.dim()
+            density.dim(),
+            MAX_DRAW_BYTES >> 30
         )));
     }
     if !(cfg.target_accept > 0.0 && cfg.target_accept < 1.0) {

@@ -127,6 +127,11 @@ fn bad_settings_are_errors_not_panics() {
             threads: 0,
             ..SamplerConfig::default()
         },
+        // More draws than MAX_DRAW_BYTES holds, refused before allocating.
+        SamplerConfig {
+            draws: 1_000_000_000_000,
+            ..SamplerConfig::default()
+        },
     ];
     for cfg in bad {
         assert!(
