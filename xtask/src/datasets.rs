@@ -361,7 +361,7 @@ pub fn run(scenario_dir: &Path, out_dir: &Path, check: bool, plot: bool, two_axi
         for (rel, text) in truth_first {
             let path = out_dir.join(rel);
             if let Some(parent) = path.parent() {
-                fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
+                crate::make_folder(parent)?;
             }
             fs::write(&path, text).with_context(|| format!("writing {}", path.display()))?;
             bytes += text.len();

@@ -111,7 +111,7 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         objects.retain(|o| args.objects.contains(o));
     }
     let out = args.results.join("models");
-    fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
+    crate::make_folder(&out)?;
     let mut rows = Vec::new();
     let mut overlays: Vec<(String, Vec<Rollout>)> = Vec::new();
     for object in &objects {

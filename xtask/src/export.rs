@@ -60,7 +60,7 @@ pub fn run(scenario_dir: &Path, object: &str, task_id: u32, step: usize, out: &P
     };
     let text = mps::write(&built.miqp, &format!("caster_{object}_task{task_id}_step{step}"));
     if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
+        crate::make_folder(parent)?;
     }
     std::fs::write(out, text).with_context(|| format!("writing {}", out.display()))?;
     let t = Instant::now();

@@ -130,7 +130,7 @@ pub fn run(args: &LearnArgs) -> Result<()> {
     // Before the sampling, which can take minutes: an output path that is
     // a file fails now, not after it.
     let dir = args.out.join(&args.object).join(model_cli_name(kind));
-    fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    crate::make_folder(&dir)?;
     let (density, how) = match args.likelihood {
         Likelihood::Force => (
             force_error_posterior(kind, &spec, &data, Smoother::DEFAULT)?,

@@ -408,6 +408,21 @@ fn main() -> anyhow::Result<()> {
 
 /// Resolves a relative path against the workspace root, so tasks work from any
 /// directory `cargo xtask` is run in.
+/// Creates `dir` and its parents; where one of them is a file, says which
+/// (the OS says only "File exists").
+fn make_folder(dir: &Path) -> anyhow::Result<()> {
+    if let Some(file) = dir.ancestors().find(|a| a.is_file()) {
+        anyhow::bail!(
+            "cannot create the folder {}: {} is a file",
+            dir.display(),
+            file.display()
+        );
+    }
+    anyhow::Context::with_context(std::fs::create_dir_all(dir), || {
+        format!("cannot create the folder {}", dir.display())
+    })
+}
+
 fn workspace_path(path: PathBuf) -> PathBuf {
     if path.is_absolute() {
         return path;
@@ -449,5 +464,18 @@ mod tests {
             .expect("refused")
             .to_string();
         assert!(err.contains("invalid value '-1' for '--seed"), "{err}");
+    }
+
+    #[test]
+    fn a_figure_folder_under_a_file_is_refused_by_the_file() {
+        let dir = std::env::temp_dir().join(format!("caster-svg-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("mkdir");
+        let file = dir.join("notes.txt");
+        std::fs::write(&file, "x").expect("write");
+        let err = format!("{:#}", make_folder(&file.join("figs")).expect_err("refused"));
+        assert!(err.contains("notes.txt is a file"), "{err}");
+        make_folder(&dir.join("a").join("b")).expect("made");
+        assert!(dir.join("a").join("b").is_dir());
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

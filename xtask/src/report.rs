@@ -155,7 +155,7 @@ pub(crate) fn write(
     }
 
     let figures = o.out.join("figures");
-    fs::create_dir_all(&figures)?;
+    crate::make_folder(&figures)?;
     let mut figure_errors = Vec::new();
     let mut note = |what: &str, r: Result<(), Box<dyn std::error::Error>>| {
         if let Err(e) = r {

@@ -328,7 +328,7 @@ pub fn run(o: &Options) -> Result<()> {
         .num_threads(jobs)
         .build()
         .map_err(|e| anyhow!("cannot start {jobs} worker threads: {e}"))?;
-    fs::create_dir_all(o.out.join("figures")).with_context(|| format!("cannot create {}", o.out.display()))?;
+    crate::make_folder(&o.out.join("figures"))?;
     let runs = |p: Phase| o.only.is_none_or(|only| only == p);
     let started = std::time::Instant::now();
     let mut timings = BTreeMap::new();
@@ -512,7 +512,7 @@ pub(crate) fn posterior(out: &Path, object: &str) -> Result<(Vec<caster_trials::
             file.display()
         )
     })?;
-    Ok((simulate::read_draws(&dir, object)?, fnv(&[&bytes])))
+    Ok((simulate::read_draws(&dir, object, None)?, fnv(&[&bytes])))
 }
 
 /// The protocol of a trial phase: plant, trials per cell, latency, region, methods.

@@ -3,7 +3,7 @@
 
 use crate::scenarios;
 use anyhow::{Context, Result, anyhow, bail};
-use caster_model::{ParamSet, PointMassWheelParams};
+use caster_model::{ParamSet, PointMassWheelParams, Prior};
 use caster_trials::{Cell, Draw, Histogram, Method, Outcome, PlantKind, TrialSpec, run_trial};
 use std::path::Path;
 
@@ -39,8 +39,10 @@ pub struct Options {
 
 /// Posterior draws of `object`'s Φ1 from a `draws.csv` written by `cargo xtask learn`. When
 /// the folder has `learn`'s `summary.json`, it must be of that object and model: another
-/// object's posterior would plan with the wrong object without a word.
-pub(crate) fn read_draws(dir: &Path, object: &str) -> Result<Vec<Draw>> {
+/// object's posterior would plan with the wrong object without a word. With `priors`, a
+/// draw outside their support is refused by its line (the trials refuse it too, but by
+/// its index among the draws, which a user's own file does not show).
+pub(crate) fn read_draws(dir: &Path, object: &str, priors: Option<&[Prior; 7]>) -> Result<Vec<Draw>> {
     let summary = dir.join("summary.json");
     // A folder without a summary is a user's own draws, checked by their
     // columns alone; a summary that is there but unreadable is an error.
@@ -116,6 +118,19 @@ pub(crate) fn read_draws(dir: &Path, object: &str) -> Result<Vec<Draw>> {
         for (x, &c) in a.iter_mut().zip(&cols) {
             *x = value(c)?;
         }
+        if let Some(priors) = priors {
+            for ((&v, &c), prior) in a.iter().zip(&cols).zip(priors) {
+                if !(prior.lower..=prior.upper).contains(&v) {
+                    bail!(
+                        "{}:{line_no}: `{}` = {v} is outside its prior's support [{}, {}] in `{object}`'s object file",
+                        path.display(),
+                        header[c],
+                        prior.lower,
+                        prior.upper
+                    );
+                }
+            }
+        }
         let p = PointMassWheelParams::from_array(a);
         p.validate().with_context(|| format!("{}:{line_no}", path.display()))?;
         let sigma = match sigma_cols {
@@ -183,11 +198,20 @@ pub fn run(scenario_dir: &Path, o: &Options) -> Result<()> {
         bail!("--trials is 0; a success rate needs at least one trial");
     }
     let loaded = scenarios::load(scenario_dir)?;
+    let priors = loaded
+        .objects
+        .iter()
+        .find(|s| s.name == o.object)
+        .and_then(|s| s.priors.point_mass_wheel().ok());
     let draws = match &o.posterior {
-        Some(dir) => Some(read_draws(dir, &o.object)?),
+        Some(dir) => Some(read_draws(dir, &o.object, priors.as_ref())?),
         None => None,
     };
     let cell = cell(&loaded, scenario_dir, &o.object, o.task, draws)?;
+    // The figures' folder is made before the first trial runs, not after it.
+    if let Some(parent) = o.svg.as_deref().and_then(Path::parent) {
+        crate::make_folder(parent).context("the option --svg")?;
+    }
     let mut outcomes = Vec::new();
     let mut plan = Histogram::default();
     let mut opt = Histogram::default();
@@ -203,9 +227,6 @@ pub fn run(scenario_dir: &Path, o: &Options) -> Result<()> {
             } else {
                 base.with_extension(format!("{k}.svg"))
             };
-            if let Some(parent) = path.parent() {
-                std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
-            }
             crate::plot::trial(&path, &cell.room, &cell.spec, cell.poses.object_goal, &x.history)
                 .map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
         }
@@ -274,20 +295,41 @@ mod tests {
             "\u{feff}{}\r\n{row}\r\n{row}\r\n\r\n",
             header.replace(',', ", ")
         ));
-        let draws = read_draws(&dir, "walker").expect("read");
+        let draws = read_draws(&dir, "walker", None).expect("read");
         assert_eq!(draws.len(), 2);
         assert_eq!(draws[0].params.mu_x, 50.0);
         write(&format!("{header},m\n{row},9\n"));
-        let err = format!("{:#}", read_draws(&dir, "walker").expect_err("refused"));
+        let err = format!("{:#}", read_draws(&dir, "walker", None).expect_err("refused"));
         assert!(err.contains(":1:") && err.contains("`m` appears twice"), "{err}");
         write(&format!("{header}\n{row}\n\n3.2,0.2\n"));
-        let err = format!("{:#}", read_draws(&dir, "walker").expect_err("refused"));
+        let err = format!("{:#}", read_draws(&dir, "walker", None).expect_err("refused"));
         assert!(err.contains(":4:") && err.contains("2 fields"), "{err}");
+        // A draw outside its prior's support is named by its line, past a
+        // blank one, so that the row counts differ from the lines.
+        let prior = |lower, upper| Prior {
+            mean: 1.0,
+            sd: 1.0,
+            lower,
+            upper,
+        };
+        let priors = [prior(0.5, 15.0), prior(0.01, 3.0), prior(-1.0, 1.0), prior(-1.0, 1.0)]
+            .into_iter()
+            .chain([prior(0.0, 200.0); 3])
+            .collect::<Vec<_>>()
+            .try_into()
+            .expect("seven");
+        write(&format!("{header}\n{row}\n\n{row}\n{}\n", row.replacen("3.2", "20", 1)));
+        assert_eq!(read_draws(&dir, "walker", None).expect("no priors, no check").len(), 3);
+        let err = format!("{:#}", read_draws(&dir, "walker", Some(&priors)).expect_err("refused"));
+        assert!(
+            err.contains(":5:") && err.contains("`m` = 20") && err.contains("[0.5, 15]"),
+            "{err}"
+        );
         // A summary that is there but not text is refused, not taken for
         // absent: its object check would have been skipped.
         write(&format!("{header}\n{row}\n"));
         std::fs::write(dir.join("summary.json"), b"{\"object\": \"walker\xff\"}").expect("write");
-        let err = format!("{:#}", read_draws(&dir, "walker").expect_err("refused"));
+        let err = format!("{:#}", read_draws(&dir, "walker", None).expect_err("refused"));
         assert!(err.contains("cannot read") && err.contains("summary.json"), "{err}");
         let _ = std::fs::remove_dir_all(&dir);
     }
