@@ -300,8 +300,8 @@ fn stray(path: &Path) -> anyhow::Error {
 pub fn run(scenario_dir: &Path, out_dir: &Path, check: bool, plot: bool, two_axis: bool) -> Result<()> {
     // Before the minutes of simulation: a folder that cannot be read (a
     // file of that name, say) fails now.
-    if out_dir.exists() && !out_dir.is_dir() {
-        bail!("{} is not a folder", out_dir.display());
+    if let Some(file) = crate::file_in_the_way(out_dir) {
+        bail!("{} is not a folder: {} is a file", out_dir.display(), file.display());
     }
     let (files, summaries) = generate(scenario_dir, two_axis)?;
     report("object       seed        push  pull  duration min/mean/max [s]  redrawn attempts  physics dt [ms]");

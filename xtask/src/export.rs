@@ -24,28 +24,17 @@ const WEIGHTS: Weights = Weights {
 /// `out`, solves it and prints one JSON line with the result.
 pub fn run(scenario_dir: &Path, object: &str, task_id: u32, step: usize, out: &Path) -> Result<()> {
     let loaded = scenarios::load(scenario_dir)?;
-    let spec = loaded
-        .objects
-        .iter()
-        .find(|o| o.name == object)
-        .ok_or_else(|| anyhow!("no object `{object}` in {}", scenario_dir.join("objects").display()))?;
+    // The checks `simulate` makes, so that a task it refuses (a start in
+    // the furniture, a goal boxed in, a controller period the loop cannot
+    // run) is refused here too, naming the file and field, rather than
+    // exported as a problem no trial would pose.
+    let cell = crate::simulate::cell(&loaded, scenario_dir, object, task_id, None)?;
+    let spec = &cell.spec;
     let task = loaded
         .tasks
         .iter()
         .find(|t| t.id == task_id)
         .ok_or_else(|| anyhow!("no task {task_id} in {}", scenario_dir.join("tasks.toml").display()))?;
-    // The checks `simulate` makes, so that a task it refuses (a start in
-    // the furniture, a goal boxed in, a controller period the loop cannot
-    // run) is refused here too, naming the file and field, rather than
-    // exported as a problem no trial would pose.
-    caster_scenario::validate_task(&loaded.room, &loaded.robot, spec, task)?;
-    let config = loaded.controller.for_object(&spec.name)?;
-    caster_trials::Cell::new(spec, &loaded.robot, &loaded.room, task, config, None).with_context(|| {
-        format!(
-            "the cell of `{object}` in task {task_id} (controller settings from {})",
-            loaded.controller.origin
-        )
-    })?;
     // The planner's model: Φ1 at the object's prior means (a learned
     // posterior mean replaces it once `cargo xtask learn` has run).
     let priors = spec

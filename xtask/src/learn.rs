@@ -9,6 +9,7 @@ use caster_model::{ModelKind, ObjectSpec};
 use plotters::prelude::*;
 use std::fmt::Write as _;
 use std::fs;
+use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -200,7 +201,8 @@ pub fn run(args: &LearnArgs) -> Result<()> {
         dir.join("summary.json"),
         summary_json(args, kind, &samples, &summaries, &support, wall)?,
     )?;
-    fs::write(dir.join("draws.csv"), draws_csv(&samples))?;
+    let path = dir.join("draws.csv");
+    write_draws_csv(&path, &samples).with_context(|| format!("writing {}", path.display()))?;
     trace_svg(&dir.join("trace.svg"), &samples)?;
     pairs_svg(&dir.join("pairs.svg"), &samples, kind.param_names().len())?;
     say(&format!("wrote {}", dir.display()));
@@ -318,18 +320,21 @@ fn summary_json(
     Ok(serde_json::to_string_pretty(&v)? + "\n")
 }
 
-fn draws_csv(samples: &Samples) -> String {
-    let mut s = format!("chain,draw,{}\n", samples.names.join(","));
+/// Streamed to the file: built as one string, the text (some 20 characters
+/// a value) took more than twice the draws' own memory, beside them.
+fn write_draws_csv(path: &Path, samples: &Samples) -> std::io::Result<()> {
+    let mut w = std::io::BufWriter::new(fs::File::create(path)?);
+    writeln!(w, "chain,draw,{}", samples.names.join(","))?;
     for (c, chain) in samples.chains.iter().enumerate() {
         for (i, d) in chain.draws.iter().enumerate() {
-            let _ = write!(s, "{c},{i}");
+            write!(w, "{c},{i}")?;
             for v in d {
-                let _ = write!(s, ",{v}");
+                write!(w, ",{v}")?;
             }
-            s.push('\n');
+            writeln!(w)?;
         }
     }
-    s
+    w.flush()
 }
 
 fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {

@@ -33,7 +33,7 @@ enum Task {
     /// and contact-plant trials; writes REPORT.md, report.json, trials.jsonl and
     /// figures/ under --out. Resumable: finished trials and cached posteriors
     /// are kept and skipped.
-    // `--latency -0.1` is a value to refuse by name, not a flag `-0`.
+    // `--seed -1` is a value to refuse by name, not an unknown flag.
     #[command(allow_negative_numbers = true)]
     Reproduce {
         /// Output folder [default: results, or results/quick with --quick, so
@@ -69,7 +69,7 @@ enum Task {
         datasets: PathBuf,
     },
     /// Closed-loop trials of the controller in the simulator.
-    // `--latency -0.1` is a value to refuse by name, not a flag `-0`.
+    // `--latency -0.1` is a value to refuse by name, not an unknown flag.
     #[command(allow_negative_numbers = true)]
     Simulate {
         /// The object, by file name in scenarios/objects.
@@ -125,7 +125,7 @@ enum Task {
     },
     /// Write the exact MIQP of one MPC step as free MPS (for Gurobi or SCIP)
     /// and print our own result on it as one JSON line.
-    // `--latency -0.1` is a value to refuse by name, not a flag `-0`.
+    // `--step -1` is a value to refuse by name, not an unknown flag.
     #[command(allow_negative_numbers = true)]
     ExportMiqp {
         /// The object, by file name in scenarios/objects.
@@ -176,7 +176,7 @@ enum Task {
     },
     /// Sample a model's posterior for an object by NUTS and write
     /// <out>/<object>/<model>/{summary.json, draws.csv, trace.svg, pairs.svg}.
-    // `--latency -0.1` is a value to refuse by name, not a flag `-0`.
+    // `--target-accept -0.5` is a value to refuse by name, not an unknown flag.
     #[command(allow_negative_numbers = true)]
     Learn {
         /// The object (a name under scenarios/objects and datasets).
@@ -231,7 +231,7 @@ enum Task {
     /// errors.svg, trajectories.svg}. Learns missing posteriors first, into
     /// <results>/learn (all twelve at the defaults: about 10 minutes); with
     /// --draws 0, evaluates only the posteriors already there.
-    // `--latency -0.1` is a value to refuse by name, not a flag `-0`.
+    // `--draws -5` is a value to refuse by name, not an unknown flag.
     #[command(allow_negative_numbers = true)]
     EvaluateModels {
         /// Draws per chain for posteriors that must be learned first.
@@ -406,12 +406,10 @@ fn main() -> anyhow::Result<()> {
     }
 }
 
-/// Resolves a relative path against the workspace root, so tasks work from any
-/// directory `cargo xtask` is run in.
 /// Creates `dir` and its parents; where one of them is a file, says which
 /// (the OS says only "File exists").
 fn make_folder(dir: &Path) -> anyhow::Result<()> {
-    if let Some(file) = dir.ancestors().find(|a| a.is_file()) {
+    if let Some(file) = file_in_the_way(dir) {
         anyhow::bail!(
             "cannot create the folder {}: {} is a file",
             dir.display(),
@@ -423,6 +421,13 @@ fn make_folder(dir: &Path) -> anyhow::Result<()> {
     })
 }
 
+/// The file at `dir` or at one of its parents, which keeps it from being a folder.
+fn file_in_the_way(dir: &Path) -> Option<&Path> {
+    dir.ancestors().find(|a| a.is_file())
+}
+
+/// Resolves a relative path against the workspace root, so tasks work from any
+/// directory `cargo xtask` is run in.
 fn workspace_path(path: PathBuf) -> PathBuf {
     if path.is_absolute() {
         return path;

@@ -125,7 +125,7 @@ pub(crate) fn write(
     for phase in [Phase::Sim, Phase::Physical, Phase::Hifi] {
         let (_, n, latency, region, _) = protocol(phase, sel.trials);
         for (object, task) in phase_cells(phase, &sel.objects, &sel.tasks) {
-            if let Ok((_, h)) = posterior(&o.out, &object) {
+            if let Ok((_, h)) = posterior(&o.out, loaded, &object) {
                 let c = cell_config(scenario_hash, h, phase, &format!("{latency} {region:?}"), o.seed);
                 configs.insert((phase, object, task), (c, n));
             }
@@ -813,7 +813,7 @@ fn trajectory_figure(
     if path.exists() && key.is_some_and(|k| figure_key(path).as_deref() == Some(k)) {
         return Ok(());
     }
-    let (draws, _) = posterior(&o.out, "walker")?;
+    let (draws, _) = posterior(&o.out, loaded, "walker")?;
     let cell = simulate::cell(loaded, &o.scenarios, "walker", task, Some(draws))?;
     let seed = crate::reproduce::trial_seed(o.seed, Phase::Sim, "walker", task, 0);
     let runs: Vec<Result<Outcome, caster_trials::TrialError>> = pool.install(|| {

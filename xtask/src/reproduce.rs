@@ -503,7 +503,11 @@ fn models(o: &Options, objects: &[String], sampler: &SamplerConfig) -> Result<()
 }
 
 /// The point-mass posterior draws of `object` under `out`, and their file's hash.
-pub(crate) fn posterior(out: &Path, object: &str) -> Result<(Vec<caster_trials::Draw>, u64)> {
+pub(crate) fn posterior(
+    out: &Path,
+    loaded: &scenarios::Loaded,
+    object: &str,
+) -> Result<(Vec<caster_trials::Draw>, u64)> {
     let dir = out.join("learn").join(object).join("point-mass");
     let file = dir.join("draws.csv");
     let bytes = fs::read(&file).with_context(|| {
@@ -512,7 +516,8 @@ pub(crate) fn posterior(out: &Path, object: &str) -> Result<(Vec<caster_trials::
             file.display()
         )
     })?;
-    Ok((simulate::read_draws(&dir, object, None)?, fnv(&[&bytes])))
+    let priors = simulate::point_mass_priors(loaded, object);
+    Ok((simulate::read_draws(&dir, object, priors.as_ref())?, fnv(&[&bytes])))
 }
 
 /// The protocol of a trial phase: plant, trials per cell, latency, region, methods.
@@ -582,7 +587,7 @@ fn trials_phase(
     let mut configs = BTreeMap::new();
     let mut todo = Vec::new();
     for (object, task) in phase_cells(phase, objects, tasks) {
-        let (draws, posterior_hash) = posterior(&o.out, &object)?;
+        let (draws, posterior_hash) = posterior(&o.out, loaded, &object)?;
         let config = cell_config(
             scenario_hash,
             posterior_hash,

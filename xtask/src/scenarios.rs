@@ -74,6 +74,11 @@ pub fn run(dir: &Path) -> Result<()> {
                 failures.push(e.to_string());
             } else if let Err(e) = caster_trials::check_route(&loaded.room, object, task) {
                 failures.push(format!("{}: {e}", origin(dir, &dir.join("room.toml"))));
+            } else if let Err(e) = crate::simulate::cell(&loaded, dir, &object.name, task.id, None) {
+                // The rest of what the trials check before any runs (a
+                // `goal_tolerance` past the paper's region), so that this
+                // command passes only what `simulate` and `reproduce` take.
+                failures.push(format!("{e:#}"));
             }
         }
     }
@@ -366,5 +371,20 @@ mod tests {
                 assert!(err.contains(s), "{tag}: `{s}` not in {err}");
             }
         }
+    }
+
+    #[test]
+    fn a_goal_tolerance_the_trials_refuse_fails_the_check_too() {
+        let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios");
+        let text = fs::read_to_string(shipped.join("controller.toml")).expect("read");
+        let line = "goal_tolerance = [0.08, 0.16]";
+        assert!(text.contains(line), "the shipped tolerance moved; update this test");
+        let dir = with_controller("tolerance", &text.replacen(line, "goal_tolerance = [0.12, 0.16]", 1));
+        let err = format!("{:#}", run(&dir).expect_err("refused"));
+        let _ = fs::remove_dir_all(&dir);
+        assert!(
+            err.contains("controller.goal_tolerance") && err.contains("task × object pairs"),
+            "{err}"
+        );
     }
 }

@@ -134,7 +134,20 @@ pub(crate) fn read_draws(dir: &Path, object: &str, priors: Option<&[Prior; 7]>) 
         let p = PointMassWheelParams::from_array(a);
         p.validate().with_context(|| format!("{}:{line_no}", path.display()))?;
         let sigma = match sigma_cols {
-            [Some(a), Some(b)] => Some([value(a)?, value(b)?]),
+            [Some(a), Some(b)] => {
+                let mut s = [0.0; 2];
+                for (x, c) in s.iter_mut().zip([a, b]) {
+                    *x = value(c)?;
+                    if *x < 0.0 {
+                        bail!(
+                            "{}:{line_no}: `{}` = {x} is negative; a noise scale is at least 0",
+                            path.display(),
+                            header[c]
+                        );
+                    }
+                }
+                Some(s)
+            }
             _ => None,
         };
         draws.push(Draw { params: p, sigma });
@@ -143,6 +156,13 @@ pub(crate) fn read_draws(dir: &Path, object: &str, priors: Option<&[Prior; 7]>) 
         bail!("{}: no draws", path.display());
     }
     Ok(draws)
+}
+
+/// The Φ1 priors of `object`, to check its draws by line; `None` when the
+/// object or its priors are missing or bad, which [`cell`] then names.
+pub(crate) fn point_mass_priors(loaded: &scenarios::Loaded, object: &str) -> Option<[Prior; 7]> {
+    let spec = loaded.objects.iter().find(|s| s.name == object)?;
+    spec.priors.point_mass_wheel().ok()
 }
 
 /// The trials' cell of `object` and `task` from a loaded scenario folder,
@@ -198,11 +218,7 @@ pub fn run(scenario_dir: &Path, o: &Options) -> Result<()> {
         bail!("--trials is 0; a success rate needs at least one trial");
     }
     let loaded = scenarios::load(scenario_dir)?;
-    let priors = loaded
-        .objects
-        .iter()
-        .find(|s| s.name == o.object)
-        .and_then(|s| s.priors.point_mass_wheel().ok());
+    let priors = point_mass_priors(&loaded, &o.object);
     let draws = match &o.posterior {
         Some(dir) => Some(read_draws(dir, &o.object, priors.as_ref())?),
         None => None,

@@ -142,11 +142,18 @@ pub fn parse_trajectory(text: &str, origin: &str, legs: usize) -> Result<Traject
             }
             let (limit, unit) = COLUMN_LIMITS[k];
             if value.abs() > limit {
+                // Epoch times in milliseconds (1.7e12) land here before the
+                // gap check, whose hint they used to get.
+                let hint = if COLUMNS[k] == "t" {
+                    " (Unix times in milliseconds? t is in seconds)"
+                } else {
+                    ""
+                };
                 return Err(data_err(
                     origin,
                     line_no,
                     format!(
-                        "`{}` = {raw} is beyond ±{limit:e} {unit}, more than a recording of a room holds",
+                        "`{}` = {raw} is beyond ±{limit:e} {unit}, more than a recording of a room holds{hint}",
                         COLUMNS[k]
                     ),
                 ));

@@ -18,11 +18,22 @@ pub const MIN_TUNE: usize = 10;
 /// and far more than R̂ needs (four).
 pub const MAX_CHAINS: usize = 1024;
 
-/// The most memory the kept draws may take, chains × draws × parameters ×
-/// 8 bytes: 8 GiB, about 98 million draws of Φ2's 11 parameters, some 5000
-/// times the paper's 20 000. A mistyped `--draws 1000000000000` asked for
-/// 24 TB and aborted.
-pub const MAX_DRAW_BYTES: usize = 8 << 30;
+/// The most memory the kept draws may take, chains × draws ×
+/// [`draw_bytes`]: 8 GiB, about 53 million draws of 14 values (Φ2 with the
+/// force likelihood's noise scales), some 2700 times the paper's 20 000.
+/// A mistyped `--draws 1000000000000` asked for hundreds of terabytes and
+/// aborted on the allocation.
+pub const MAX_DRAW_BYTES: u64 = 8 << 30;
+
+/// The memory one kept draw of `dim` values takes in [`ChainDraws`]: its
+/// values, its own vector's header and the four statistics beside it (the
+/// vectors are allocated at their final length, so nothing more for growth).
+pub const fn draw_bytes(dim: usize) -> u64 {
+    let values = dim as u64 * size_of::<f64>() as u64;
+    let header = size_of::<Vec<f64>>() as u64;
+    let stats = (size_of::<f64>() + 2 * size_of::<u64>() + size_of::<bool>()) as u64;
+    values + header + stats
+}
 
 /// How to sample.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -358,11 +369,9 @@ pub fn sample(density: &dyn LogDensity, cfg: &SamplerConfig) -> Result<Samples, 
     // Every draw is kept in memory: refuse a table larger than
     // `MAX_DRAW_BYTES` (or than a usize holds) before allocating it, rather
     // than abort on the allocation.
-    if cfg
-        .chains
-        .checked_mul(cfg.draws)
-        .and_then(|n| n.checked_mul(density.dim().max(1)))
-        .and_then(|n| n.checked_mul(size_of::<f64>()))
+    if (cfg.chains as u64)
+        .checked_mul(cfg.draws as u64)
+        .and_then(|n| n.checked_mul(draw_bytes(density.dim())))
         .is_none_or(|bytes| bytes > MAX_DRAW_BYTES)
     {
         return Err(LearnError::Settings(format!(

@@ -110,6 +110,15 @@ fn a_finite_but_absurd_value_names_the_line_and_column() {
         .collect();
     let rows: Vec<&str> = rows.iter().map(String::as_str).collect();
     assert!(parse_trajectory(&file(&rows), "unix.csv", 4).is_ok());
+    // In milliseconds they are past the bound at the first sample, and told so.
+    let ms: Vec<String> = rows
+        .iter()
+        .map(|r| r.replacen("1700000000", "1700000000000", 1))
+        .collect();
+    let ms: Vec<&str> = ms.iter().map(String::as_str).collect();
+    let (_, line, reason) = line_of(parse_trajectory(&file(&ms), "ms.csv", 4).unwrap_err());
+    assert_eq!(line, 2);
+    assert!(reason.contains("`t`") && reason.contains("milliseconds"), "{reason}");
 }
 
 #[test]

@@ -98,6 +98,14 @@ fn same_seed_same_draws_on_any_number_of_threads() {
 fn bad_settings_are_errors_not_panics() {
     let spec = walker();
     let d = posterior(ModelKind::FrictionOnly, &spec, &data(), 1).unwrap();
+    let chains = SamplerConfig::default().chains as u64;
+    let value_bytes = chains * d.dim() as u64 * 8;
+    let under_values_alone = (caster_learner::MAX_DRAW_BYTES / value_bytes) as usize;
+    assert!(under_values_alone as u64 * chains * caster_learner::draw_bytes(d.dim()) > caster_learner::MAX_DRAW_BYTES);
+    assert_eq!(
+        caster_learner::draw_bytes(d.dim() + 1) - caster_learner::draw_bytes(d.dim()),
+        8
+    );
     let bad = [
         SamplerConfig {
             chains: 0,
@@ -130,6 +138,12 @@ fn bad_settings_are_errors_not_panics() {
         // More draws than MAX_DRAW_BYTES holds, refused before allocating.
         SamplerConfig {
             draws: 1_000_000_000_000,
+            ..SamplerConfig::default()
+        },
+        // Draws whose values alone fit, but not with each draw's vector
+        // header and statistics: what the memory really holds.
+        SamplerConfig {
+            draws: under_values_alone,
             ..SamplerConfig::default()
         },
     ];

@@ -665,6 +665,24 @@ mod tests {
     }
 
     #[test]
+    fn legs_that_touch_pass_and_legs_that_cut_into_each_other_do_not() {
+        // Diameters and offsets exact in binary, so that "touch" is exact:
+        // centres 0.0390625 m apart, radii 0.0390625 m together.
+        let beside = |s: &mut ObjectSpec, dx: f64| {
+            for leg in &mut s.legs[..2] {
+                leg.diameter = 0.0390625;
+            }
+            s.legs[1].position = [s.legs[0].position[0] + dx, s.legs[0].position[1]];
+        };
+        let mut touching = spec();
+        beside(&mut touching, 0.0390625);
+        assert_eq!(touching.validate(), Ok(()));
+        let e = rejects(|s| beside(s, 0.03125));
+        assert_eq!(e.field, "legs[1].position");
+        assert!(e.reason.contains("0.031 m apart"), "{e}");
+    }
+
+    #[test]
     fn footprint_clockwise_rejected() {
         let e = rejects(|s| s.footprint.reverse());
         assert!(e.field.starts_with("footprint["), "{e}");
