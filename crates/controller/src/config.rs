@@ -169,6 +169,13 @@ pub struct ControllerConfig {
     /// lateral limit, and a plan that uses all of it slips at the first
     /// error in the model or the force (docs/controller.md).
     pub force_fraction: f64,
+    /// The fraction in (0, 1] of the same limits the attempts after the
+    /// first may use: once the nominal headings have no plan keeping every
+    /// clearance, the object is turning in its margin beside the room, and
+    /// the force that stops the turn is worth the risk of a slip. At 0.6
+    /// the blue chair, turning about its held leg in task 3's corner,
+    /// could not be braked (docs/controller.md, thirtieth pass).
+    pub fallback_force_fraction: f64,
     /// The fraction in [0, 1] of the gripper's measured offset from the held
     /// leg that one period's command corrects, on top of the planned leg
     /// displacement. At 1 the whole offset, mostly mocap noise of a few
@@ -277,6 +284,7 @@ impl Default for ControllerConfig {
             measured_force_frame: false,
             avoid_legs: false,
             force_fraction: 0.6,
+            fallback_force_fraction: 0.9,
             grasp_gain: 1.0,
             clearance_penalty: 1000.0,
             clearance_slack: 0.05,
@@ -347,11 +355,13 @@ impl ControllerConfig {
         if !(0.0..=1.0).contains(&self.grasp_gain) {
             return Err(format!("controller.grasp_gain = {} must be in [0, 1]", self.grasp_gain));
         }
-        if !(self.force_fraction > 0.0 && self.force_fraction <= 1.0) {
-            return Err(format!(
-                "controller.force_fraction = {} must be in (0, 1]",
-                self.force_fraction
-            ));
+        for (field, value) in [
+            ("force_fraction", self.force_fraction),
+            ("fallback_force_fraction", self.fallback_force_fraction),
+        ] {
+            if !(value > 0.0 && value <= 1.0) {
+                return Err(format!("controller.{field} = {value} must be in (0, 1]"));
+            }
         }
         for (field, value) in [
             ("horizon", self.horizon),
@@ -413,6 +423,11 @@ mod tests {
                 ..ControllerConfig::default()
             };
             assert!(c.validate().unwrap_err().contains("force_fraction"));
+            let c = ControllerConfig {
+                fallback_force_fraction: bad,
+                ..ControllerConfig::default()
+            };
+            assert!(c.validate().unwrap_err().contains("controller.fallback_force_fraction"));
         }
         for bad in [-0.5, 1.01, f64::NAN] {
             let c = ControllerConfig {

@@ -432,6 +432,7 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
             // by the first).
             let start = [x[0], x[1], x[2]];
             let mut margins: [Option<Vec<f64>>; 2] = [None, None];
+            let mut first = true;
             for (headings, soft_clearance, extra, own_faces) in attempts {
                 let (step_clearance, footprint) = if self.config.footprint_clearance {
                     let margins =
@@ -447,13 +448,26 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
                     let disk = self.step_clearances(start, headings);
                     (disk.iter().map(|m| m + extra).collect(), None)
                 };
+                // Past the first attempt the object is in its margin: brake
+                // it with what the grasp holds, not only the everyday share.
+                let force = if first {
+                    force.clone()
+                } else {
+                    let f = self.config.fallback_force_fraction;
+                    ForceLimits {
+                        axial: f * self.robot.axial_force_max,
+                        lateral: f * self.object.lateral_force_max,
+                        ..force.clone()
+                    }
+                };
+                first = false;
                 let built = opt_manipulate(&ManipulationProblem {
                     start: *x,
                     goal,
                     linear: &linear,
                     horizon,
                     weights,
-                    force: force.clone(),
+                    force,
                     scene: &self.scene,
                     clearance: self.clearance_at([x[0], x[1], x[2]]),
                     step_clearance: Some(&step_clearance),
