@@ -51,3 +51,48 @@ fn legs_the_robot_cannot_stand_at_are_not_solved() {
         }
     }
 }
+
+/// Algorithm 1's plan for the blue chair at `pose` in `task`, with the
+/// attempts after the nominal headings' at `fallback` of the force limits.
+fn chair_choice(task: u32, pose: [f64; 3], fallback: f64) -> (caster_trials::Cell, caster_controller::Choice) {
+    let cell = common::cell("blue_chair", task, None);
+    let config = caster_controller::ControllerConfig {
+        fallback_force_fraction: fallback,
+        ..cell.config.clone()
+    };
+    let mut planner = common::controller_with(&cell, &config).planner.planner;
+    let x = nalgebra::SVector::<f64, 6>::new(pose[0], pose[1], pose[2], 0.0, 0.0, 0.0);
+    let choice = planner
+        .opt(&x, cell.poses.object_goal, cell.poses.robot_start, None, None)
+        .expect("a leg with a plan");
+    (cell, choice)
+}
+
+/// In the corner, where the nominal headings have no plan, the fallback
+/// attempts plan with the larger force box, and their plans change with it;
+/// on open floor (task 1's start), where the nominal plan is found, the
+/// fallback changes nothing.
+#[test]
+fn the_fallback_force_fraction_is_used_only_where_the_nominal_headings_have_no_plan() {
+    let everyday = common::config("blue_chair").force_fraction;
+    let open = common::cell("blue_chair", 1, None).poses.object_start;
+    let (_, low) = chair_choice(1, open, everyday);
+    let (_, high) = chair_choice(1, open, 0.9);
+    assert_eq!(
+        low.plan.inputs, high.plan.inputs,
+        "open floor plans by the nominal headings"
+    );
+    let corner = common::cell("blue_chair", 3, None).poses.object_start;
+    for turn in [0.0, 0.05, 0.1] {
+        let pose = [corner[0], corner[1], corner[2] + turn];
+        let (_, low) = chair_choice(3, pose, everyday);
+        let (_, high) = chair_choice(3, pose, 0.9);
+        assert_ne!(low.plan.inputs, high.plan.inputs, "turned {turn} rad in the corner");
+        assert!(
+            high.plan.objective <= low.plan.objective * 1.02,
+            "{turn}: {} {}",
+            high.plan.objective,
+            low.plan.objective
+        );
+    }
+}
