@@ -73,7 +73,7 @@ fn posterior_means(path: &Path, spec: &caster_model::ObjectSpec, kind: ModelKind
                 && !(p.lower..=p.upper).contains(&mean)
             {
                 bail!(
-                    "{}: params.{n}.mean = {mean:e} is outside its prior's support [{}, {}] in `{object}`'s object file",
+                    "{}: params.{n}.mean = {mean:?} is outside its prior's support [{}, {}] in `{object}`'s object file",
                     path.display(),
                     p.lower,
                     p.upper

@@ -122,9 +122,10 @@ pub(crate) fn read_draws(dir: &Path, object: &str, priors: Option<&[Prior; 7]>) 
             for ((&v, &c), prior) in a.iter().zip(&cols).zip(priors) {
                 if !(prior.lower..=prior.upper).contains(&v) {
                     bail!(
-                        "{}:{line_no}: `{}` = {v} is outside its prior's support [{}, {}] in `{object}`'s object file",
+                        "{}:{line_no}: `{}` = {} is outside its prior's support [{}, {}] in `{object}`'s object file",
                         path.display(),
                         header[c],
+                        fields[c],
                         prior.lower,
                         prior.upper
                     );

@@ -510,7 +510,8 @@ impl Cell {
                 return Err(TrialError::Invalid {
                     field: "draws",
                     reason: format!(
-                        "draw {k} of `{}` has {} = {}, outside its prior's support [{}, {}]",
+                        // `{:?}` prints 1e300 as such, and 15.2 as 15.2.
+                        "draw {k} of `{}` has {} = {:?}, outside its prior's support [{}, {}]",
                         spec.name, names[i], values[i], priors[i].lower, priors[i].upper
                     ),
                 });
