@@ -56,22 +56,20 @@ fn posterior_means(path: &Path, spec: &caster_model::ObjectSpec, kind: ModelKind
             );
         }
     }
-    let priors = match kind {
-        ModelKind::PointMassWheel => &spec.priors.point_mass_wheel,
-        ModelKind::TwoWheel => &spec.priors.two_wheel,
-        ModelKind::FrictionOnly => &spec.priors.friction_only,
-    };
+    let priors = spec
+        .priors
+        .of(kind)
+        .with_context(|| format!("the priors of `{object}`"))?;
     kind.param_names()
         .iter()
-        .map(|n| {
+        .zip(&priors)
+        .map(|(n, p)| {
             let mean = v["params"][n]["mean"]
                 .as_f64()
                 .ok_or_else(|| anyhow!("{}: no params.{n}.mean", path.display()))?;
             // A mean the sampler could not have drawn is an edited or a
             // foreign file: rolled out, 1e300 kg gave NaN errors, not an error.
-            if let Some(p) = priors.get(*n)
-                && !(p.lower..=p.upper).contains(&mean)
-            {
+            if !p.supports(mean) {
                 bail!(
                     "{}: params.{n}.mean = {mean:?} is outside its prior's support [{}, {}] in `{object}`'s object file",
                     path.display(),

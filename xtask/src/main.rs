@@ -10,6 +10,7 @@ mod reproduce;
 mod scenarios;
 mod simulate;
 
+use anyhow::Context as _;
 use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
 
@@ -416,9 +417,7 @@ fn make_folder(dir: &Path) -> anyhow::Result<()> {
             file.display()
         );
     }
-    anyhow::Context::with_context(std::fs::create_dir_all(dir), || {
-        format!("cannot create the folder {}", dir.display())
-    })
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create the folder {}", dir.display()))
 }
 
 /// The file at `dir` or at one of its parents, which keeps it from being a folder.

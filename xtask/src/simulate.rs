@@ -120,7 +120,7 @@ pub(crate) fn read_draws(dir: &Path, object: &str, priors: Option<&[Prior; 7]>) 
         }
         if let Some(priors) = priors {
             for ((&v, &c), prior) in a.iter().zip(&cols).zip(priors) {
-                if !(prior.lower..=prior.upper).contains(&v) {
+                if !prior.supports(v) {
                     bail!(
                         "{}:{line_no}: `{}` = {} is outside its prior's support [{}, {}] in `{object}`'s object file",
                         path.display(),

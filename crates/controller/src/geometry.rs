@@ -70,8 +70,10 @@ impl ObjectGeometry {
         if let Some(i) = self.footprint.iter().position(|v| !finite(v)) {
             return Err(format!("object.footprint[{i}]: {:?} is not finite", self.footprint[i]));
         }
+        if !finite(&self.com) {
+            return Err(format!("object.com: {:?} is not finite", self.com));
+        }
         for (field, value) in [
-            ("object.com", if finite(&self.com) { 0.0 } else { f64::NAN }),
             ("object.radius", self.radius),
             ("object.lateral_force_max", self.lateral_force_max),
         ] {

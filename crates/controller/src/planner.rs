@@ -369,16 +369,20 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
             for step in &mut linear {
                 step.c += disturbance;
             }
-            let headings = states
+            let headings: Vec<f64> = states
                 .iter()
                 .take(horizon.steps)
                 .map(|s| s[2] + relative_heading)
                 .collect();
-            let force = ForceLimits {
-                headings,
-                axial: self.config.force_fraction * self.robot.axial_force_max,
-                lateral: self.config.force_fraction * self.object.lateral_force_max,
+            let box_of = |fraction: f64| ForceLimits {
+                headings: headings.clone(),
+                axial: fraction * self.robot.axial_force_max,
+                lateral: fraction * self.object.lateral_force_max,
             };
+            let force = box_of(self.config.force_fraction);
+            // Past the first attempt the object is in its margin: brake it
+            // with what the grasp holds, not only the everyday share.
+            let fallback = box_of(self.config.fallback_force_fraction);
             let nominal_headings: Vec<f64> = (1..=horizon.steps)
                 .map(|k| states.get(k).map_or(x[2], |s| s[2]))
                 .collect();
@@ -415,14 +419,14 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
             // pass).
             let own = self.config.footprint_clearance && self.config.own_faces;
             let mut attempts = vec![
-                (&nominal_headings, preferred, extra, false),
-                (&held, preferred, extra, false),
+                (&nominal_headings, preferred, extra, false, &force),
+                (&held, preferred, extra, false, &fallback),
             ];
             if own {
-                attempts.push((&nominal_headings, preferred, extra, true));
+                attempts.push((&nominal_headings, preferred, extra, true, &fallback));
             }
             if soft.is_some() {
-                attempts.push((&nominal_headings, soft, 0.0, own));
+                attempts.push((&nominal_headings, soft, 0.0, own, &fallback));
             }
             let mut p = None;
             let vertices = self.footprint();
@@ -432,8 +436,7 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
             // by the first).
             let start = [x[0], x[1], x[2]];
             let mut margins: [Option<Vec<f64>>; 2] = [None, None];
-            let mut first = true;
-            for (headings, soft_clearance, extra, own_faces) in attempts {
+            for (headings, soft_clearance, extra, own_faces, force) in attempts {
                 let (step_clearance, footprint) = if self.config.footprint_clearance {
                     let margins =
                         margins[usize::from(own_faces)].get_or_insert_with(|| self.footprint_margins(start, own_faces));
@@ -448,26 +451,13 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
                     let disk = self.step_clearances(start, headings);
                     (disk.iter().map(|m| m + extra).collect(), None)
                 };
-                // Past the first attempt the object is in its margin: brake
-                // it with what the grasp holds, not only the everyday share.
-                let force = if first {
-                    force.clone()
-                } else {
-                    let f = self.config.fallback_force_fraction;
-                    ForceLimits {
-                        axial: f * self.robot.axial_force_max,
-                        lateral: f * self.object.lateral_force_max,
-                        ..force.clone()
-                    }
-                };
-                first = false;
                 let built = opt_manipulate(&ManipulationProblem {
                     start: *x,
                     goal,
                     linear: &linear,
                     horizon,
                     weights,
-                    force,
+                    force: force.clone(),
                     scene: &self.scene,
                     clearance: self.clearance_at([x[0], x[1], x[2]]),
                     step_clearance: Some(&step_clearance),

@@ -230,6 +230,12 @@ fn ordered<const N: usize>(
 }
 
 impl Prior {
+    /// Whether `v` lies in the support [lower, upper] (NaN does not): a
+    /// posterior draw or mean outside it did not come from this prior.
+    pub fn supports(&self, v: f64) -> bool {
+        (self.lower..=self.upper).contains(&v)
+    }
+
     /// Checks this prior for a parameter of the given domain: finite values, a
     /// positive sd, lower < upper with the mean between, and bounds inside the
     /// domain; `field` names it in the error. An object file's priors are

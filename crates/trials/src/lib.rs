@@ -506,7 +506,7 @@ impl Cell {
         let names = <PointMassWheelParams as ParamSet<f64, 7>>::NAMES;
         for (k, d) in draws.iter().enumerate() {
             let values = d.params.to_array();
-            if let Some(i) = (0..7).find(|&i| !(priors[i].lower..=priors[i].upper).contains(&values[i])) {
+            if let Some(i) = (0..7).find(|&i| !priors[i].supports(values[i])) {
                 return Err(TrialError::Invalid {
                     field: "draws",
                     reason: format!(
