@@ -43,8 +43,12 @@ fn a_plan_past_the_beds_foot_keeps_its_preferred_clearance() {
         least.push(least_clearance(&cell, &choice.plan.states));
     }
     let (off, on) = (least[0], least[1]);
-    // Without the preference the plan takes the shortest way, 2-3 cm off the bed.
-    assert!(off < has - 0.02, "without: {off:.3} m, the start has {has:.3} m");
+    // Without the preference the plan takes the shortest way, nearer the bed
+    // than the start: 4.7 cm off it against the start's 5.6 cm. (The first
+    // attempt's plan comes nearer than the plan check's 2 cm by the exact
+    // test and is passed over for a later attempt's: docs/controller.md,
+    // thirty-first pass.)
+    assert!(off < has - 0.005, "without: {off:.3} m, the start has {has:.3} m");
     // With it the plan comes no nearer than the start, which is inside the preferred 10 cm.
     assert!(on > has - 0.005, "with: {on:.3} m, the start has {has:.3} m");
     assert!(on < 0.03 + 0.07, "{on}");

@@ -211,8 +211,8 @@ const OBJECT_MARGIN: f64 = 0.03;
 const GRASP_MARGIN: f64 = 0.01;
 
 /// How near the room [m] the held object, carried three periods on at its
-/// measured velocity, may come before a robot with no plan lets go of it
-/// (`Controller::hold_without_plan`).
+/// measured velocity, may come before the robot lets go of it, with a plan
+/// or without (`Controller::about_to_touch`).
 const LET_GO_MARGIN: f64 = 0.005;
 
 /// How many control periods on the object guards carry the object at its
@@ -640,6 +640,19 @@ impl<P: Planner> Controller<P> {
             } else {
                 self.guard(input.robot_pose, wanted)
             };
+            // About to touch, and the turn about the held leg is what takes
+            // it there: held still, the leg pinned, the object turns on
+            // (Φ1 puts no friction on that turn), while slid on without it
+            // the object would stay clear. Then let go, which ends the
+            // turn as the object's own wheels brake it: the blue chair,
+            // turning about the held leg in task 3's corner, met the
+            // bedside table under plans that said it would not. An object
+            // sliding into the room is held and stopped instead; let go, it
+            // coasts on (the contact plant's blue chair in task 1;
+            // docs/controller.md, thirty-first pass).
+            if self.about_to_touch(input) && self.turning_into_room(input, choice.leg) {
+                return self.decision(STOP, GripperCommand::Open, costs, replanned);
+            }
             // Stopped by the guard for a second, the robot is stuck on this
             // leg against the room (the walker parked at the right wall in
             // task 4, turned 0.2–0.7 rad from its goal heading, held at the
@@ -995,9 +1008,15 @@ impl<P: Planner> Controller<P> {
     /// and slows (docs/controller.md, nineteenth pass).
     fn hold_without_plan(&self, input: &ControlInput) -> GripperCommand {
         match input.grasped {
-            Some(_) if self.object_closing(input, LET_GO_MARGIN).is_none() => GripperCommand::Close,
+            Some(_) if !self.about_to_touch(input) => GripperCommand::Close,
             _ => GripperCommand::Open,
         }
+    }
+
+    /// Whether the held object, carried three periods on at its measured
+    /// velocity, comes within `LET_GO_MARGIN` of the room, nearer than now.
+    fn about_to_touch(&self, input: &ControlInput) -> bool {
+        self.object_closing(input, LET_GO_MARGIN).is_some()
     }
 
     /// Whether stopping is the safer move: the held object, moving on as it
@@ -1012,14 +1031,32 @@ impl<P: Planner> Controller<P> {
         let Some(then) = self.object_closing(input, OBJECT_MARGIN) else {
             return false;
         };
+        self.stopped_distance(input, leg) > then
+    }
+
+    /// Whether the held object's turn is what takes it to the room: turned
+    /// on about the held leg at its yaw rate for three periods (the robot
+    /// stopped) it comes within `LET_GO_MARGIN` of it, and slid on at its
+    /// velocity for as long without turning it does not.
+    fn turning_into_room(&self, input: &ControlInput, leg: usize) -> bool {
+        let [vx, vy, _] = input.object_velocity;
+        let t = AHEAD_PERIODS * self.config.dt;
+        let p = input.object_pose;
+        let slid = self.footprint_distance([p[0] + vx * t, p[1] + vy * t, p[2]]);
+        self.stopped_distance(input, leg) < LET_GO_MARGIN && slid >= LET_GO_MARGIN
+    }
+
+    /// The held object's footprint distance to the room three periods on if
+    /// the robot stopped: the leg held still, the object turning on about
+    /// it at its measured yaw rate.
+    fn stopped_distance(&self, input: &ControlInput, leg: usize) -> f64 {
         let [_, _, w] = input.object_velocity;
         let t = AHEAD_PERIODS * self.config.dt;
         let p = input.object_pose;
         let pivot = to_world(p, self.object.legs[leg]);
         let (sin, cos) = (w * t).sin_cos();
         let centre = pivot + caster_model::math::rotate(sin, cos, Vec2::new(p[0], p[1]) - pivot);
-        let stopped = self.footprint_distance([centre.x, centre.y, p[2] + w * t]);
-        stopped > then
+        self.footprint_distance([centre.x, centre.y, p[2] + w * t])
     }
 
     /// Whether the robot's body and its gripper point are both `margin`

@@ -214,6 +214,21 @@ const REACH_MARGIN: f64 = 0.03;
 /// blue chair's task 3 unchanged (docs/controller.md, twenty-sixth pass).
 const OWN_FACES_MARGIN: f64 = 0.05;
 
+/// How near the room [m] a plan may bring the footprint, by the exact test
+/// at each planned pose, before the next attempt is tried instead
+/// ([`MpcPlanner::keeps_clear`]). Each attempt's rows keep their margins
+/// over a heading band about headings the plan is free to leave, so a plan
+/// can be sound in its rows and still swing a corner into the room: the
+/// contact plant's walker, beside the bed's corner in task 3, was planned
+/// from 9.6 mm to 3.1 mm of it in one step and met it (docs/controller.md,
+/// thirty-first pass).
+const PLAN_CHECK_MARGIN: f64 = 0.02;
+
+/// How much nearer than the start [m] a plan's step may come by that test
+/// when the start is already within [`PLAN_CHECK_MARGIN`]: a plan that
+/// holds the object where it stands is not refused for the noise.
+const PLAN_CHECK_SLACK: f64 = 0.001;
+
 /// How much a planned step's clearance may exceed the previous step's (and
 /// the first step's the start's, less the 1 cm margin of
 /// [`MpcPlanner::clearance_at`]) [m].
@@ -316,6 +331,22 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
         (1..=self.config.horizon)
             .map(|k| (base + CLEARANCE_RISE * k as f64).min(target))
             .collect()
+    }
+
+    /// Whether a plan's poses keep the footprint clear of the room as the
+    /// exact test sees it at each planned heading (the separation along the
+    /// faces of both polygons, [`Scene::footprint_clearance_with_own_faces`]
+    /// with no band): every step at least [`PLAN_CHECK_MARGIN`] from it, or
+    /// no nearer than the start, less [`PLAN_CHECK_SLACK`], when the start
+    /// already is. A pose without three coordinates fails.
+    pub fn keeps_clear(&self, start: [f64; 3], states: &[Vec<f64>]) -> bool {
+        let vertices = self.footprint();
+        let gap = |pose: [f64; 3]| self.scene.footprint_clearance_with_own_faces(pose, &vertices, 0.0);
+        let floor = gap(start).min(PLAN_CHECK_MARGIN) - PLAN_CHECK_SLACK;
+        states.iter().skip(1).all(|s| match s.as_slice() {
+            [x, y, theta, ..] => gap([*x, *y, *theta]) >= floor,
+            _ => false,
+        })
     }
 
     /// The walls' and the obstacles' face normals, once per plan.
@@ -436,6 +467,9 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
             // by the first).
             let start = [x[0], x[1], x[2]];
             let mut margins: [Option<Vec<f64>>; 2] = [None, None];
+            // The first plan that the exact test passed over, kept in case
+            // no later attempt has one it passes: it still keeps its rows.
+            let mut passed_over = None;
             for (headings, soft_clearance, extra, own_faces, force) in attempts {
                 let (step_clearance, footprint) = if self.config.footprint_clearance {
                     let margins =
@@ -472,11 +506,19 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
                 let solved = self.log.keep(solved)?;
                 self.log.record(&solved, warm.is_some(), t.elapsed());
                 self.last_built = Some(built);
-                let infeasible = solved.status == Status::Infeasible;
-                p = Some(solved);
-                if !infeasible {
-                    break;
+                if solved.status == Status::Infeasible {
+                    p = Some(solved);
+                    continue;
                 }
+                if !self.keeps_clear(start, &solved.states) {
+                    passed_over.get_or_insert(solved);
+                    continue;
+                }
+                p = Some(solved);
+                break;
+            }
+            if p.as_ref().is_none_or(|q| q.status == Status::Infeasible) {
+                p = passed_over.or(p);
             }
             let p = p?;
             if p.states.is_empty() {
@@ -761,6 +803,61 @@ mod tests {
             },
             obstacles: Vec::new(),
         }
+    }
+
+    fn planner(scene: Scene) -> MpcPlanner<caster_model::PointMassWheel, 7> {
+        MpcPlanner {
+            config: ControllerConfig::default(),
+            robot: robot(),
+            object: stick(),
+            params: caster_model::PointMassWheelParams {
+                m: 2.5,
+                inertia: 0.2,
+                x_c: 0.0,
+                y_c: 0.0,
+                mu_x: 40.0,
+                mu_y: 4.0,
+                theta_mu: 0.0,
+            },
+            scene,
+            settings: BnbSettings::new(),
+            costs: Vec::new(),
+            log: SolveLog::default(),
+            last_built: None,
+            cache: None,
+        }
+    }
+
+    #[test]
+    fn a_plan_is_checked_against_the_exact_gap_at_each_planned_heading() {
+        // The 0.7 m × 0.1 m stick lies along a wall at y = 0, its long
+        // side 5 cm from it.
+        let p = planner(room(4.0, 4.0));
+        let start = [2.0, 0.10, 0.0];
+        let plan = |poses: &[[f64; 3]]| -> Vec<Vec<f64>> {
+            std::iter::once(start)
+                .chain(poses.iter().copied())
+                .map(|q| vec![q[0], q[1], q[2], 0.0, 0.0, 0.0])
+                .collect()
+        };
+        // Sliding 3 cm nearer leaves 2 cm: clear.
+        assert!(p.keeps_clear(start, &plan(&[[2.0, 0.085, 0.0], [2.0, 0.07, 0.0]])));
+        // 1.5 cm nearer at the second step: 5 mm short of the 2 cm.
+        assert!(!p.keeps_clear(start, &plan(&[[2.0, 0.085, 0.0], [2.0, 0.055, 0.0]])));
+        // Turned 0.1 rad where it stands, a corner swings down by
+        // 0.35 sin 0.1 − 0.05 (1 − cos 0.1) = 3.5 cm, to 1.5 cm of the
+        // wall, though the centre does not move; turned 0.05 rad, to 3.2 cm.
+        assert!(!p.keeps_clear(start, &plan(&[[2.0, 0.10, 0.1]])));
+        assert!(p.keeps_clear(start, &plan(&[[2.0, 0.10, 0.05]])));
+        // From a start 1 cm from the wall, holding it there passes (within
+        // the 1 mm slack); 5 mm nearer does not.
+        let near = [2.0, 0.06, 0.0];
+        let held = vec![vec![2.0, 0.06, 0.0], vec![2.0, 0.0595, 0.0]];
+        assert!(p.keeps_clear(near, &held));
+        let closer = vec![vec![2.0, 0.06, 0.0], vec![2.0, 0.055, 0.0]];
+        assert!(!p.keeps_clear(near, &closer));
+        // A step without a heading fails rather than passes.
+        assert!(!p.keeps_clear(start, &[vec![2.0, 0.10, 0.0], vec![2.0, 0.10]]));
     }
 
     #[test]

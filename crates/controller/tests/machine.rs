@@ -697,6 +697,45 @@ fn with_no_plan_a_held_object_about_to_touch_the_room_is_let_go() {
 }
 
 #[test]
+fn with_a_plan_a_held_object_turning_into_the_room_is_let_go_and_one_sliding_into_it_is_held() {
+    // Manipulating leg 1, at (0.22, 0.22) in the chair's frame, with a plan;
+    // the chair's footprint 5 cm from a wall at x = −0.30.
+    let object = [0.0, 0.0, 0.0];
+    let g = chair();
+    let pose = g.grasp_pose(object, 1, object[2] + g.approach(1), &robot(), 0.0);
+    let step = |velocity: [f64; 3]| {
+        let mut c = controller(Some(1));
+        c.planner.wall = -0.30;
+        let mut i = input(object, pose, Some(1));
+        i.object_velocity = velocity;
+        c.step(&i)
+    };
+    let stop = Twist { v: 0.0, omega: 0.0 };
+    // Turning clockwise about the leg at 0.35 rad/s (its centre moving at
+    // 0.35 · 0.22 m/s along (−1, 1)): in three periods the corner at
+    // (−0.25, −0.25), 0.47 √2 m from the leg, comes to
+    // 0.22 − 0.47 (cos 0.105 + sin 0.105) = −0.297, 3 mm from the wall,
+    // and no nearer than 2.7 cm slid on without the turn. Let go.
+    let w = -0.35;
+    let turning = step([0.22 * w, -0.22 * w, w]);
+    assert_eq!(
+        (turning.mode, turning.twist, turning.gripper),
+        (Mode::Manipulation, stop, GripperCommand::Open)
+    );
+    // Sliding at 0.16 m/s towards the wall, 2 mm from it in three periods,
+    // without a turn: held, and stopped.
+    let sliding = step([-0.16, 0.0, 0.0]);
+    assert_eq!(
+        (sliding.mode, sliding.twist, sliding.gripper),
+        (Mode::Manipulation, stop, GripperCommand::Close)
+    );
+    // Turning the other way, away from the wall: held, and the plan goes on.
+    let away = step([-0.22 * w, 0.22 * w, -w]);
+    assert_eq!((away.mode, away.gripper), (Mode::Manipulation, GripperCommand::Close));
+    assert_ne!(away.twist, stop);
+}
+
+#[test]
 fn a_robot_shoving_the_object_into_the_room_takes_its_body_off_the_legs() {
     // Driving to a grasp, the robot's body stands 5 mm from leg 1 (at +x,
     // +y), facing −x, and its path says drive on; the chair's footprint is
