@@ -1,5 +1,5 @@
 //! The preferred clearance: where it can, a manipulation plan keeps more than its hard margin
-//! from the furniture it passes, and without the preference it hugs it.
+//! from the furniture it passes, and without the preference it comes nearer.
 
 mod common;
 
@@ -44,10 +44,9 @@ fn a_plan_past_the_beds_foot_keeps_its_preferred_clearance() {
     }
     let (off, on) = (least[0], least[1]);
     // Without the preference the plan takes the shortest way, nearer the bed
-    // than the start: 4.7 cm off it against the start's 5.6 cm. (The first
-    // attempt's plan comes nearer than the plan check's 2 cm by the exact
-    // test and is passed over for a later attempt's: docs/controller.md,
-    // thirty-first pass.)
+    // than the start: 4.7 cm off it against the start's 5.6 cm. (Before the
+    // plan check, docs/controller.md's thirty-first pass, it was 2-3 cm
+    // off; that plan is passed over for a later attempt's.)
     assert!(off < has - 0.005, "without: {off:.3} m, the start has {has:.3} m");
     // With it the plan comes no nearer than the start, which is inside the preferred 10 cm.
     assert!(on > has - 0.005, "with: {on:.3} m, the start has {has:.3} m");

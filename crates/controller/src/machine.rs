@@ -211,8 +211,10 @@ const OBJECT_MARGIN: f64 = 0.03;
 const GRASP_MARGIN: f64 = 0.01;
 
 /// How near the room [m] the held object, carried three periods on at its
-/// measured velocity, may come before the robot lets go of it, with a plan
-/// or without (`Controller::about_to_touch`).
+/// measured velocity, may come before the robot lets go of it
+/// (`Controller::about_to_touch`): with no plan, always; with a plan, when
+/// its turn about the held leg is what takes it there
+/// (`Controller::turning_into_room`).
 const LET_GO_MARGIN: f64 = 0.005;
 
 /// How many control periods on the object guards carry the object at its

@@ -215,7 +215,8 @@ const REACH_MARGIN: f64 = 0.03;
 const OWN_FACES_MARGIN: f64 = 0.05;
 
 /// How near the room [m] a plan may bring the footprint, by the exact test
-/// at each planned pose, before the next attempt is tried instead
+/// at each planned pose (less [`PLAN_CHECK_SLACK`]), before the next
+/// attempt is tried instead
 /// ([`MpcPlanner::keeps_clear`]). Each attempt's rows keep their margins
 /// over a heading band about headings the plan is free to leave, so a plan
 /// can be sound in its rows and still swing a corner into the room: the
@@ -224,9 +225,9 @@ const OWN_FACES_MARGIN: f64 = 0.05;
 /// thirty-first pass).
 const PLAN_CHECK_MARGIN: f64 = 0.02;
 
-/// How much nearer than the start [m] a plan's step may come by that test
-/// when the start is already within [`PLAN_CHECK_MARGIN`]: a plan that
-/// holds the object where it stands is not refused for the noise.
+/// How much nearer than [`PLAN_CHECK_MARGIN`], or than a start already
+/// within it, a plan's step may come by that test [m]: a plan that holds
+/// the object where it stands is not refused for rounding.
 const PLAN_CHECK_SLACK: f64 = 0.001;
 
 /// How much a planned step's clearance may exceed the previous step's (and
@@ -337,12 +338,17 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
     /// exact test sees it at each planned heading (the separation along the
     /// faces of both polygons, [`Scene::footprint_clearance_with_own_faces`]
     /// with no band): every step at least [`PLAN_CHECK_MARGIN`] from it, or
-    /// no nearer than the start, less [`PLAN_CHECK_SLACK`], when the start
-    /// already is. A pose without three coordinates fails.
+    /// no nearer than the start when the start already is, both less
+    /// [`PLAN_CHECK_SLACK`]. A pose without three coordinates fails, and so
+    /// does every plan from a start whose gap is not finite (a NaN pose).
     pub fn keeps_clear(&self, start: [f64; 3], states: &[Vec<f64>]) -> bool {
         let vertices = self.footprint();
         let gap = |pose: [f64; 3]| self.scene.footprint_clearance_with_own_faces(pose, &vertices, 0.0);
-        let floor = gap(start).min(PLAN_CHECK_MARGIN) - PLAN_CHECK_SLACK;
+        let from = gap(start);
+        if !from.is_finite() {
+            return false;
+        }
+        let floor = from.min(PLAN_CHECK_MARGIN) - PLAN_CHECK_SLACK;
         states.iter().skip(1).all(|s| match s.as_slice() {
             [x, y, theta, ..] => gap([*x, *y, *theta]) >= floor,
             _ => false,
@@ -510,15 +516,23 @@ impl<M: Dynamics<6, NP>, const NP: usize> MpcPlanner<M, NP> {
                     p = Some(solved);
                     continue;
                 }
-                if !self.keeps_clear(start, &solved.states) {
-                    passed_over.get_or_insert(solved);
+                // A search stopped by a limit without a plan ends the
+                // attempts, as before the check; only a plan is checked.
+                if solved.status.has_plan() && !self.keeps_clear(start, &solved.states) {
+                    if passed_over.is_none() {
+                        // Exported with the plan it made, should it be used.
+                        passed_over = Some((solved, self.last_built.take()));
+                    }
                     continue;
                 }
                 p = Some(solved);
                 break;
             }
-            if p.as_ref().is_none_or(|q| q.status == Status::Infeasible) {
-                p = passed_over.or(p);
+            if p.as_ref().is_none_or(|q| !q.status.has_plan())
+                && let Some((q, built)) = passed_over
+            {
+                p = Some(q);
+                self.last_built = built;
             }
             let p = p?;
             if p.states.is_empty() {
@@ -840,13 +854,15 @@ mod tests {
                 .map(|q| vec![q[0], q[1], q[2], 0.0, 0.0, 0.0])
                 .collect()
         };
-        // Sliding 3 cm nearer leaves 2 cm: clear.
-        assert!(p.keeps_clear(start, &plan(&[[2.0, 0.085, 0.0], [2.0, 0.07, 0.0]])));
-        // 1.5 cm nearer at the second step: 5 mm short of the 2 cm.
+        // Sliding 3.05 cm nearer leaves 1.95 cm: within the 1 mm slack of
+        // the 2 cm, clear; 3.15 cm nearer leaves 1.85 cm: not.
+        assert!(p.keeps_clear(start, &plan(&[[2.0, 0.085, 0.0], [2.0, 0.0695, 0.0]])));
+        assert!(!p.keeps_clear(start, &plan(&[[2.0, 0.085, 0.0], [2.0, 0.0685, 0.0]])));
+        // 4.5 cm nearer at the second step leaves 5 mm, 1.5 cm short.
         assert!(!p.keeps_clear(start, &plan(&[[2.0, 0.085, 0.0], [2.0, 0.055, 0.0]])));
         // Turned 0.1 rad where it stands, a corner swings down by
         // 0.35 sin 0.1 − 0.05 (1 − cos 0.1) = 3.5 cm, to 1.5 cm of the
-        // wall, though the centre does not move; turned 0.05 rad, to 3.2 cm.
+        // wall, though the centre does not move; turned 0.05 rad, to 3.3 cm.
         assert!(!p.keeps_clear(start, &plan(&[[2.0, 0.10, 0.1]])));
         assert!(p.keeps_clear(start, &plan(&[[2.0, 0.10, 0.05]])));
         // From a start 1 cm from the wall, holding it there passes (within
@@ -856,8 +872,34 @@ mod tests {
         assert!(p.keeps_clear(near, &held));
         let closer = vec![vec![2.0, 0.06, 0.0], vec![2.0, 0.055, 0.0]];
         assert!(!p.keeps_clear(near, &closer));
-        // A step without a heading fails rather than passes.
+        // A step without a heading fails rather than passes, and so does
+        // every plan from a NaN start.
         assert!(!p.keeps_clear(start, &[vec![2.0, 0.10, 0.0], vec![2.0, 0.10]]));
+        assert!(!p.keeps_clear([f64::NAN, 0.10, 0.0], &plan(&[[2.0, 0.10, 0.0]])));
+    }
+
+    #[test]
+    fn the_plan_check_separates_by_the_footprints_own_faces_too() {
+        // A table over [3, 3.5]²; the stick turned 45°, its end face towards
+        // the table's corner, centred at (2.71, 2.71). Its end corners reach
+        // x, y = 2.71 + 0.4/√2 = 2.993: the table's faces alone separate it
+        // by 7 mm. Its own end face, at 2.71 √2 + 0.35 along the diagonal,
+        // lies 3 √2 − 2.71 √2 − 0.35 = 6.0 cm short of the corner: clear of
+        // the 2 cm.
+        let table = caster_solver::Obstacle::from_points("table", &[[3.0, 3.0], [3.5, 3.0], [3.5, 3.5], [3.0, 3.5]])
+            .expect("a square");
+        let mut scene = room(5.0, 5.0);
+        scene.obstacles.push(table);
+        let p = planner(scene);
+        let quarter = std::f64::consts::FRAC_PI_4;
+        let (start, at) = ([2.0, 2.0, quarter], [2.71, 2.71, quarter]);
+        let vertices: Vec<[f64; 2]> = stick().footprint.iter().map(|v| [v.x, v.y]).collect();
+        let by_table = p.scene.footprint_clearance(at, &vertices, 0.0);
+        assert!((by_table - 0.0072).abs() < 1e-3, "{by_table}");
+        let plan = |q: [f64; 3]| vec![vec![start[0], start[1], start[2]], vec![q[0], q[1], q[2]]];
+        assert!(p.keeps_clear(start, &plan(at)));
+        // 3 cm further along the diagonal the end face is 1.8 cm short.
+        assert!(!p.keeps_clear(start, &plan([2.74, 2.74, quarter])));
     }
 
     #[test]

@@ -729,10 +729,15 @@ fn with_a_plan_a_held_object_turning_into_the_room_is_let_go_and_one_sliding_int
         (sliding.mode, sliding.twist, sliding.gripper),
         (Mode::Manipulation, stop, GripperCommand::Close)
     );
-    // Turning the other way, away from the wall: held, and the plan goes on.
-    let away = step([-0.22 * w, 0.22 * w, -w]);
-    assert_eq!((away.mode, away.gripper), (Mode::Manipulation, GripperCommand::Close));
-    assert_ne!(away.twist, stop);
+    // Turning so and sliding 0.08 m/s more towards the wall: slid on
+    // without the turn, the footprint too comes within 3 mm of the wall
+    // (−0.25 − 0.157 · 0.3 = −0.297), so letting go would not end what
+    // takes it there: held, and stopped.
+    let both = step([0.22 * w - 0.08, -0.22 * w, w]);
+    assert_eq!(
+        (both.mode, both.twist, both.gripper),
+        (Mode::Manipulation, stop, GripperCommand::Close)
+    );
 }
 
 #[test]
