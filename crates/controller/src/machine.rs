@@ -1044,8 +1044,8 @@ impl<P: Planner> Controller<P> {
         let [vx, vy, _] = input.object_velocity;
         let t = AHEAD_PERIODS * self.config.dt;
         let p = input.object_pose;
-        let slid = self.footprint_distance([p[0] + vx * t, p[1] + vy * t, p[2]]);
-        self.stopped_distance(input, leg) < LET_GO_MARGIN && slid >= LET_GO_MARGIN
+        self.stopped_distance(input, leg) < LET_GO_MARGIN
+            && self.footprint_distance([p[0] + vx * t, p[1] + vy * t, p[2]]) >= LET_GO_MARGIN
     }
 
     /// The held object's footprint distance to the room three periods on if

@@ -893,8 +893,7 @@ mod tests {
         let p = planner(scene);
         let quarter = std::f64::consts::FRAC_PI_4;
         let (start, at) = ([2.0, 2.0, quarter], [2.71, 2.71, quarter]);
-        let vertices: Vec<[f64; 2]> = stick().footprint.iter().map(|v| [v.x, v.y]).collect();
-        let by_table = p.scene.footprint_clearance(at, &vertices, 0.0);
+        let by_table = p.scene.footprint_clearance(at, &p.footprint(), 0.0);
         assert!((by_table - 0.0072).abs() < 1e-3, "{by_table}");
         let plan = |q: [f64; 3]| vec![vec![start[0], start[1], start[2]], vec![q[0], q[1], q[2]]];
         assert!(p.keeps_clear(start, &plan(at)));
