@@ -1,9 +1,9 @@
 //! Closed-loop trials on the `model` plant: the walker's task 1 with MPC succeeds in at least 9 of
 //! 10 seeded trials, with each trial's truth drawn from a posterior learned from the committed data
 //! and the plan made with its mean (the protocol); LQR on the same seeds does no better
-//! there and succeeds in fewer on task 3; a trial does not depend on the thread count; and a
-//! trial records the posterior draw it ran on (none on the contact plant); and a controller period
-//! the simulator does not run at is refused.
+//! there and succeeds in fewer on task 3, and its safety stop keeps it out of the room on both; a
+//! trial does not depend on the thread count; a trial records the posterior draw it ran on (none on
+//! the contact plant); and a controller period the simulator does not run at is refused.
 
 mod common;
 
@@ -138,6 +138,14 @@ fn walker_mpc_succeeds_in_nine_of_ten_on_task_1_and_lqr_in_fewer_on_task_3() {
         wins(&mpc_3),
         report(&lqr_3),
         report(&mpc_3)
+    );
+    // The baseline's safety stop keeps it out of the room: before it, LQR
+    // met the bed in 32 of task 3's 50 trials (results/full51).
+    assert!(
+        lqr_3.iter().chain(&lqr).all(|o| o.collision.is_none()),
+        "LQR collided: {} and {}",
+        report(&lqr),
+        report(&lqr_3)
     );
     // A success is in the region the trial was judged by.
     for o in mpc.iter().chain(&lqr).chain(&mpc_3).chain(&lqr_3).filter(|o| o.success) {

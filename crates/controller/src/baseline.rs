@@ -25,6 +25,17 @@ fn settled(states: &[SVector<f64, 6>], window: usize) -> bool {
         })
 }
 
+/// Steps (2 s at the default period) over which the safety stop rolls the
+/// tracking law out. At 1 s the baseline still met the room in 2 of the
+/// `model` plant's 800 trials, a chair spinning up faster than the model
+/// said; at 0.5 s in 3.
+const SAFETY_STEPS: usize = 20;
+
+/// `u`, scaled down to at most `max` in norm.
+fn clip(u: SVector<f64, 2>, max: f64) -> SVector<f64, 2> {
+    if u.norm() > max { u * (max / u.norm()) } else { u }
+}
+
 /// LQR tracking of an initial optimal plan.
 pub struct LqrControl<M: Dynamics<6, NP>, const NP: usize> {
     /// The MPC layer, used once for the plan and for robot motion.
@@ -32,6 +43,8 @@ pub struct LqrControl<M: Dynamics<6, NP>, const NP: usize> {
     choice: Option<Choice>,
     tracker: Option<Tracker>,
     step: usize,
+    /// The safety stop fired: the baseline plans nothing more.
+    aborted: bool,
     /// Most reference steps (the plan stops earlier at the goal).
     pub max_steps: usize,
 }
@@ -47,6 +60,7 @@ impl<M: Dynamics<6, NP>, const NP: usize> LqrControl<M, NP> {
             choice: None,
             tracker: None,
             step: 0,
+            aborted: false,
             max_steps: 900,
         }
     }
@@ -121,6 +135,9 @@ impl<M: Dynamics<6, NP>, const NP: usize> Planner for LqrControl<M, NP> {
         current: Option<usize>,
         _exclude: Option<usize>,
     ) -> Option<Choice> {
+        if self.aborted {
+            return None;
+        }
         if self.choice.is_none() {
             self.choice = self.mpc.opt(input, goal, current, None);
         }
@@ -134,26 +151,38 @@ impl<M: Dynamics<6, NP>, const NP: usize> Planner for LqrControl<M, NP> {
             self.tracker = self.reference(x, goal, choice);
             self.step = 0;
         }
+        if self.aborted {
+            return None;
+        }
         let tracker = self.tracker.as_ref()?;
         let planner = &self.mpc.planner;
         let axial = planner.robot.axial_force_max;
-        let mut u = tracker.input(self.step, &x);
-        if u.norm() > axial {
-            u *= axial / u.norm();
-        }
-        self.step += 1;
         let cfg = caster_model::StepConfig::new(planner.config.dt, 10).ok()?;
-        let next = M::step(
-            &x,
-            &Vec2::new(u[0], u[1]),
-            &planner.object.legs[choice.leg],
-            &planner.params,
-            &cfg,
-        );
+        let leg = planner.object.legs[choice.leg];
+        // The safety stop: the tracking law rolled out on the planning model
+        // from the measured state, checked by the plan check MPC's plans
+        // pass. Tracking on, the baseline drove the object into the room in
+        // 83 of the `model` plant's 800 trials and 203 of the contact
+        // plant's (results/full51); it cannot replan round what it sees
+        // coming, so it stops (docs/controller.md, thirty-second pass).
+        let mut rollout = vec![x.as_slice().to_vec()];
+        let mut xk = x;
+        for k in 0..SAFETY_STEPS {
+            let u = clip(tracker.input(self.step + k, &xk), axial);
+            xk = M::step(&xk, &Vec2::new(u[0], u[1]), &leg, &planner.params, &cfg);
+            rollout.push(xk.as_slice().to_vec());
+        }
+        if !planner.keeps_clear([x[0], x[1], x[2]], &rollout) {
+            self.aborted = true;
+            return None;
+        }
+        let u = clip(tracker.input(self.step, &x), axial);
+        let next = rollout[1].clone();
+        self.step += 1;
         Some(Plan {
             status: Status::Optimal,
             objective: 0.0,
-            states: vec![x.as_slice().to_vec(), next.as_slice().to_vec()],
+            states: vec![x.as_slice().to_vec(), next],
             inputs: vec![[u[0], u[1]]],
             binaries: Vec::new(),
             stats: Stats::default(),
@@ -168,6 +197,10 @@ impl<M: Dynamics<6, NP>, const NP: usize> Planner for LqrControl<M, NP> {
 
     fn can_stand(&self, pose: [f64; 3]) -> bool {
         self.mpc.can_stand(pose)
+    }
+
+    fn gave_up(&self) -> bool {
+        self.aborted
     }
 
     fn last_costs(&self) -> Vec<LegCosts> {

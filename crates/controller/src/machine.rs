@@ -106,6 +106,11 @@ pub trait Planner {
     fn motion(&mut self, input: &ControlInput, target: [f64; 3]) -> Twist;
     /// Whether the robot's body can stand at `pose`, clear of the room.
     fn can_stand(&self, pose: [f64; 3]) -> bool;
+    /// Whether the planner has stopped for good (the LQR baseline's safety
+    /// stop): the robot then stops, lets go and stays put.
+    fn gave_up(&self) -> bool {
+        false
+    }
 }
 
 const STOP: Twist = Twist { v: 0.0, omega: 0.0 };
@@ -474,6 +479,17 @@ impl<P: Planner> Controller<P> {
             if gripper == GripperCommand::Open {
                 self.mode = Mode::Done;
             }
+            return self.decision(STOP, gripper, Vec::new(), false);
+        }
+        if self.planner.gave_up() {
+            // Let go at once when about to touch (held still, the object
+            // turns on about the leg); else once it is still.
+            self.mode = Mode::StayPut;
+            let gripper = if self.about_to_touch(input) {
+                GripperCommand::Open
+            } else {
+                self.release(input)
+            };
             return self.decision(STOP, gripper, Vec::new(), false);
         }
         // "Change": no plan, the object left the predicted tube, or a fixed

@@ -85,6 +85,8 @@ struct Scripted {
     floor: Option<f64>,
     /// A fixed command for the path to give, over `towards`.
     drive: Option<Twist>,
+    /// Whether it has stopped for good (the LQR baseline's safety stop).
+    gave_up: bool,
 }
 
 impl Planner for Scripted {
@@ -139,6 +141,9 @@ impl Planner for Scripted {
     fn can_stand(&self, _pose: [f64; 3]) -> bool {
         true
     }
+    fn gave_up(&self) -> bool {
+        self.gave_up
+    }
     fn room_clearance(&self, point: [f64; 2]) -> f64 {
         let wall = (self.wall - point[0]).abs();
         self.floor.map_or(wall, |y| wall.min(point[1] - y))
@@ -156,6 +161,7 @@ fn scripted(leg: Option<usize>) -> Scripted {
         towards: None,
         floor: None,
         drive: None,
+        gave_up: false,
     }
 }
 
@@ -694,6 +700,50 @@ fn with_no_plan_a_held_object_about_to_touch_the_room_is_let_go() {
         let d = step(vx);
         assert_eq!((d.mode, d.gripper), (Mode::StayPut, GripperCommand::Close), "vx = {vx}");
     }
+}
+
+#[test]
+fn a_planner_that_gave_up_leaves_the_robot_stopped_letting_go_once_the_object_is_still() {
+    // Holding leg 1, the chair's footprint 5 cm from a wall at x = −0.30.
+    let object = [0.0, 0.0, 0.0];
+    let g = chair();
+    let pose = g.grasp_pose(object, 1, object[2] + g.approach(1), &robot(), 0.0);
+    let stop = Twist { v: 0.0, omega: 0.0 };
+    let mut c = controller(Some(1));
+    c.planner.wall = -0.30;
+    c.planner.gave_up = true;
+    let mut i = input(object, pose, Some(1));
+    // Still moving, away from the wall: held, stopped, until it is still
+    // (or `settle_time` has passed).
+    i.object_velocity = [0.05, 0.0, 0.0];
+    let moving = c.step(&i);
+    assert_eq!(
+        (moving.mode, moving.twist, moving.gripper),
+        (Mode::StayPut, stop, GripperCommand::Close)
+    );
+    i.object_velocity = [0.0; 3];
+    let still = c.step(&i);
+    assert_eq!(
+        (still.mode, still.twist, still.gripper),
+        (Mode::StayPut, stop, GripperCommand::Open)
+    );
+    // Let go, it neither drives to a leg nor asks Algorithm 1 for one.
+    let far = input(object, [1.5, 0.0, std::f64::consts::PI], None);
+    for _ in 0..30 {
+        let d = c.step(&far);
+        assert_eq!(
+            (d.mode, d.twist, d.gripper),
+            (Mode::StayPut, stop, GripperCommand::Open)
+        );
+    }
+    assert_eq!(c.planner.opt_calls, 0);
+    // About to touch the wall (2 mm from it in three periods), it lets go
+    // at once, moving as it is.
+    let mut c = controller(Some(1));
+    c.planner.wall = -0.30;
+    c.planner.gave_up = true;
+    i.object_velocity = [-0.16, 0.0, 0.0];
+    assert_eq!(c.step(&i).gripper, GripperCommand::Open);
 }
 
 #[test]
