@@ -523,6 +523,10 @@ fn markdown(
          learned point-mass family itself: a trial's truth differs from the planning model only by the \
          posterior's spread and the noise. Where that posterior is narrow, LQR tracking its first plan \
          meets little model error, unlike the paper's LQR; section 5 adds the model error back.\n\
+         - The LQR baseline has a safety stop the paper does not describe: each period it rolls its \
+         tracking law out 2 s on the planning model, and when that rollout comes within 2 cm of the room, \
+         or nearer than it already is, it stops, lets go and stays put for the rest of the trial, a failure (docs/controller.md, \
+         \"The LQR baseline\").\n\
          - The robot's motion between grasps uses the pose-only path problem and pure pursuit rather than \
          the exact-curvature `opt_motion` (docs/controller.md), for planning time.\n"
     );
