@@ -201,6 +201,10 @@ const SLOW_GAP: f64 = 0.03;
 /// the time limit (docs/controller.md, twenty-ninth pass).
 const SLOW_NEAR_ROOM: f64 = 0.2;
 
+/// How far `Controller::bumps_towards_room` moves the object along a push
+/// to see where it heads [m].
+const PUSH_PROBE: f64 = 0.03;
+
 /// How near the room [m] the held object's footprint, carried three periods
 /// on at its measured velocity, may come before the robot stops
 /// (`Controller::object_nearing`).
@@ -767,6 +771,31 @@ impl<P: Planner> Controller<P> {
             self.filtered = 0;
             wanted
         };
+        // Driving out from under the object as its path says may bump a
+        // leg, but not one it would push towards the room: the contact
+        // plant's blue chair by the bottom wall, kicked by the body, met the
+        // wall in 4 of the baseline's 50 trials of task 2 (thirty-second
+        // pass). Such a move gives way to the nearest one that does not
+        // touch a leg, or does not touch it more.
+        let under_wedge = self
+            .wedged_until
+            .is_some_and(|(until, ends_clear)| !ends_clear && self.steps < until);
+        let wanted = if under_wedge && !self.config.avoid_legs {
+            let now = self.leg_gap_after(input, STOP);
+            let then = self.leg_gap_after(input, wanted);
+            if then < 0.0 && then < now && self.bumps_towards_room(input, wanted) {
+                let pose = input.robot_pose;
+                self.nearest_twist(pose, wanted, |t| {
+                    let g = self.leg_gap_after(input, t);
+                    g >= 0.0 || g >= now
+                })
+                .unwrap_or(STOP)
+            } else {
+                wanted
+            }
+        } else {
+            wanted
+        };
         let pose = input.robot_pose;
         let mut twist = self.motion_guard(pose, wanted);
         if twist == STOP && wanted != STOP {
@@ -1098,6 +1127,28 @@ impl<P: Planner> Controller<P> {
         let p = self.robot.step(input.robot_pose, t.v, t.omega, 2.0 * self.config.dt);
         self.object
             .leg_gap(input.object_pose, Vec2::new(p[0], p[1]), self.robot.body_radius, None)
+    }
+
+    /// Whether `t`, over two periods, brings the body into a leg that it
+    /// would push towards the room: the object's footprint, moved
+    /// `PUSH_PROBE` along the push (body centre to leg centre), more than
+    /// half of that nearer the room (a push within 60° of straight at it).
+    /// A body squeezing out between two legs pushes them apart, along the
+    /// room, and may.
+    fn bumps_towards_room(&self, input: &ControlInput, t: Twist) -> bool {
+        let p = self.robot.step(input.robot_pose, t.v, t.omega, 2.0 * self.config.dt);
+        let body = Vec2::new(p[0], p[1]);
+        let o = input.object_pose;
+        let now = self.footprint_distance(o);
+        (0..self.object.legs.len()).any(|i| {
+            let d = to_world(o, self.object.legs[i]) - body;
+            let n = d.norm();
+            if n < 1e-9 || n - self.object.leg_radius[i] - self.robot.body_radius >= 0.0 {
+                return false;
+            }
+            let push = d * (PUSH_PROBE / n);
+            self.footprint_distance([o[0] + push.x, o[1] + push.y, o[2]]) < now - 0.5 * PUSH_PROBE
+        })
     }
 
     /// Whether `t` keeps the body `LEG_MARGIN` clear of the legs, or,

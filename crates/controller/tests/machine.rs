@@ -930,6 +930,27 @@ fn a_robot_backing_into_a_leg_of_an_object_near_the_room_slows_to_a_creep_before
 /// The chair at the origin with its legs `half` a side from its centre,
 /// its footprint 5 cm from a wall at x = −0.30, and a controller for leg 1
 /// whose path heads `towards` (none: straight on).
+#[test]
+fn a_robot_driving_out_from_under_the_object_does_not_bump_a_leg_towards_the_room() {
+    // The same chair, 5 cm from the wall at x = −0.30, but the path heads
+    // out through leg 2, at (−0.20, −0.20): once taken for wedged, the
+    // path's drive would push that leg, and the chair, towards the wall.
+    // It keeps off the leg for the whole 10 s instead.
+    let (g, mut c) = narrow_chair_by_a_wall(0.20, Some([-1.5, -1.5]));
+    let r = robot();
+    let object = [0.0, 0.0, 0.0];
+    let gap = |pose: [f64; 3]| g.leg_gap(object, Vec2::new(pose[0], pose[1]), r.body_radius, None);
+    let mut pose = [0.0, 0.0, -0.75 * std::f64::consts::PI];
+    let mut least = f64::INFINITY;
+    for _ in 0..100 {
+        let d = c.step(&input(object, pose, None));
+        assert_eq!(d.mode, Mode::RobotMotion);
+        pose = r.step(pose, d.twist.v, d.twist.omega, 0.1);
+        least = least.min(gap(pose));
+    }
+    assert!(least >= 0.0, "the body went {} m into a leg", -least);
+}
+
 fn narrow_chair_by_a_wall(half: f64, towards: Option<[f64; 2]>) -> (ObjectGeometry, Controller<Scripted>) {
     let mut g = chair();
     for leg in &mut g.legs {
