@@ -1,5 +1,6 @@
 //! The paper's comparison: plan once, then track that plan with time-varying LQR, never replanning,
-//! never changing leg and never repositioning.
+//! never changing leg and never repositioning; and give up for good where the tracking law, rolled
+//! out on the planning model, heads into the room (the safety stop).
 
 use crate::lqr::{Tracker, tv_lqr};
 use crate::machine::{ControlInput, Planner};
@@ -36,7 +37,8 @@ fn clip(u: SVector<f64, 2>, max: f64) -> SVector<f64, 2> {
     if u.norm() > max { u * (max / u.norm()) } else { u }
 }
 
-/// LQR tracking of an initial optimal plan.
+/// LQR tracking of an initial optimal plan, with a safety stop
+/// ([`Planner::gave_up`]).
 pub struct LqrControl<M: Dynamics<6, NP>, const NP: usize> {
     /// The MPC layer, used once for the plan and for robot motion.
     pub mpc: MpcControl<M, NP>,
