@@ -168,9 +168,10 @@ impl<M: Dynamics<6, NP>, const NP: usize> Planner for LqrControl<M, NP> {
         // plant's (results/full51); it cannot replan round what it sees
         // coming, so it stops (docs/controller.md, thirty-second pass).
         let mut rollout = vec![x.as_slice().to_vec()];
-        let mut xk = x;
+        let (mut xk, mut first) = (x, None);
         for k in 0..SAFETY_STEPS {
             let u = clip(tracker.input(self.step + k, &xk), axial);
+            first.get_or_insert(u);
             xk = M::step(&xk, &Vec2::new(u[0], u[1]), &leg, &planner.params, &cfg);
             rollout.push(xk.as_slice().to_vec());
         }
@@ -178,7 +179,8 @@ impl<M: Dynamics<6, NP>, const NP: usize> Planner for LqrControl<M, NP> {
             self.aborted = true;
             return None;
         }
-        let u = clip(tracker.input(self.step, &x), axial);
+        // The command is the rollout's first step.
+        let u = first?;
         let next = rollout[1].clone();
         self.step += 1;
         Some(Plan {
