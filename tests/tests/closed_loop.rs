@@ -247,6 +247,40 @@ fn a_controller_period_other_than_the_simulators_is_refused_by_name() {
     );
 }
 
+/// Success is the object in its region when the time is up, as the paper
+/// has it. A goal 9 cm from the walker's start is inside the 10 cm region
+/// and outside the controller's 8 cm tolerance, so the controller does not
+/// stop at once; in under a second the robot, metres away, cannot reach the
+/// walker, which stays where it is. The simulator's clock is a sum of
+/// substeps, a rounding error off the limit: compared exactly, such a run
+/// failed, or ran a period past the limit.
+#[test]
+fn an_object_in_its_region_when_the_time_runs_out_is_a_success() {
+    let ok = walker_task_1();
+    let tasks = caster_scenario::parse_tasks(&common::read("tasks.toml"), "tasks.toml").expect("shipped");
+    let mut task = tasks[0].clone();
+    let start = ok.poses.object_start;
+    task.object_start = start;
+    task.object_goal = [start[0] + 0.09, start[1], start[2]];
+    task.overrides.clear();
+    let cell =
+        Cell::new(&ok.spec, &ok.robot, &ok.room, &task, ok.config.clone(), None).unwrap_or_else(|e| panic!("{e}"));
+    for limit in [0.3, 0.7, 0.9] {
+        let s = TrialSpec {
+            time_limit: limit,
+            ..spec(Method::Mpc, 1)
+        };
+        let o = run_trial(&cell, &s, None).unwrap_or_else(|e| panic!("{e}"));
+        assert!(
+            (o.pos_err - 0.09).abs() < 1e-3,
+            "the walker moved: {}",
+            report(std::slice::from_ref(&o))
+        );
+        assert!((o.time_s - limit).abs() < 1e-6, "{limit} s: ran {} s", o.time_s);
+        assert!(o.success, "{limit} s: {}", report(std::slice::from_ref(&o)));
+    }
+}
+
 #[test]
 fn a_goal_tolerance_outside_the_success_region_is_refused_by_name() {
     let ok = walker_task_1();

@@ -218,6 +218,13 @@ pub const MAX_LATENCY: f64 = 1.0;
 /// The longest time limit a trial takes [s]: twenty times the paper's 180 s.
 pub const MAX_TIME_LIMIT: f64 = 3600.0;
 
+/// How far a trial's clock [s] may pass its time limit and still be within
+/// it: the simulator's time is a sum of substeps, and 1800 periods of 0.1 s
+/// come to 180.0000000005 s. Compared exactly, a trial that ran to the limit
+/// with its object in the goal region was a failure for that last half
+/// nanosecond (three of `results/full53`'s 3210 trials).
+const CLOCK_SLACK: f64 = 1e-6;
+
 impl TrialSpec {
     /// Checks the time limit, the latency and the success region, so that a
     /// NaN or a negative setting is refused by name rather than run.
@@ -645,8 +652,10 @@ pub fn run_trial(cell: &Cell, t: &TrialSpec, trace: Option<&mut dyn FnMut(String
     let g = cell.poses.object_goal;
     let pos_err = (truth[0] - g[0]).hypot(truth[1] - g[1]);
     let ori_err = wrap_angle(truth[2] - g[2]).abs();
-    let success =
-        run.collision.is_none() && pos_err < t.region[0] && ori_err < t.region[1] && sim.time() <= t.time_limit;
+    let success = run.collision.is_none()
+        && pos_err < t.region[0]
+        && ori_err < t.region[1]
+        && sim.time() <= t.time_limit + CLOCK_SLACK;
     Ok(Outcome {
         success,
         collision: run.collision,
@@ -891,7 +900,8 @@ fn run_loop<P: Planner>(
     let mut collision = None;
     let mut overlap_mode = None;
     let mut history = Vec::new();
-    while sim.time() < time_limit {
+    // Short of the limit by the clock's rounding, another period would run.
+    while sim.time() < time_limit - CLOCK_SLACK {
         let input = tracker.update(&obs)?;
         let t = Instant::now();
         let d = controller.step(&input);
@@ -906,7 +916,7 @@ fn run_loop<P: Planner>(
             let (s, c) = truth.robot_pose[2].sin_cos();
             let f = truth.grasp_force;
             trace(format!(
-                "  t {:.1} mode {:?} leg {:?} grasped {:?} plan {:.1} ms cmd ({:.2}, {:.2}) object ({:.2}, {:.2}, {:.2}) robot ({:.2}, {:.2}, {:.2}) force ({:.1}, {:.1}) object velocity ({:.3}, {:.3}, {:.3})",
+                "  t {:.1} mode {:?} leg {:?} grasped {:?} plan {:.1} ms cmd ({:.2}, {:.2}) object ({:.4}, {:.4}, {:.4}) robot ({:.2}, {:.2}, {:.2}) force ({:.1}, {:.1}) object velocity ({:.3}, {:.3}, {:.3})",
                 sim.time(),
                 d.mode,
                 d.leg,
