@@ -207,7 +207,8 @@ const PUSH_PROBE: f64 = 0.03;
 
 /// How near the room [m] the held object's footprint, carried three periods
 /// on at its measured velocity, may come before the robot stops
-/// (`Controller::object_nearing`).
+/// (`Controller::object_nearing`); and, turned on about the held leg, before
+/// a robot whose planner gave up lets go (`Controller::turning_towards_room`).
 const OBJECT_MARGIN: f64 = 0.03;
 
 /// How near the room [m] an object's footprint may be for the grasp
@@ -486,10 +487,12 @@ impl<P: Planner> Controller<P> {
             return self.decision(STOP, gripper, Vec::new(), false);
         }
         if self.planner.gave_up() {
-            // Let go at once when about to touch (held still, the object
-            // turns on about the leg); else once it is still.
+            // Let go at once when about to touch, or when the held leg's
+            // turn is taking the object towards the room (held still, the
+            // object turns on about the leg); else once it is still.
             self.mode = Mode::StayPut;
-            let gripper = if self.about_to_touch(input) {
+            let turning = input.grasped.is_some_and(|leg| self.turning_towards_room(input, leg));
+            let gripper = if turning || self.about_to_touch(input) {
                 GripperCommand::Open
             } else {
                 self.release(input)
@@ -1091,6 +1094,19 @@ impl<P: Planner> Controller<P> {
         let p = input.object_pose;
         self.stopped_distance(input, leg) < LET_GO_MARGIN
             && self.footprint_distance([p[0] + vx * t, p[1] + vy * t, p[2]]) >= LET_GO_MARGIN
+    }
+
+    /// Whether the held object, turned on about the held leg at its yaw
+    /// rate for three periods (the robot stopped), comes within
+    /// `OBJECT_MARGIN` of the room and nearer than it is now. A planner that
+    /// gave up has no plan to lose by letting go then, and held until still
+    /// the blue chair in task 3's corner turned on into the bedside table
+    /// from 4–6 cm (2 of 200 baseline trials; docs/controller.md,
+    /// thirty-third pass). With a plan, `turning_into_room` waits until
+    /// `LET_GO_MARGIN`.
+    fn turning_towards_room(&self, input: &ControlInput, leg: usize) -> bool {
+        let then = self.stopped_distance(input, leg);
+        then < OBJECT_MARGIN && then < self.footprint_distance(input.object_pose)
     }
 
     /// The held object's footprint distance to the room three periods on if

@@ -703,7 +703,7 @@ fn with_no_plan_a_held_object_about_to_touch_the_room_is_let_go() {
 }
 
 #[test]
-fn a_planner_that_gave_up_leaves_the_robot_stopped_letting_go_once_the_object_is_still() {
+fn a_planner_that_gave_up_leaves_the_robot_stopped_letting_go_once_the_object_is_still_or_turning_towards_the_room() {
     // Holding leg 1, the chair's footprint 5 cm from a wall at x = −0.30.
     let object = [0.0, 0.0, 0.0];
     let g = chair();
@@ -744,6 +744,29 @@ fn a_planner_that_gave_up_leaves_the_robot_stopped_letting_go_once_the_object_is
     c.planner.gave_up = true;
     i.object_velocity = [-0.16, 0.0, 0.0];
     assert_eq!(c.step(&i).gripper, GripperCommand::Open);
+    // Turning clockwise about the held leg, at (0.22, 0.22), at 0.15 rad/s:
+    // in three periods the corner at (−0.25, −0.25) comes to
+    // 0.22 − 0.47 (cos 0.045 + sin 0.045) = −0.271, 2.9 cm from the wall and
+    // nearer than its 5 cm now. Held on until still, the turn would go on
+    // into the wall: let go at once. At 0.05 rad/s it comes to 4.3 cm: held.
+    let turning = |w: f64| {
+        let mut c = controller(Some(1));
+        c.planner.wall = -0.30;
+        c.planner.gave_up = true;
+        let mut i = input(object, pose, Some(1));
+        i.object_velocity = [0.22 * w, -0.22 * w, w];
+        c.step(&i)
+    };
+    let fast = turning(-0.15);
+    assert_eq!(
+        (fast.mode, fast.twist, fast.gripper),
+        (Mode::StayPut, stop, GripperCommand::Open)
+    );
+    let slow = turning(-0.05);
+    assert_eq!(
+        (slow.mode, slow.twist, slow.gripper),
+        (Mode::StayPut, stop, GripperCommand::Close)
+    );
 }
 
 #[test]
