@@ -2,7 +2,8 @@
 //! 10 seeded trials, with each trial's truth drawn from a posterior learned from the committed data
 //! and the plan made with its mean (the protocol); LQR on the same seeds does no better
 //! there and succeeds in fewer on task 3, and its safety stop keeps it out of the room on both; a
-//! trial does not depend on the thread count; a trial records the posterior draw it ran on (none on
+//! trial whose object is in its region when the time runs out succeeds; a trial does not depend
+//! on the thread count; a trial records the posterior draw it ran on (none on
 //! the contact plant); and a controller period the simulator does not run at is refused.
 
 mod common;
