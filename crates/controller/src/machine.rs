@@ -774,31 +774,7 @@ impl<P: Planner> Controller<P> {
             self.filtered = 0;
             wanted
         };
-        // Driving out from under the object as its path says may bump a
-        // leg, but not one it would push towards the room: the contact
-        // plant's blue chair by the bottom wall, kicked by the body, met the
-        // wall in 4 of the baseline's 50 trials of task 2 (thirty-second
-        // pass). Such a move gives way to the nearest one that does not
-        // touch a leg, or does not touch it more.
-        let under_wedge = self
-            .wedged_until
-            .is_some_and(|(until, ends_clear)| !ends_clear && self.steps < until);
-        let wanted = if under_wedge && !self.config.avoid_legs {
-            let now = self.leg_gap_after(input, STOP);
-            let then = self.leg_gap_after(input, wanted);
-            if then < 0.0 && then < now && self.bumps_towards_room(input, wanted) {
-                let pose = input.robot_pose;
-                self.nearest_twist(pose, wanted, |t| {
-                    let g = self.leg_gap_after(input, t);
-                    g >= 0.0 || g >= now
-                })
-                .unwrap_or(STOP)
-            } else {
-                wanted
-            }
-        } else {
-            wanted
-        };
+        let wanted = self.not_pushing_towards_room(input, wanted);
         let pose = input.robot_pose;
         let mut twist = self.motion_guard(pose, wanted);
         if twist == STOP && wanted != STOP {
@@ -1143,6 +1119,32 @@ impl<P: Planner> Controller<P> {
         let p = self.robot.step(input.robot_pose, t.v, t.omega, 2.0 * self.config.dt);
         self.object
             .leg_gap(input.object_pose, Vec2::new(p[0], p[1]), self.robot.body_radius, None)
+    }
+
+    /// `wanted`, unless the robot drives out from under the object as its
+    /// path says (the wedge that does not end once clear, without
+    /// `avoid_legs`) and `wanted` takes the body deeper into a leg it would
+    /// push towards the room: then the nearest move that does not touch a
+    /// leg, or does not touch it more, else a stop. Kicked so by the body,
+    /// the contact plant's blue chair by the bottom wall met the wall in 4
+    /// of the baseline's 50 trials of task 2 (thirty-second pass).
+    fn not_pushing_towards_room(&self, input: &ControlInput, wanted: Twist) -> Twist {
+        let under_wedge = self
+            .wedged_until
+            .is_some_and(|(until, ends_clear)| !ends_clear && self.steps < until);
+        if !under_wedge || self.config.avoid_legs {
+            return wanted;
+        }
+        let now = self.leg_gap_after(input, STOP);
+        let then = self.leg_gap_after(input, wanted);
+        if then >= 0.0 || then >= now || !self.bumps_towards_room(input, wanted) {
+            return wanted;
+        }
+        self.nearest_twist(input.robot_pose, wanted, |t| {
+            let g = self.leg_gap_after(input, t);
+            g >= 0.0 || g >= now
+        })
+        .unwrap_or(STOP)
     }
 
     /// Whether `t`, over two periods, brings the body into a leg that it
