@@ -9,6 +9,7 @@ mod report;
 mod reproduce;
 mod scenarios;
 mod simulate;
+mod stats;
 
 use anyhow::Context as _;
 use clap::{Parser, Subcommand};

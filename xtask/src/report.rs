@@ -7,6 +7,7 @@ use crate::reproduce::{
 };
 use crate::scenarios;
 use crate::simulate;
+use crate::stats::{mcnemar_exact, wilson95};
 use anyhow::{Context, Result, anyhow};
 use caster_learner::{at_bound, model_cli_name};
 use caster_model::ModelKind;
@@ -73,13 +74,21 @@ impl Agg {
         100.0 * self.successes as f64 / self.trials.max(1) as f64
     }
 
+    /// The 95 % Wilson interval of the success rate, in percent.
+    fn interval(&self) -> Option<(f64, f64)> {
+        wilson95(self.successes, self.trials).map(|(lo, hi)| (100.0 * lo, 100.0 * hi))
+    }
+
     fn json(&self) -> Value {
         let n = self.trials.max(1) as f64;
+        let ci = |k| wilson95(k, self.trials).map(|(lo, hi)| [lo, hi]);
         json!({
             "trials": self.trials,
             "successes": self.successes,
             "success_rate": self.successes as f64 / n,
+            "success_ci95": ci(self.successes),
             "collisions": self.collisions,
+            "collision_ci95": ci(self.collisions),
             "pos_err_mean": self.pos_err / n,
             "ori_err_mean": self.ori_err / n,
             "time_s_mean": self.time_s / n,
@@ -92,6 +101,40 @@ impl Agg {
 }
 
 type Key = (Phase, String, u32, Method);
+
+/// The trials of a cell that only one method succeeded in, MPC's and LQR's,
+/// over the trial indices both ran: trial k of both shares a seed, so the
+/// same draw and the same noise.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct Paired {
+    mpc_only: usize,
+    lqr_only: usize,
+}
+
+impl Paired {
+    fn p_value(&self) -> f64 {
+        mcnemar_exact(self.mpc_only, self.lqr_only)
+    }
+
+    fn json(&self) -> Value {
+        json!({"mpc_only": self.mpc_only, "lqr_only": self.lqr_only, "p_value": self.p_value()})
+    }
+}
+
+/// Each (phase, object, task)'s [`Paired`] counts from the outcome of every trial.
+fn pair_up(
+    outcomes: &BTreeMap<(Phase, String, u32, usize), [Option<bool>; 2]>,
+) -> BTreeMap<(Phase, String, u32), Paired> {
+    let mut pairs: BTreeMap<(Phase, String, u32), Paired> = BTreeMap::new();
+    for ((phase, object, task, _), both) in outcomes {
+        if let [Some(mpc), Some(lqr)] = *both {
+            let p = pairs.entry((*phase, object.clone(), *task)).or_default();
+            p.mpc_only += usize::from(mpc && !lqr);
+            p.lqr_only += usize::from(lqr && !mpc);
+        }
+    }
+    pairs
+}
 
 fn get_agg<'a>(aggs: &'a BTreeMap<Key, Agg>, phase: Phase, object: &str, task: u32, m: Method) -> Option<&'a Agg> {
     aggs.get(&(phase, object.to_string(), task, m))
@@ -132,6 +175,7 @@ pub(crate) fn write(
         }
     }
     let mut aggs: BTreeMap<Key, Agg> = BTreeMap::new();
+    let mut outcomes = BTreeMap::new();
     let mut planning: BTreeMap<String, (Histogram, Histogram, usize, usize, usize, usize)> = BTreeMap::new();
     for r in &records {
         let Some((config, n)) = configs.get(&(r.phase, r.object.clone(), r.task)) else {
@@ -143,6 +187,10 @@ pub(crate) fn write(
         aggs.entry((r.phase, r.object.clone(), r.task, r.method))
             .or_default()
             .add(r);
+        let both: &mut [Option<bool>; 2] = outcomes
+            .entry((r.phase, r.object.clone(), r.task, r.trial))
+            .or_default();
+        both[usize::from(r.method == Method::Lqr)] = Some(r.outcome.success);
         if r.phase == Phase::Sim && r.method == Method::Mpc {
             let p = planning.entry(r.object.clone()).or_default();
             p.0.merge(&r.outcome.plan);
@@ -153,6 +201,8 @@ pub(crate) fn write(
             p.5 += r.outcome.warm_start_hits;
         }
     }
+
+    let pairs = pair_up(&outcomes);
 
     let figures = o.out.join("figures");
     crate::make_folder(&figures)?;
@@ -199,6 +249,9 @@ pub(crate) fn write(
                 .and_then(|t| t.as_object_mut());
             if let Some(t) = t {
                 t.insert(method.name().into(), a.json());
+                if let Some(p) = pairs.get(&(phase, object.clone(), *task)) {
+                    t.insert("paired".into(), p.json());
+                }
             }
         }
         Value::Object(m)
@@ -265,7 +318,7 @@ pub(crate) fn write(
         let spec = crate::learn::load_object(&o.scenarios.join("objects").join(format!("{object}.toml")))?;
         supports.insert(object.clone(), prior_supports(&spec)?);
     }
-    let md = markdown(o, sel, &aggs, &report, &supports, &figure_errors);
+    let md = markdown(o, sel, &aggs, &pairs, &report, &supports, &figure_errors);
     let md_path = o.out.join("REPORT.md");
     fs::write(&md_path, md).with_context(|| format!("cannot write {}", md_path.display()))?;
     check(&json_path, sel, o)?;
@@ -325,6 +378,7 @@ fn markdown(
     o: &Options,
     sel: &Selection,
     aggs: &BTreeMap<Key, Agg>,
+    pairs: &BTreeMap<(Phase, String, u32), Paired>,
     report: &Value,
     supports: &BTreeMap<String, Supports>,
     figure_errors: &[String],
@@ -516,7 +570,7 @@ fn markdown(
 
     // 7. Differences.
     let _ = writeln!(s, "## 7. Where we differ and why\n");
-    s.push_str(&differences(sel, aggs));
+    s.push_str(&differences(sel, aggs, pairs));
     let _ = writeln!(
         s,
         "- The data are our contact simulator's, not the paper's furniture, and the `model` plant is the \
@@ -536,13 +590,28 @@ fn markdown(
     s
 }
 
+/// A percentage to two significant figures or so: 0.13, 2.4, 21.
+fn percent(x: f64) -> String {
+    if x == 0.0 || x >= 10.0 {
+        format!("{x:.0}")
+    } else if x >= 1.0 {
+        format!("{x:.1}")
+    } else {
+        format!("{x:.2}")
+    }
+}
+
 /// Section 7's measured lines: the cells below the paper, the cells where
-/// LQR is not below MPC, the collisions by phase and method (with the MPC
-/// cells they happened in), and the cells with fewer trials than asked.
-fn differences(sel: &Selection, aggs: &BTreeMap<Key, Agg>) -> String {
+/// LQR is not below MPC, each MPC rate's interval against the paper's
+/// rate, the paired test of MPC against LQR, the collisions by phase and
+/// method (with the MPC cells they happened in), and the cells with fewer
+/// trials than asked.
+fn differences(sel: &Selection, aggs: &BTreeMap<Key, Agg>, pairs: &BTreeMap<(Phase, String, u32), Paired>) -> String {
     let mut s = String::new();
     let mut below = Vec::new();
     let mut lqr_not_below = Vec::new();
+    // The paper's rate against MPC's interval: under it, inside it, over it.
+    let mut against: [Vec<String>; 3] = Default::default();
     for object in &sel.objects {
         for &task in &sel.tasks {
             let (Some(m), Some(l)) = (
@@ -556,6 +625,15 @@ fn differences(sel: &Selection, aggs: &BTreeMap<Key, Agg>) -> String {
             {
                 below.push(format!("{object} task {task} ({:.0}% vs {p:.0}%)", m.rate()));
             }
+            if let (Some(p), Some((lo, hi))) = (paper_rate(object, task), m.interval()) {
+                let side = usize::from(p >= lo) + usize::from(p > hi);
+                against[side].push(format!(
+                    "{object} task {task} (MPC {:.0}% [{:.0}, {:.0}], paper {p:.0}%)",
+                    m.rate(),
+                    lo,
+                    hi
+                ));
+            }
             if l.rate() >= m.rate() {
                 lqr_not_below.push(format!(
                     "{object} task {task} (LQR {:.0}%, MPC {:.0}%)",
@@ -568,6 +646,51 @@ fn differences(sel: &Selection, aggs: &BTreeMap<Key, Agg>) -> String {
     let list = |v: &[String]| if v.is_empty() { "none".to_string() } else { v.join("; ") };
     let _ = writeln!(s, "- Simulation cells where MPC is below the paper: {}.", list(&below));
     let _ = writeln!(s, "- Cells where LQR is not below MPC: {}.", list(&lqr_not_below));
+    let compared: usize = against.iter().map(Vec::len).sum();
+    if compared > 0 {
+        let _ = writeln!(
+            s,
+            "- MPC against the paper, each MPC rate with its 95% Wilson interval: the paper's rate below the \
+             interval in {} of {compared} cells; inside it in {}: {}; above it in {}: {}.",
+            against[0].len(),
+            against[1].len(),
+            list(&against[1]),
+            against[2].len(),
+            list(&against[2])
+        );
+    }
+    for (phase, label) in [(Phase::Sim, "the `model` plant"), (Phase::Hifi, "the contact plant")] {
+        let mut ahead = [0, 0];
+        let mut level = Vec::new();
+        let mut cells = 0;
+        for object in &sel.objects {
+            for &task in &sel.tasks {
+                let Some(p) = pairs.get(&(phase, object.clone(), task)) else {
+                    continue;
+                };
+                cells += 1;
+                let v = p.p_value();
+                if v < 0.05 {
+                    ahead[usize::from(p.lqr_only > p.mpc_only)] += 1;
+                } else {
+                    level.push(format!(
+                        "{object} task {task} ({} MPC only, {} LQR only, p = {v:.2})",
+                        p.mpc_only, p.lqr_only
+                    ));
+                }
+            }
+        }
+        if cells > 0 {
+            let _ = writeln!(
+                s,
+                "- MPC against LQR on {label}, paired by seed (McNemar's exact test on the trials only one of \
+                 them succeeded in): MPC ahead at p < 0.05 in {} of {cells} cells, LQR in {}; not told apart in: {}.",
+                ahead[0],
+                ahead[1],
+                list(&level)
+            );
+        }
+    }
     let mut short = Vec::new();
     for (phase, label) in [(Phase::Sim, "the `model` plant"), (Phase::Hifi, "the contact plant")] {
         let mut counts = [(0, 0), (0, 0)];
@@ -603,9 +726,21 @@ fn differences(sel: &Selection, aggs: &BTreeMap<Key, Agg>) -> String {
         } else {
             format!(" ({})", cells.join("; "))
         };
+        let rate = |k: usize, n: usize| {
+            wilson95(k, n).map_or(String::new(), |(lo, hi)| {
+                format!(
+                    ", {}% with 95% interval {}–{}%",
+                    percent(100.0 * k as f64 / n as f64),
+                    percent(100.0 * lo),
+                    percent(100.0 * hi)
+                )
+            })
+        };
         let _ = writeln!(
             s,
-            "- Collisions on {label}: MPC {mc} of {mn} trials{by_cell}, LQR {lc} of {ln}."
+            "- Collisions on {label}: MPC {mc} of {mn} trials{}{by_cell}, LQR {lc} of {ln}{}.",
+            rate(mc, mn),
+            rate(lc, ln)
         );
     }
     if !short.is_empty() {
@@ -645,9 +780,9 @@ fn success_table(s: &mut String, phase: Phase, sel: &Selection, aggs: &BTreeMap<
 fn cell_table(s: &mut String, phase: Phase, sel: &Selection, aggs: &BTreeMap<Key, Agg>) {
     let _ = writeln!(
         s,
-        "| object | task | method | trials | success | collisions | pos. error [m] | heading error [rad] | time [s] | re-grasps | repositionings | body > 2 cm into a leg |"
+        "| object | task | method | trials | success | 95% interval | collisions | pos. error [m] | heading error [rad] | time [s] | re-grasps | repositionings | body > 2 cm into a leg |"
     );
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for object in &sel.objects {
         for &t in &sel.tasks {
             for m in [Method::Mpc, Method::Lqr] {
@@ -655,10 +790,12 @@ fn cell_table(s: &mut String, phase: Phase, sel: &Selection, aggs: &BTreeMap<Key
                     let n = a.trials.max(1) as f64;
                     let _ = writeln!(
                         s,
-                        "| {object} | {t} | {} | {} | {:.0}% | {} | {:.3} | {:.3} | {:.1} | {:.2} | {:.2} | {} |",
+                        "| {object} | {t} | {} | {} | {:.0}% | {} | {} | {:.3} | {:.3} | {:.1} | {:.2} | {:.2} | {} |",
                         m.name(),
                         a.trials,
                         a.rate(),
+                        a.interval()
+                            .map_or("—".to_string(), |(lo, hi)| format!("[{lo:.0}, {hi:.0}]%")),
                         a.collisions,
                         a.pos_err / n,
                         a.ori_err / n,
@@ -898,9 +1035,47 @@ mod tests {
         }
     }
 
+    /// Trial k of MPC and of LQR is one pair; a trial only one method has
+    /// run so far (an interrupted run) is in no pair, and the phases and
+    /// cells are kept apart.
+    #[test]
+    fn pairs_are_counted_by_trial_index_within_each_cell() {
+        let mut outcomes = BTreeMap::new();
+        let mut put = |phase, task, trial, mpc, lqr| {
+            outcomes.insert((phase, "rack".to_string(), task, trial), [mpc, lqr]);
+        };
+        put(Phase::Sim, 1, 0, Some(true), Some(false));
+        put(Phase::Sim, 1, 1, Some(true), Some(true));
+        put(Phase::Sim, 1, 2, Some(false), Some(true));
+        put(Phase::Sim, 1, 3, Some(true), Some(false));
+        put(Phase::Sim, 1, 4, Some(true), None);
+        put(Phase::Sim, 2, 0, Some(false), Some(false));
+        put(Phase::Hifi, 1, 0, Some(false), Some(true));
+        let pairs = pair_up(&outcomes);
+        let get = |phase, task| pairs[&(phase, "rack".to_string(), task)];
+        assert_eq!(
+            get(Phase::Sim, 1),
+            Paired {
+                mpc_only: 2,
+                lqr_only: 1
+            }
+        );
+        assert_eq!(get(Phase::Sim, 2), Paired::default());
+        assert_eq!(
+            get(Phase::Hifi, 1),
+            Paired {
+                mpc_only: 0,
+                lqr_only: 1
+            }
+        );
+        assert_eq!(pairs.len(), 3);
+    }
+
     /// Two cells of one object: section 7 names the cell below the paper
     /// (the blue chair's task 3 at 34 % against 50 %), the one where LQR
-    /// ties, the collisions by plant and method with the MPC cells they
+    /// ties, where the paper's rates fall against MPC's intervals, the
+    /// paired test (a 3–3 split is no difference, 15–1 is), the collisions
+    /// by plant and method with their rates and the MPC cells they
     /// happened in, and the contact-plant cell an interrupted run left short.
     #[test]
     fn differences_count_collisions_by_plant_and_method_and_name_the_short_cells() {
@@ -918,15 +1093,27 @@ mod tests {
         put(Phase::Sim, 3, Method::Mpc, agg(50, 17, 13));
         put(Phase::Sim, 3, Method::Lqr, agg(50, 3, 30));
         put(Phase::Hifi, 1, Method::Mpc, agg(12, 5, 1));
-        let text = differences(&sel, &aggs);
+        let mut pairs = BTreeMap::new();
+        let paired = |mpc_only, lqr_only| Paired { mpc_only, lqr_only };
+        pairs.insert((Phase::Sim, "blue_chair".to_string(), 1), paired(3, 3));
+        pairs.insert((Phase::Sim, "blue_chair".to_string(), 3), paired(15, 1));
+        let text = differences(&sel, &aggs, &pairs);
         let lines: Vec<&str> = text.lines().collect();
         assert_eq!(
             lines,
             [
                 "- Simulation cells where MPC is below the paper: blue_chair task 3 (34% vs 50%).",
                 "- Cells where LQR is not below MPC: blue_chair task 1 (LQR 88%, MPC 88%).",
-                "- Collisions on the `model` plant: MPC 13 of 100 trials (blue_chair task 3: 13), LQR 32 of 100.",
-                "- Collisions on the contact plant: MPC 1 of 12 trials (blue_chair task 1: 1), LQR 0 of 0.",
+                "- MPC against the paper, each MPC rate with its 95% Wilson interval: the paper's rate below the \
+                 interval in 1 of 2 cells; inside it in 0: none; above it in 1: blue_chair task 3 (MPC 34% [22, 48], \
+                 paper 50%).",
+                "- MPC against LQR on the `model` plant, paired by seed (McNemar's exact test on the trials only \
+                 one of them succeeded in): MPC ahead at p < 0.05 in 1 of 2 cells, LQR in 0; not told apart in: \
+                 blue_chair task 1 (3 MPC only, 3 LQR only, p = 1.00).",
+                "- Collisions on the `model` plant: MPC 13 of 100 trials, 13% with 95% interval 7.8–21% \
+                 (blue_chair task 3: 13), LQR 32 of 100, 32% with 95% interval 24–42%.",
+                "- Collisions on the contact plant: MPC 1 of 12 trials, 8.3% with 95% interval 1.5–35% \
+                 (blue_chair task 1: 1), LQR 0 of 0.",
                 "- Cells with fewer trials than asked (an interrupted run): hifi blue_chair task 1 mpc (12 of 50); \
                  hifi blue_chair task 1 lqr (0 of 50); hifi blue_chair task 3 mpc (0 of 50); \
                  hifi blue_chair task 3 lqr (0 of 50).",
