@@ -848,7 +848,7 @@ fn success_figure(path: &Path, aggs: &BTreeMap<Key, Agg>, sel: &Selection) -> Pl
     root.fill(&WHITE)?;
     let mut chart = ChartBuilder::on(&root)
         .caption(
-            "Success rate, model plant: MPC (blue), LQR (red), paper (grey)",
+            "Success rate, model plant: MPC (blue), LQR (red), paper (grey); 95% Wilson intervals",
             ("sans-serif", 16),
         )
         .margin(10)
@@ -869,23 +869,26 @@ fn success_figure(path: &Path, aggs: &BTreeMap<Key, Agg>, sel: &Selection) -> Pl
         .draw()?;
     for (i, (object, task)) in cells.iter().enumerate() {
         let x = i as f64;
+        let ours = |m| aggs.get(&(Phase::Sim, object.clone(), *task, m));
+        let (mpc, lqr) = (ours(Method::Mpc), ours(Method::Lqr));
         let bars = [
-            (
-                aggs.get(&(Phase::Sim, object.clone(), *task, Method::Mpc))
-                    .map(Agg::rate),
-                BLUE.filled(),
-            ),
-            (
-                aggs.get(&(Phase::Sim, object.clone(), *task, Method::Lqr))
-                    .map(Agg::rate),
-                RED.filled(),
-            ),
-            (paper_rate(object, *task), RGBColor(150, 150, 150).filled()),
+            (mpc.map(Agg::rate), mpc.and_then(Agg::interval), BLUE.filled()),
+            (lqr.map(Agg::rate), lqr.and_then(Agg::interval), RED.filled()),
+            (paper_rate(object, *task), None, RGBColor(150, 150, 150).filled()),
         ];
-        for (k, (v, style)) in bars.into_iter().enumerate() {
+        for (k, (v, interval, style)) in bars.into_iter().enumerate() {
+            let x0 = x + 0.1 + 0.27 * k as f64;
             if let Some(v) = v {
-                let x0 = x + 0.1 + 0.27 * k as f64;
                 chart.draw_series(std::iter::once(Rectangle::new([(x0, 0.0), (x0 + 0.25, v)], style)))?;
+            }
+            if let Some((lo, hi)) = interval {
+                let (mid, cap) = (x0 + 0.125, 0.05);
+                let whisker = [
+                    vec![(mid, lo), (mid, hi)],
+                    vec![(mid - cap, lo), (mid + cap, lo)],
+                    vec![(mid - cap, hi), (mid + cap, hi)],
+                ];
+                chart.draw_series(whisker.into_iter().map(|p| PathElement::new(p, BLACK)))?;
             }
         }
     }
