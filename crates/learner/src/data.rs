@@ -206,6 +206,8 @@ pub fn parse_trajectory(text: &str, origin: &str, legs: usize) -> Result<Traject
         return Err(LearnError::TooShort {
             origin: origin.to_string(),
             samples: traj.t.len(),
+            needs: 3,
+            purpose: "a trajectory",
         });
     }
     Ok(traj)

@@ -15,13 +15,18 @@ pub enum LearnError {
         /// What is wrong there.
         reason: String,
     },
-    /// A trajectory is too short to give a velocity and a transition.
-    #[error("{origin}: {samples} samples; a trajectory needs at least 3")]
+    /// A trajectory is too short for its use: a velocity and a transition
+    /// to parse (3 samples), or one predicted step to score (4).
+    #[error("{origin}: {samples} samples; {purpose} needs at least {needs}")]
     TooShort {
         /// The file name given to the parser.
         origin: String,
         /// How many samples it has.
         samples: usize,
+        /// The fewest it may have.
+        needs: usize,
+        /// What it was to be used for.
+        purpose: &'static str,
     },
     /// The dataset gives no transition to learn from.
     #[error(

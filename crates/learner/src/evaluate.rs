@@ -107,10 +107,15 @@ pub fn predict(
     substeps: u32,
 ) -> Result<Rollout, LearnError> {
     traj.check()?;
-    if traj.len() < 3 {
+    // Samples 1..=n−2 are predicted (the ends have no central-difference
+    // velocity), so three samples give no step at all, and an error of
+    // exactly 0 that would pull the mean down.
+    if traj.len() < 4 {
         return Err(LearnError::TooShort {
             origin: traj.origin.clone(),
             samples: traj.len(),
+            needs: 4,
+            purpose: "a prediction of one step",
         });
     }
     // An infinite period never resets (the feedback rollout is the open

@@ -41,12 +41,15 @@ fn priors_built_in_code_are_checked_by_both_posteriors() {
     let ts = transitions::<6>(&data, &legs(&spec), 2).unwrap();
     let fs = force_samples::<6>(&data, &legs(&spec), Smoother::DEFAULT).unwrap();
     type Break = fn(&mut Prior);
-    let breaks: [(&str, Break); 4] = [
+    let breaks: [(&str, Break); 6] = [
         ("priors.m.lower", |p| std::mem::swap(&mut p.lower, &mut p.upper)),
         ("priors.m.sd", |p| p.sd = 0.0),
         ("priors.m.mean", |p| p.mean = f64::NAN),
         // m is positive: a prior reaching zero would propose a massless walker.
         ("priors.m.lower", |p| p.lower = 0.0),
+        // So narrow the chains would start at a non-finite density.
+        ("priors.m.sd", |p| p.sd = 1e-300),
+        ("priors.m.upper", |p| p.upper = p.lower + 4.0 * f64::EPSILON * p.lower),
     ];
     for (field, break_it) in breaks {
         let mut bad = priors(&spec);
@@ -91,6 +94,36 @@ fn a_trajectory_built_in_code_with_ragged_or_non_finite_samples_is_refused() {
             assert!(err.contains("000.csv") && err.contains(said), "{said}: {err}");
         }
     }
+}
+
+#[test]
+fn a_trajectory_too_short_to_predict_one_step_is_refused_not_scored_zero() {
+    let spec = walker();
+    let p = priors(&spec).map(|p| p.mean);
+    let cut = |n: usize| {
+        let mut t = walker_data();
+        t.t.truncate(n);
+        t.leg.truncate(n);
+        t.force.truncate(n);
+        t.pose.truncate(n);
+        t.robot_heading.truncate(n);
+        t
+    };
+    // Three samples parse (a velocity and a transition) but leave sample 1
+    // alone to predict, which would score an error of exactly 0.
+    let err = predict(ModelKind::PointMassWheel, &p, &legs(&spec), &cut(3), 2.0, 2).unwrap_err();
+    assert_eq!(
+        err,
+        LearnError::TooShort {
+            origin: "000.csv".into(),
+            samples: 3,
+            needs: 4,
+            purpose: "a prediction of one step",
+        }
+    );
+    assert!(err.to_string().contains("000.csv: 3 samples"), "{err}");
+    let four = predict(ModelKind::PointMassWheel, &p, &legs(&spec), &cut(4), 2.0, 2).unwrap();
+    assert_eq!(four.open_loop.len(), 2, "samples 1 and 2: one predicted step");
 }
 
 #[test]

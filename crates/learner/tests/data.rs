@@ -162,7 +162,9 @@ fn short_trajectories_and_ragged_rows_are_rejected() {
         e,
         LearnError::TooShort {
             origin: "s.csv".into(),
-            samples: 2
+            samples: 2,
+            needs: 3,
+            purpose: "a trajectory",
         }
     );
     let mut rows = GOOD;

@@ -36,6 +36,6 @@ pub use error::ModelError;
 pub use linearize::{Jacobians, LinearStep, jacobians, linearize, param_jacobian};
 pub use math::{Scalar, Vec2, wrap_angle};
 pub use object::*;
-pub use params::{Domain, FrictionOnlyParams, ParamSet, PointMassWheelParams, TwoWheelParams, check_params};
+pub use params::{Domain, FrictionOnlyParams, MAX_ANGLE, ParamSet, PointMassWheelParams, TwoWheelParams, check_params};
 pub use polygon::{MAX_COORDINATE, PolygonError, check_convex_ccw, inside_convex_ccw};
 pub use robot::{Create2, GripperForce, Twist};

@@ -15,7 +15,7 @@ use std::fmt::Display;
 use serde::Deserialize;
 
 use crate::dynamics::ModelKind;
-use crate::params::{Domain, FrictionOnlyParams, ParamSet, PointMassWheelParams, TwoWheelParams};
+use crate::params::{Domain, FrictionOnlyParams, MAX_ANGLE, ParamSet, PointMassWheelParams, TwoWheelParams};
 use crate::polygon::inside_convex_ccw;
 
 /// Why an object description is rejected: the offending field's path and the reason.
@@ -285,6 +285,29 @@ fn check_prior(field: &str, p: &Prior, domain: Domain) -> Result<(), SpecError> 
             format_args!("lower bound {} is not below upper bound {}", p.lower, p.upper),
         ));
     }
+    // A support a few ulps wide, or an sd a millionth of it, is a fixed
+    // value the sampler cannot move in: its transforms and the normal's
+    // density underflow, and the chains fail later with a non-finite
+    // density that names no field.
+    let width = p.upper - p.lower;
+    if width < 1e-9 * p.lower.abs().max(p.upper.abs()).max(1.0) {
+        return Err(SpecError::new(
+            format_args!("{field}.upper"),
+            format_args!(
+                "bounds {}..={} are too close to sample between; fix the parameter's value instead of learning it",
+                p.lower, p.upper
+            ),
+        ));
+    }
+    if p.sd < 1e-6 * width {
+        return Err(SpecError::new(
+            format_args!("{field}.sd"),
+            format_args!(
+                "{} is less than a millionth of the bounds' width {width}; the prior would fix the value",
+                p.sd
+            ),
+        ));
+    }
     if p.mean < p.lower || p.mean > p.upper {
         return Err(SpecError::new(
             format_args!("{field}.mean"),
@@ -297,12 +320,13 @@ fn check_prior(field: &str, p: &Prior, domain: Domain) -> Result<(), SpecError> 
         Domain::Positive => p.lower > 0.0,
         Domain::NonNegative => p.lower >= 0.0,
         Domain::Real => true,
+        Domain::Angle => p.lower >= -MAX_ANGLE && p.upper <= MAX_ANGLE,
     };
     if !domain_ok {
-        let need = if domain == Domain::Positive {
-            "positive"
-        } else {
-            "non-negative"
+        let need = match domain {
+            Domain::Positive => "positive",
+            Domain::Angle => "angles within ±2π rad (degrees?)",
+            _ => "non-negative",
         };
         return Err(SpecError::new(
             format_args!("{field}.lower"),
@@ -443,6 +467,12 @@ impl ObjectSpec {
                         format_args!("{angle} rad is not finite"),
                     ));
                 }
+                if angle.abs() > MAX_ANGLE {
+                    return Err(SpecError::new(
+                        contact("angle"),
+                        format_args!("{angle} rad is beyond ±2π; the angle is in radians, not degrees"),
+                    ));
+                }
                 non_negative(&contact("rolling"), rolling, "N s/m")?;
                 non_negative(&contact("lateral"), lateral, "N s/m")?;
             }
@@ -541,7 +571,7 @@ mod tests {
                 let p = match d {
                     Domain::Positive => prior(1.0, 0.5, 0.1, 10.0),
                     Domain::NonNegative => prior(5.0, 5.0, 0.0, 200.0),
-                    Domain::Real => prior(0.0, 0.1, -0.2, 0.2),
+                    Domain::Real | Domain::Angle => prior(0.0, 0.1, -0.2, 0.2),
                 };
                 (n.to_string(), p)
             })
@@ -789,6 +819,9 @@ mod tests {
             }
         };
         assert_eq!(rejects(set(f64::NAN, 1.0, 1.0)).field, "legs[0].contact.angle");
+        let e = rejects(set(90.0, 1.0, 1.0));
+        assert_eq!(e.field, "legs[0].contact.angle");
+        assert!(e.reason.contains("not degrees"), "{e}");
         assert_eq!(rejects(set(0.0, -1.0, 1.0)).field, "legs[0].contact.rolling");
         assert_eq!(rejects(set(0.0, 1.0, f64::INFINITY)).field, "legs[0].contact.lateral");
         let mut s = spec();
@@ -911,6 +944,31 @@ mod tests {
                 .insert("mu_y".into(), prior(5.0, 5.0, -1.0, 200.0))
         });
         assert!(e.reason.contains("not non-negative"), "{e}");
+        // An angle's bounds in degrees.
+        let e = rejects(|s| {
+            s.priors
+                .point_mass_wheel
+                .insert("theta_mu".into(), prior(0.0, 17.0, -90.0, 90.0))
+        });
+        assert_eq!(e.field, "priors.point_mass_wheel.theta_mu.lower");
+        assert!(e.reason.contains("degrees"), "{e}");
+    }
+
+    #[test]
+    fn prior_too_narrow_to_sample() {
+        let e = rejects(|s| {
+            s.priors
+                .point_mass_wheel
+                .insert("m".into(), prior(2.5, 1e-300, 0.5, 15.0))
+        });
+        assert_eq!(e.field, "priors.point_mass_wheel.m.sd");
+        let e = rejects(|s| {
+            s.priors
+                .point_mass_wheel
+                .insert("m".into(), prior(2.5, 1.0, 2.5, 2.5000000000000004))
+        });
+        assert_eq!(e.field, "priors.point_mass_wheel.m.upper");
+        assert!(e.reason.contains("too close"), "{e}");
     }
 
     #[test]

@@ -26,9 +26,15 @@ pub enum Domain {
     Positive,
     /// Zero or positive (viscous friction coefficients).
     NonNegative,
-    /// Any finite value (positions, angles).
+    /// Any finite value (positions).
     Real,
+    /// An angle in radians, within ±2π: beyond it the value is almost
+    /// surely degrees, which a finite check alone would take.
+    Angle,
 }
+
+/// The bound on an [`Domain::Angle`] parameter [rad].
+pub const MAX_ANGLE: f64 = std::f64::consts::TAU;
 
 /// Checks every field of a parameter set is finite and inside its physical
 /// domain: the check behind each set's `validate`, for code generic over the set.
@@ -39,6 +45,7 @@ pub fn check_params<P: ParamSet<f64, N>, const N: usize>(p: &P) -> Result<(), Mo
                 Domain::Positive => value > 0.0,
                 Domain::NonNegative => value >= 0.0,
                 Domain::Real => true,
+                Domain::Angle => value.abs() <= MAX_ANGLE,
             };
         if !ok {
             return Err(ModelError::InvalidParameter {
@@ -116,7 +123,7 @@ param_set! {
         /// Viscous friction μ_y along the wheel-frame y axis [N s/m].
         mu_y: NonNegative,
         /// Wheel orientation θ_μ in the object frame [rad].
-        theta_mu: Real,
+        theta_mu: Angle,
     }
 }
 
@@ -171,6 +178,6 @@ param_set! {
         /// Rotational resistance μ_θ [N m s/rad].
         mu_theta: Positive,
         /// Wheel orientation θ_μ in the object frame [rad].
-        theta_mu: Real,
+        theta_mu: Angle,
     }
 }

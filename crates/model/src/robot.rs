@@ -75,6 +75,15 @@ impl Create2 {
                 reason: "the gripper must reach beyond the body radius",
             });
         }
+        // Both wheels sit under the round body; a wider axle would let the
+        // kinematics turn faster than any body of that radius can.
+        if self.wheel_base > 2.0 * self.body_radius {
+            return Err(ModelError::InvalidRobot {
+                field: "wheel_base",
+                value: self.wheel_base,
+                reason: "the wheels must fit under the body: at most twice body_radius",
+            });
+        }
         if self.lateral_force_max > self.axial_force_max {
             return Err(ModelError::InvalidRobot {
                 field: "lateral_force_max",

@@ -324,6 +324,21 @@ fn parameters_round_trip_and_validate() {
         ..point_mass(&mut r)
     };
     assert!(nan.validate().expect_err("NaN").to_string().contains("mu_y"));
+    // An angle in degrees is refused; one within a full turn either way is not.
+    let base = point_mass(&mut r);
+    let degrees = PointMassWheelParams { theta_mu: 90.0, ..base };
+    assert!(
+        degrees
+            .validate()
+            .expect_err("degrees")
+            .to_string()
+            .contains("theta_mu")
+    );
+    let turned = PointMassWheelParams {
+        theta_mu: -caster_model::MAX_ANGLE,
+        ..base
+    };
+    assert!(turned.validate().is_ok());
     assert!(
         StepConfig::new(0.0, 1).is_err() && StepConfig::new(0.1, 0).is_err() && StepConfig::new(f64::NAN, 1).is_err()
     );

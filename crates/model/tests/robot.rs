@@ -100,6 +100,15 @@ fn gripper_point_and_force_split() {
 #[test]
 fn invalid_robots_name_the_field() {
     let mut robot = create2();
+    robot.wheel_base = 5.0;
+    assert!(
+        robot
+            .validate()
+            .expect_err("wider than the body")
+            .to_string()
+            .contains("wheel_base")
+    );
+    let mut robot = create2();
     robot.max_speed = -0.5;
     assert!(
         robot
