@@ -346,6 +346,21 @@ impl ControllerConfig {
                 return Err(format!("controller.{name} = {v} must be finite and ≥ 0"));
             }
         }
+        // Angles past a half turn mean nothing here (a heading error or band
+        // of π already takes every heading); past it the value is almost
+        // surely in degrees.
+        for (name, v) in [
+            ("max_grasp_angle", self.max_grasp_angle),
+            ("heading_band", self.heading_band),
+            ("grasp_zone[1]", self.grasp_zone[1]),
+            ("goal_tolerance[1]", self.goal_tolerance[1]),
+        ] {
+            if v > std::f64::consts::PI {
+                return Err(format!(
+                    "controller.{name} = {v} rad is more than π; angles are in radians, not degrees"
+                ));
+            }
+        }
         if !(0.0..=1.0).contains(&self.disturbance_gain) {
             return Err(format!(
                 "controller.disturbance_gain = {} must be in [0, 1]",
@@ -400,6 +415,34 @@ impl ControllerConfig {
 #[cfg(test)]
 mod tests {
     use super::ControllerConfig;
+
+    #[test]
+    fn an_angle_in_degrees_is_refused_by_name() {
+        let c = ControllerConfig {
+            max_grasp_angle: 12.0,
+            ..ControllerConfig::default()
+        };
+        assert!(
+            c.validate()
+                .unwrap_err()
+                .contains("controller.max_grasp_angle = 12 rad")
+        );
+        let c = ControllerConfig {
+            heading_band: 10.0,
+            ..ControllerConfig::default()
+        };
+        assert!(c.validate().unwrap_err().contains("controller.heading_band"));
+        let c = ControllerConfig {
+            goal_tolerance: [0.08, 11.0],
+            ..ControllerConfig::default()
+        };
+        assert!(c.validate().unwrap_err().contains("goal_tolerance[1]"));
+        let c = ControllerConfig {
+            max_grasp_angle: std::f64::consts::PI,
+            ..ControllerConfig::default()
+        };
+        assert!(c.validate().is_ok(), "a half turn itself is taken");
+    }
 
     #[test]
     fn the_defaults_validate_and_a_bad_disturbance_gain_is_named() {
