@@ -423,11 +423,18 @@ fn draws_outside_the_priors_support_or_with_bad_noise_are_refused_by_index() {
             "{err}"
         );
     }
-    let err = with(Draw {
+    for sigma in [[-0.01, 0.01], [1e6, 0.01], [0.01, 1.5]] {
+        let err = with(Draw {
+            params: ok.params,
+            sigma: Some(sigma),
+        })
+        .expect("refused");
+        assert!(err.contains("draw 1") && err.contains("noise"), "{sigma:?}: {err}");
+    }
+    let at_most = with(Draw {
         params: ok.params,
-        sigma: Some([-0.01, 0.01]),
-    })
-    .expect("refused");
-    assert!(err.contains("draw 1") && err.contains("noise"), "{err}");
+        sigma: Some(caster_trials::MAX_POSE_NOISE),
+    });
+    assert_eq!(at_most, None, "the bound itself is taken");
     assert_eq!(with(good), None);
 }

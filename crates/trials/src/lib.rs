@@ -125,6 +125,12 @@ pub fn footprint_size(spec: &ObjectSpec) -> f64 {
 /// when the posterior draws carry none (the force-error likelihood's do not).
 pub const DEFAULT_POSE_NOISE: [f64; 2] = [0.0025, 0.013];
 
+/// The largest one-step pose noise (σ_position [m], σ_heading [rad]) a
+/// draw may carry: ten times the learner's prior scales (0.05 m, 0.1 rad),
+/// beyond any posterior they give. A larger one is a file in other units or
+/// a mistake, and would throw the object across the room in one period.
+pub const MAX_POSE_NOISE: [f64; 2] = [0.5, 1.0];
+
 /// One posterior draw: Φ1 and, when the likelihood learned them, the
 /// one-step noise scales of position [m] and heading [rad].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -523,12 +529,17 @@ impl Cell {
                     ),
                 });
             }
-            if d.sigma.is_some_and(|s| !s.iter().all(|v| v.is_finite() && *v >= 0.0)) {
+            if d.sigma.is_some_and(|s| {
+                !s.iter()
+                    .zip(MAX_POSE_NOISE)
+                    .all(|(v, max)| v.is_finite() && (0.0..=max).contains(v))
+            }) {
                 return Err(TrialError::Invalid {
                     field: "draws",
                     reason: format!(
-                        "draw {k} of `{}` has pose noise {:?}; it must be finite and non-negative",
-                        spec.name, d.sigma
+                        "draw {k} of `{}` has pose noise {:?}; it must be finite, non-negative and at most {:?} \
+                         (m, rad) a step",
+                        spec.name, d.sigma, MAX_POSE_NOISE
                     ),
                 });
             }
