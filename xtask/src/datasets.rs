@@ -297,6 +297,20 @@ fn stray(path: &Path) -> anyhow::Error {
 }
 
 /// `cargo xtask datasets [--check] [--plot]`.
+/// Where `on_disk` first departs from what the generator `made`, in words:
+/// a line that differs, or, when every line both have agrees, how their
+/// lengths differ (a file cut at a line end, or with a blank line more).
+fn first_difference(on_disk: &str, made: &str) -> String {
+    let (a, b) = (on_disk.lines().count(), made.lines().count());
+    match on_disk.lines().zip(made.lines()).position(|(x, y)| x != y) {
+        Some(i) => format!("first at line {}", i + 1),
+        None if a != b => format!("the file has {a} lines, the generator's {b}"),
+        // `lines` takes \r\n for a line end too.
+        None if on_disk.contains('\r') => "its lines end in \\r\\n, the generator's in \\n".to_string(),
+        None => format!("line {a} has no line end"),
+    }
+}
+
 pub fn run(scenario_dir: &Path, out_dir: &Path, check: bool, plot: bool, two_axis: bool) -> Result<()> {
     // Before the minutes of simulation: a folder that cannot be read (a
     // file of that name, say) fails now.
@@ -315,14 +329,10 @@ pub fn run(scenario_dir: &Path, out_dir: &Path, check: bool, plot: bool, two_axi
             let on_disk = fs::read_to_string(&path)
                 .with_context(|| format!("{} is missing: run `cargo xtask datasets`", path.display()))?;
             if &on_disk != text {
-                let line = on_disk
-                    .lines()
-                    .zip(text.lines())
-                    .position(|(a, b)| a != b)
-                    .map_or(0, |i| i + 1);
                 bail!(
-                    "{} differs from what the generator makes (first at line {line}): run `cargo xtask datasets`",
-                    path.display()
+                    "{} differs from what the generator makes ({}): run `cargo xtask datasets`",
+                    path.display(),
+                    first_difference(&on_disk, text)
                 );
             }
         }
@@ -385,10 +395,29 @@ fn report(line: &str) {
 
 #[cfg(test)]
 mod tests {
-    use super::{check_ownership, existing, generator_named};
+    use super::{check_ownership, existing, first_difference, generator_named};
     use std::collections::BTreeMap;
     use std::fs;
     use std::path::{Path, PathBuf};
+
+    #[test]
+    fn a_difference_is_placed_by_line_even_past_the_last_line_both_have() {
+        let made = "t,leg\n0,1\n0.1,1\n";
+        assert_eq!(first_difference("t,leg\n0,2\n0.1,1\n", made), "first at line 2");
+        assert_eq!(
+            first_difference("t,leg\n0,1\n", made),
+            "the file has 2 lines, the generator's 3"
+        );
+        assert_eq!(
+            first_difference("t,leg\n0,1\n0.1,1\n\n", made),
+            "the file has 4 lines, the generator's 3"
+        );
+        assert_eq!(first_difference("t,leg\n0,1\n0.1,1", made), "line 3 has no line end");
+        assert_eq!(
+            first_difference("t,leg\r\n0,1\r\n0.1,1\r\n", made),
+            "its lines end in \\r\\n, the generator's in \\n"
+        );
+    }
 
     fn folder(tag: &str, files: &[&str]) -> PathBuf {
         let dir = std::env::temp_dir().join(format!("caster-datasets-{tag}-{}", std::process::id()));

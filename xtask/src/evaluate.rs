@@ -91,6 +91,10 @@ struct Row {
 
 /// Runs the evaluation over every object folder with a `test/` split.
 pub fn run(args: &EvalArgs) -> Result<()> {
+    // Before anything is read: it is an option, not a fault of the files.
+    if args.substeps == 0 {
+        bail!("--substeps must be at least 1");
+    }
     let mut objects: Vec<String> = fs::read_dir(&args.datasets)
         .with_context(|| format!("cannot list {}", args.datasets.display()))?
         .filter_map(|e| e.ok())
@@ -326,6 +330,21 @@ fn overlay(path: &Path, overlays: &[(String, Vec<Rollout>)]) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn zero_substeps_are_refused_as_the_option_before_anything_is_read() {
+        let nowhere = PathBuf::from("no-such-folder");
+        let args = EvalArgs {
+            datasets: nowhere.clone(),
+            scenarios: nowhere.clone(),
+            results: nowhere,
+            sampler: SamplerConfig::default(),
+            substeps: 0,
+            objects: Vec::new(),
+        };
+        let err = format!("{:#}", run(&args).expect_err("refused"));
+        assert_eq!(err, "--substeps must be at least 1");
+    }
 
     #[test]
     fn a_summary_mean_outside_its_prior_is_refused_by_name() {

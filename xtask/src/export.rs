@@ -144,7 +144,10 @@ fn closed_loop_problem(
 }
 
 /// The nominal problem at the task's start: Φ1 `params`, the first graspable
-/// leg, the robot pushing inwards along its radial direction.
+/// leg, the robot pushing inwards along its radial direction. Its horizon,
+/// rates and weights are the `mpc_step` bench's constants, not
+/// controller.toml's, so that the exported file is the problem the bench
+/// times (`--help` says so); `--step K` exports the controller's own.
 fn nominal_problem(
     loaded: &scenarios::Loaded,
     spec: &caster_model::ObjectSpec,
@@ -230,7 +233,16 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("caster-export-test-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(dir.join("objects")).expect("mkdir");
-        for name in ["robot.toml", "room.toml", "controller.toml", "objects/walker.toml"] {
+        // Every object: the tasks' overrides name the chairs and the rack.
+        for name in [
+            "robot.toml",
+            "room.toml",
+            "controller.toml",
+            "objects/walker.toml",
+            "objects/blue_chair.toml",
+            "objects/gray_chair.toml",
+            "objects/rack.toml",
+        ] {
             std::fs::copy(root.join(name), dir.join(name)).expect("copy");
         }
         let tasks = std::fs::read_to_string(root.join("tasks.toml")).expect("tasks");

@@ -79,6 +79,28 @@ pub fn load_object(path: &Path) -> Result<ObjectSpec> {
     Ok(caster_scenario::parse_object(&text, &path.display().to_string())?)
 }
 
+/// Refuses a dataset folder the generator recorded for another object: its
+/// parent's `truth.toml` (written by `cargo xtask datasets`) names the
+/// object. Recordings of the same number of legs parse for any object, and
+/// would be learned as this one's without a word. A folder with no
+/// `truth.toml` (a user's own recordings) is taken as it is.
+fn recorded_object(dataset: &Path, object: &str) -> Result<()> {
+    let Some(truth) = dataset.parent().map(|p| p.join("truth.toml")).filter(|t| t.is_file()) else {
+        return Ok(());
+    };
+    let text = fs::read_to_string(&truth).with_context(|| format!("cannot read {}", truth.display()))?;
+    let table: toml::Table = toml::from_str(&text).with_context(|| format!("{} is not TOML", truth.display()))?;
+    match table.get("object").and_then(|v| v.as_str()) {
+        Some(name) if name == object => Ok(()),
+        Some(name) => bail!(
+            "{} holds the recordings of `{name}` ({}), not of `{object}`",
+            dataset.display(),
+            truth.display()
+        ),
+        None => bail!("{}: no `object` name", truth.display()),
+    }
+}
+
 /// Parses every `*.csv` in a folder, in name order.
 pub fn load_dir(dir: &Path, legs: usize) -> Result<Vec<Trajectory>> {
     let mut files: Vec<PathBuf> = fs::read_dir(dir)
@@ -93,7 +115,7 @@ pub fn load_dir(dir: &Path, legs: usize) -> Result<Vec<Trajectory>> {
     files
         .iter()
         .map(|f| {
-            let text = fs::read_to_string(f).with_context(|| format!("cannot read {}", f.display()))?;
+            let text = crate::read_csv(f)?;
             Ok(parse_trajectory(&text, &f.display().to_string(), legs)?)
         })
         .collect()
@@ -127,6 +149,7 @@ pub fn run(args: &LearnArgs) -> Result<()> {
             args.object
         );
     }
+    recorded_object(&args.dataset, &args.object)?;
     let data = load_dir(&args.dataset, spec.legs.len())?;
     // Before the sampling, which can take minutes: an output path that is
     // a file fails now, not after it.
@@ -443,6 +466,22 @@ fn pairs_svg(path: &Path, samples: &Samples, main: usize) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn another_objects_recordings_are_refused_by_their_truth_file() {
+        let root = crate::workspace_root();
+        let err = format!(
+            "{:#}",
+            recorded_object(&root.join("datasets/rack/train"), "walker").expect_err("refused")
+        );
+        assert!(
+            err.contains("recordings of `rack`") && err.contains("truth.toml"),
+            "{err}"
+        );
+        recorded_object(&root.join("datasets/walker/train"), "walker").expect("its own");
+        // A user's folder without a truth file.
+        recorded_object(&std::env::temp_dir().join("no-such-folder/train"), "walker").expect("taken");
+    }
 
     #[test]
     fn zero_substeps_are_refused_whatever_the_likelihood() {

@@ -110,7 +110,9 @@ enum Task {
         latency: f64,
         /// Success region, position [m] and heading [rad] (the physical-style
         /// trials use 0.2,0.3).
-        #[arg(long, value_delimiter = ',', default_value = "0.1,0.2")]
+        // A negative bound is then refused by the trials, by name, rather
+        // than taken for an unknown flag.
+        #[arg(long, value_delimiter = ',', default_value = "0.1,0.2", allow_hyphen_values = true)]
         region: Vec<f64>,
         /// A `cargo xtask learn` output folder for the point-mass model: plan
         /// with its posterior mean, draw each model-plant trial's truth from it
@@ -136,8 +138,11 @@ enum Task {
         /// The task id in scenarios/tasks.toml.
         #[arg(long)]
         task: u32,
-        /// 0: the nominal problem at the task's start; K > 0: the problem of
-        /// the K-th manipulation step of a closed-loop MPC run (contact plant, seed 1).
+        /// 0: the nominal problem at the task's start, the `mpc_step` bench's
+        /// (fixed horizon, rates and weights, a disk clearance: controller.toml
+        /// is not read for it); K > 0: the problem of the K-th manipulation
+        /// step of a closed-loop MPC run (contact plant, seed 1), as the
+        /// controller configured by controller.toml builds it.
         #[arg(long, default_value_t = 0)]
         step: usize,
         /// Where to write the MPS file (relative to the workspace root, folders created).
@@ -421,6 +426,22 @@ fn make_folder(dir: &Path) -> anyhow::Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create the folder {}", dir.display()))
 }
 
+/// A CSV file's text, refused when its last line has no line end: a file
+/// cut short mid-row (an interrupted copy) that happens to cut in the last
+/// column would otherwise parse, with that number cut too (`-1.24034` read
+/// as `-1.`).
+fn read_csv(path: &Path) -> anyhow::Result<String> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    if !text.is_empty() && !text.ends_with('\n') {
+        anyhow::bail!(
+            "{}:{}: the last line has no line end, so the file looks cut short; if it is whole, end it with a newline",
+            path.display(),
+            text.lines().count()
+        );
+    }
+    Ok(text)
+}
+
 /// The file at `dir` or at one of its parents, which keeps it from being a folder.
 fn file_in_the_way(dir: &Path) -> Option<&Path> {
     dir.ancestors().find(|a| a.is_file())
@@ -463,6 +484,22 @@ mod tests {
             panic!("not simulate")
         };
         assert_eq!(latency, -0.1);
+        // A list whose first value is negative too.
+        let cli = Cli::try_parse_from([
+            "cargo xtask",
+            "simulate",
+            "--object",
+            "walker",
+            "--task",
+            "1",
+            "--region",
+            "-0.1,0.2",
+        ])
+        .unwrap_or_else(|e| panic!("{e}"));
+        let Task::Simulate { region, .. } = cli.task else {
+            panic!("not simulate")
+        };
+        assert_eq!(region, [-0.1, 0.2]);
         // A u64 seed of -1 is clap's own error about the value, not about a flag `-1`.
         let err = Cli::try_parse_from(["cargo xtask", "reproduce", "--seed", "-1"])
             .err()

@@ -152,6 +152,11 @@ pub(crate) fn trial_seed(base: u64, phase: Phase, object: &str, task: u32, trial
 /// The most worker threads `--jobs` may ask for.
 pub(crate) const MAX_JOBS: usize = 1024;
 
+/// The most trials per cell `--trials` may ask for: 200 times the paper's
+/// 50. Every trial's key is listed before the first runs, so a mistyped
+/// count would fill the memory before any work.
+pub(crate) const MAX_TRIALS: usize = 10_000;
+
 /// One line of `trials.jsonl`.
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub(crate) struct Record {
@@ -172,8 +177,58 @@ pub(crate) struct Record {
     pub(crate) outcome: Outcome,
 }
 
+impl Record {
+    /// Why this record cannot be what a trial wrote, if it cannot: a key
+    /// that disagrees with its fields, a plant other than its phase's, a
+    /// number out of range, or a success outside its phase's goal region
+    /// or with a collision. Such a line was edited or damaged.
+    fn problem(&self) -> Option<String> {
+        let key = format!(
+            "{}/{}/{}/{}/{}",
+            self.phase.name(),
+            self.object,
+            self.task,
+            self.method.name(),
+            self.trial
+        );
+        if self.key != key {
+            return Some(format!(
+                "its key `{}` disagrees with its fields, which make `{key}`",
+                self.key
+            ));
+        }
+        let (plant, _, _, region, _) = protocol(self.phase, 1);
+        if self.plant != plant {
+            return Some(format!(
+                "plant {:?} is not the {} phase's",
+                self.plant,
+                self.phase.name()
+            ));
+        }
+        let o = &self.outcome;
+        for (name, v, max) in [
+            ("wall_s", self.wall_s, f64::MAX),
+            ("pos_err", o.pos_err, f64::MAX),
+            ("ori_err", o.ori_err, std::f64::consts::PI + 1e-9),
+            ("time_s", o.time_s, TIME_LIMIT + 1.0),
+        ] {
+            if !(v.is_finite() && (0.0..=max).contains(&v)) {
+                return Some(format!("`{name}` = {v} is out of range"));
+            }
+        }
+        if o.success && (o.collision.is_some() || o.pos_err > region[0] || o.ori_err > region[1]) {
+            return Some(format!(
+                "a success with a collision or outside the goal region ({} m, {} rad)",
+                region[0], region[1]
+            ));
+        }
+        None
+    }
+}
+
 /// Reads `trials.jsonl`, keeping every complete line; a line cut short by an
-/// interrupted run is dropped and the file rewritten without it.
+/// interrupted run is dropped and the file rewritten without it, and so is
+/// one that no trial could have written ([`Record::problem`]), with a warning.
 pub(crate) fn read_records(path: &Path) -> Result<Vec<Record>> {
     if !path.exists() {
         return Ok(Vec::new());
@@ -184,8 +239,20 @@ pub(crate) fn read_records(path: &Path) -> Result<Vec<Record>> {
     let mut seen = HashSet::new();
     let last = text.lines().count();
     for (k, line) in text.lines().enumerate() {
-        match serde_json::from_str::<Record>(line) {
-            Ok(r) => {
+        let parsed = serde_json::from_str::<Record>(line).map(|r| {
+            let why = r.problem();
+            (r, why)
+        });
+        match parsed {
+            Ok((_, Some(why))) => {
+                dropped += 1;
+                eprintln!(
+                    "warning: {}:{}: not a trial's record: {why}; dropped, and its trial runs again",
+                    path.display(),
+                    k + 1
+                );
+            }
+            Ok((r, None)) => {
                 // A trial recorded twice (two runs sharing the folder) counts once.
                 if seen.insert((r.key.clone(), r.config.clone())) {
                     records.push(r);
@@ -311,6 +378,9 @@ pub fn run(o: &Options) -> Result<()> {
     let trials = if o.quick { o.trials.min(5) } else { o.trials };
     if trials == 0 {
         bail!("--trials must be at least 1");
+    }
+    if trials > MAX_TRIALS {
+        bail!("--trials {trials}: at most {MAX_TRIALS} per cell (the paper's is 50)");
     }
     match o.jobs {
         Some(0) => bail!("--jobs must be at least 1 (leave it out for one per core)"),
@@ -765,6 +835,45 @@ mod tests {
     }
 
     #[test]
+    fn a_record_no_trial_could_have_written_is_dropped_so_that_its_trial_runs_again() {
+        let good = r#"{"key":"sim/walker/1/mpc/0","config":"c","phase":"sim","object":"walker","task":1,"method":"mpc","plant":"model","trial":0,"seed":5,"wall_s":0.2,"success":true,"collision":null,"pos_err":0.07,"ori_err":0.06,"time_s":54.2,"regrasps":0,"repositions":0,"last_mode":"Done","plan":{"bins":[[3,2]]},"opt":{"bins":[]},"solves":5,"nodes":9,"warm_starts":4,"warm_start_hits":1,"solver_errors":0,"leg_overlap":0.0,"leg_overlap_mode":null,"truth":null}"#;
+        let dir = std::env::temp_dir().join(format!("caster-records-{}", std::process::id()));
+        fs::create_dir_all(&dir).expect("mkdir");
+        let log = dir.join("trials.jsonl");
+        let kept = |line: &str| {
+            fs::write(&log, format!("{line}\n")).expect("write");
+            read_records(&log).expect("read").len()
+        };
+        assert_eq!(kept(good), 1);
+        for (from, to) in [
+            // The key says MPC, the fields LQR.
+            (r#""method":"mpc""#, r#""method":"lqr""#),
+            (r#""plant":"model""#, r#""plant":"hifi""#),
+            (r#""pos_err":0.07"#, r#""pos_err":-5.0"#),
+            (r#""time_s":54.2"#, r#""time_s":1e308"#),
+            // A success 3 m from the goal, or with a collision.
+            (r#""pos_err":0.07"#, r#""pos_err":3.0"#),
+            (r#""collision":null"#, r#""collision":"bed""#),
+        ] {
+            assert!(good.contains(from), "{from}");
+            assert_eq!(kept(&good.replacen(from, to, 1)), 0, "{to}");
+            assert_eq!(
+                fs::read_to_string(&log).expect("read"),
+                "",
+                "{to}: rewritten without it"
+            );
+        }
+        // A failure may end anywhere.
+        let far = good.replacen(r#""success":true"#, r#""success":false"#, 1).replacen(
+            r#""pos_err":0.07"#,
+            r#""pos_err":3.0"#,
+            1,
+        );
+        assert_eq!(kept(&far), 1);
+        let _ = fs::remove_dir_all(&dir);
+    }
+
+    #[test]
     fn a_worker_or_trial_count_out_of_range_is_refused_before_any_work() {
         let out = std::env::temp_dir().join(format!("caster-reproduce-counts-{}", std::process::id()));
         let _ = fs::remove_dir_all(&out);
@@ -777,6 +886,11 @@ mod tests {
             ..options(&out, 1)
         });
         assert!(err.contains("--trials must be at least 1"), "{err}");
+        let err = refused(Options {
+            trials: usize::MAX,
+            ..options(&out, 1)
+        });
+        assert!(err.contains("at most 10000 per cell"), "{err}");
         let err = refused(Options {
             only: Some(Phase::Physical),
             tasks: vec![3],

@@ -16,13 +16,13 @@ pub(crate) struct Loaded {
     pub(crate) room: Room,
     pub(crate) tasks: Vec<Task>,
     pub(crate) objects: Vec<ObjectSpec>,
-    /// `controller.toml`'s tables (the defaults when the file is absent).
+    /// `controller.toml`'s tables.
     pub(crate) controller: ControllerFile,
 }
 
 /// `controller.toml`: the `[controller]` table, and per-object tables
 /// `[objects.<name>]` that override some of its keys for one object.
-#[derive(Clone, Debug, Default, serde::Deserialize)]
+#[derive(Clone, Debug, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct ControllerFile {
     #[serde(default)]
@@ -31,9 +31,6 @@ pub(crate) struct ControllerFile {
     objects: std::collections::BTreeMap<String, toml::Table>,
     #[serde(skip)]
     pub(crate) origin: String,
-    /// Whether the file exists (else every key is at its default).
-    #[serde(skip)]
-    present: bool,
 }
 
 impl ControllerFile {
@@ -65,8 +62,6 @@ impl ControllerFile {
 /// file, or listing every task × object pair that does not work.
 pub fn run(dir: &Path) -> Result<()> {
     let loaded = load(dir)?;
-    let names: Vec<&str> = loaded.objects.iter().map(|o| o.name.as_str()).collect();
-    validate_overrides(&loaded.tasks, &names)?;
     let mut failures = Vec::new();
     for task in &loaded.tasks {
         for object in &loaded.objects {
@@ -147,41 +142,58 @@ pub(crate) fn load(dir: &Path) -> Result<Loaded> {
                 spec.name
             );
         }
+        // The robot's own rule, lateral ≤ axial, for the lateral limit an
+        // object sets for its grasp (the walker's frame holds more sideways).
+        if let Some(lateral) = spec.lateral_force_max
+            && lateral > robot.axial_force_max
+        {
+            bail!(
+                "{name}: lateral_force_max = {lateral} N is more than the robot's axial_force_max, {} N; \
+                 the grasp cannot hold more sideways than along the gripper",
+                robot.axial_force_max
+            );
+        }
         objects.push(spec);
     }
     let (path, name) = file("controller.toml");
-    let controller = if path.exists() {
-        let text = read(&path)?;
-        // Typed once first, so that a key of the wrong type or name, in
-        // [controller] or in an [objects.<name>] override (each a partial
-        // ControllerConfig, whose missing keys default), names its line.
-        #[derive(serde::Deserialize)]
-        #[allow(dead_code)]
-        struct Typed {
-            #[serde(default)]
-            controller: ControllerConfig,
-            #[serde(default)]
-            objects: std::collections::BTreeMap<String, ControllerConfig>,
+    // Required, though every key in it is optional: a folder without it
+    // would run on the defaults without a word, and lose the shipped
+    // per-object overrides (the walker's `force_rate`).
+    if !path.exists() {
+        bail!("{name}: not found; copy the shipped scenarios/controller.toml (an empty file takes every default)");
+    }
+    let text = read(&path)?;
+    // Typed once first, so that a key of the wrong type or name, in
+    // [controller] or in an [objects.<name>] override (each a partial
+    // ControllerConfig, whose missing keys default), names its line.
+    #[derive(serde::Deserialize)]
+    #[allow(dead_code)]
+    struct Typed {
+        #[serde(default)]
+        controller: ControllerConfig,
+        #[serde(default)]
+        objects: std::collections::BTreeMap<String, ControllerConfig>,
+    }
+    toml::from_str::<Typed>(&text).with_context(|| format!("invalid controller file {name}"))?;
+    let mut controller: ControllerFile =
+        toml::from_str(&text).with_context(|| format!("invalid controller file {name}"))?;
+    controller.origin = name;
+    for object in controller.objects.keys() {
+        if !objects.iter().any(|o| &o.name == object) {
+            bail!(
+                "{}: [objects.{object}]: there is no object `{object}`",
+                controller.origin
+            );
         }
-        toml::from_str::<Typed>(&text).with_context(|| format!("invalid controller file {name}"))?;
-        let mut c: ControllerFile = toml::from_str(&text).with_context(|| format!("invalid controller file {name}"))?;
-        c.origin = name;
-        c.present = true;
-        for object in c.objects.keys() {
-            if !objects.iter().any(|o| &o.name == object) {
-                bail!("{}: [objects.{object}]: there is no object `{object}`", c.origin);
-            }
-        }
-        for o in &objects {
-            c.for_object(&o.name)?;
-        }
-        c
-    } else {
-        ControllerFile {
-            origin: name,
-            ..ControllerFile::default()
-        }
-    };
+    }
+    for o in &objects {
+        controller.for_object(&o.name)?;
+    }
+    // Every command that loads the folder, not only `scenarios`: a
+    // misspelt object in a task's override would otherwise leave that
+    // object on the shared poses without a word.
+    let names: Vec<&str> = objects.iter().map(|o| o.name.as_str()).collect();
+    validate_overrides(&tasks, &names)?;
     Ok(Loaded {
         robot,
         room,
@@ -270,9 +282,7 @@ fn summary(l: &Loaded, reach: &[Vec<(usize, usize)>]) -> String {
         obstacles.join(", ")
     ));
     let c = &l.controller;
-    line(if !c.present {
-        format!("controller: no {}; every key at its default", c.origin)
-    } else if c.objects.is_empty() {
+    line(if c.objects.is_empty() {
         format!("controller: {}", c.origin)
     } else {
         let names: Vec<&str> = c.objects.keys().map(String::as_str).collect();
@@ -371,6 +381,49 @@ mod tests {
                 assert!(err.contains(s), "{tag}: `{s}` not in {err}");
             }
         }
+    }
+
+    #[test]
+    fn an_object_lateral_limit_above_the_robots_axial_one_is_refused_by_its_file() {
+        let dir = with_controller("lateral", "");
+        let path = dir.join("objects/walker.toml");
+        let text = fs::read_to_string(&path).expect("read");
+        let shipped = "lateral_force_max = 10.0";
+        assert!(
+            text.contains(shipped),
+            "the walker's lateral limit moved; update this test"
+        );
+        fs::write(&path, text.replacen(shipped, "lateral_force_max = 1e6", 1)).expect("write");
+        let err = format!("{:#}", load(&dir).err().expect("refused"));
+        let _ = fs::remove_dir_all(&dir);
+        assert!(err.contains("walker.toml: lateral_force_max = 1000000 N"), "{err}");
+    }
+
+    #[test]
+    fn a_folder_without_a_controller_file_is_refused_naming_it() {
+        let dir = with_controller("absent", "");
+        fs::remove_file(dir.join("controller.toml")).expect("remove");
+        let err = format!("{:#}", load(&dir).err().expect("refused"));
+        let _ = fs::remove_dir_all(&dir);
+        assert!(err.contains("controller.toml: not found"), "{err}");
+    }
+
+    #[test]
+    fn a_misspelt_object_in_a_task_override_is_refused_by_every_command_that_loads_the_folder() {
+        let dir = with_controller("override", "");
+        let tasks = fs::read_to_string(dir.join("tasks.toml")).expect("read");
+        let shipped = "object = \"blue_chair\"";
+        assert!(tasks.contains(shipped), "the shipped overrides moved; update this test");
+        fs::write(
+            dir.join("tasks.toml"),
+            tasks.replacen(shipped, "object = \"blue_chiar\"", 1),
+        )
+        .expect("write");
+        // `load` is what simulate, export-miqp and reproduce call.
+        let err = format!("{:#}", load(&dir).err().expect("refused"));
+        let _ = fs::remove_dir_all(&dir);
+        assert!(err.contains("tasks.toml") && err.contains("blue_chiar"), "{err}");
+        assert!(err.contains(".overrides[0].object"), "{err}");
     }
 
     #[test]

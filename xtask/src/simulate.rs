@@ -62,7 +62,7 @@ pub(crate) fn read_draws(dir: &Path, object: &str, priors: Option<&[Prior; 7]>) 
         }
     }
     let path = dir.join("draws.csv");
-    let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
+    let text = crate::read_csv(&path)?;
     // Read as the datasets are: a byte-order mark, blank lines and spaces
     // about the names do not count, and line numbers are the file's own.
     let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
@@ -91,6 +91,21 @@ pub(crate) fn read_draws(dir: &Path, object: &str, priors: Option<&[Prior; 7]>) 
         })
         .collect::<Result<_>>()?;
     let sigma_cols = ["sigma_pos", "sigma_theta"].map(|n| header.iter().position(|h| *h == n));
+    // Both noise scales or neither: one alone would be dropped for the
+    // default pose noise without a word.
+    if let [Some(c), None] | [None, Some(c)] = sigma_cols {
+        let other = if header[c] == "sigma_pos" {
+            "sigma_theta"
+        } else {
+            "sigma_pos"
+        };
+        bail!(
+            "{}:{}: column `{}` without `{other}`; the pose noise needs both, or neither for the default",
+            path.display(),
+            header_at + 1,
+            header[c]
+        );
+    }
     let mut draws = Vec::new();
     for (i, line) in lines {
         let line_no = i + 1;
@@ -218,6 +233,16 @@ pub fn run(scenario_dir: &Path, o: &Options) -> Result<()> {
     if o.trials == 0 {
         bail!("--trials is 0; a success rate needs at least one trial");
     }
+    // Trial k's seed is --seed + k: a sum past u64 would wrap to seed 0 and
+    // rerun the first seeds as if they were new.
+    if o.seed.checked_add(o.trials as u64 - 1).is_none() {
+        bail!(
+            "--seed {} with --trials {}: trial k takes seed + k, which passes {}; take a smaller seed",
+            o.seed,
+            o.trials,
+            u64::MAX
+        );
+    }
     let loaded = scenarios::load(scenario_dir)?;
     let priors = point_mass_priors(&loaded, &o.object);
     let draws = match &o.posterior {
@@ -233,7 +258,7 @@ pub fn run(scenario_dir: &Path, o: &Options) -> Result<()> {
     let mut plan = Histogram::default();
     let mut opt = Histogram::default();
     for k in 0..o.trials {
-        let seed = o.seed.wrapping_add(k as u64);
+        let seed = o.seed + k as u64;
         let spec = trial(seed)?;
         let mut print = |line: String| report(&line);
         let trace: Option<&mut dyn FnMut(String)> = if o.verbose { Some(&mut print) } else { None };
@@ -301,6 +326,34 @@ mod tests {
     use super::*;
 
     #[test]
+    fn a_seed_whose_trials_would_wrap_past_u64_is_refused_before_any_work() {
+        let o = |seed, trials| Options {
+            object: "walker".into(),
+            task: 1,
+            trials,
+            plant: "model".into(),
+            seed,
+            time_limit: 180.0,
+            verbose: false,
+            latency: 0.0,
+            region: [0.1, 0.2],
+            method: "mpc".into(),
+            svg: None,
+            posterior: None,
+        };
+        // No scenarios folder: the refusal comes first, or this would fail
+        // on the folder instead.
+        let nowhere = Path::new("no-such-folder");
+        let err = format!("{:#}", run(nowhere, &o(u64::MAX, 2)).expect_err("refused"));
+        assert!(err.contains("--seed 18446744073709551615 with --trials 2"), "{err}");
+        let err = format!("{:#}", run(nowhere, &o(u64::MAX, 1)).expect_err("no folder"));
+        assert!(
+            err.contains("no-such-folder"),
+            "one trial at the last seed is fine: {err}"
+        );
+    }
+
+    #[test]
     fn draws_are_read_as_the_datasets_are_and_a_column_given_twice_is_refused() {
         let dir = std::env::temp_dir().join(format!("caster-draws-test-{}", std::process::id()));
         std::fs::create_dir_all(&dir).expect("mkdir");
@@ -342,6 +395,20 @@ mod tests {
             err.contains(":5:") && err.contains("`m` = 20") && err.contains("[0.5, 15]"),
             "{err}"
         );
+        // Cut short in its last column, the row would parse with the number cut.
+        write(&format!("{header}\n{row}\n{}", &row[..row.len() - 1]));
+        let err = format!("{:#}", read_draws(&dir, "walker", None).expect_err("refused"));
+        assert!(err.contains(":3:") && err.contains("cut short"), "{err}");
+        // One noise scale without the other.
+        write(&format!("{header},sigma_pos\n{row},0.01\n"));
+        let err = format!("{:#}", read_draws(&dir, "walker", None).expect_err("refused"));
+        assert!(
+            err.contains(":1:") && err.contains("`sigma_pos` without `sigma_theta`"),
+            "{err}"
+        );
+        write(&format!("{header},sigma_theta,sigma_pos\n{row},0.01,0.002\n"));
+        let both = read_draws(&dir, "walker", None).expect("both");
+        assert_eq!(both[0].sigma, Some([0.002, 0.01]));
         // A summary that is there but not text is refused, not taken for
         // absent: its object check would have been skipped.
         write(&format!("{header}\n{row}\n"));
