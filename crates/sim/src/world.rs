@@ -175,6 +175,13 @@ impl Sim {
         let room_shapes = RoomShapes::new(room).ok_or_else(|| bad_geometry("the room has a degenerate obstacle"))?;
         let substeps = physics_substeps(&object, robot, &plant, &config);
         if substeps > MAX_PHYSICS_SUBSTEPS {
+            // The count saturates at u32::MAX, which would print as if it
+            // were the count itself.
+            let substeps = if substeps == u32::MAX {
+                format!("more than {}", u32::MAX)
+            } else {
+                substeps.to_string()
+            };
             return Err(bad_geometry(&format!(
                 "its mass {} kg, inertia {} kg m², floor contacts and the grasp and body-contact springs give \
                  a stiffest rate of {:.3e}/s, which needs {substeps} physics substeps per {} s control period, \

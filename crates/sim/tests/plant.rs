@@ -557,6 +557,22 @@ fn an_implausibly_light_object_is_refused_with_its_mass_named_instead_of_running
             "{text}"
         );
     }
+    // So light that the count saturates: said as a bound, not as a count.
+    light.mass = 1e-300;
+    let err = Sim::new(
+        &light,
+        &robot(),
+        &open_room(),
+        Plant::Hifi,
+        quiet(),
+        [0.0; 3],
+        [-1.0, 0.0, 0.0],
+        1,
+    )
+    .err()
+    .expect("refused")
+    .to_string();
+    assert!(err.contains("needs more than 4294967295 physics substeps"), "{err}");
 }
 
 /// The robot's pose after 3 s of pulling the walker's leg 2 at 0.15 m/s on the contact plant.
