@@ -48,7 +48,7 @@ pub struct Miqp {
     pub lb: Vec<f64>,
     /// Upper bounds.
     pub ub: Vec<f64>,
-    /// Indices of the binary variables (their bounds are within [0, 1]).
+    /// Indices of the binary variables (each bound 0 or 1).
     pub binaries: Vec<usize>,
     /// Linear objective q.
     pub q: Vec<f64>,
@@ -89,7 +89,12 @@ impl Miqp {
     }
 
     /// Marks variable `j`'s lower and/or upper bound as lazy (see [`Miqp::lazy`]).
+    /// A `j` past the variables grows `lazy` to it, which [`Miqp::check`]
+    /// then refuses by its length, rather than panicking here.
     pub fn set_lazy(&mut self, j: usize, lower: bool, upper: bool) {
+        if j >= self.lazy.len() {
+            self.lazy.resize(j + 1, (false, false));
+        }
         self.lazy[j] = (lower, upper);
     }
 
@@ -122,43 +127,62 @@ impl Miqp {
     }
 
     /// Adds w (x_i − x_j − d)² to the objective (j = None: w (x_i − d)²).
+    /// An index past the variables leaves its P entry, which
+    /// [`Miqp::check`] then refuses by index, rather than panicking here.
     pub fn add_square(&mut self, w: f64, i: usize, j: Option<usize>, d: f64) {
         self.add_p(i, i, 2.0 * w);
-        self.q[i] -= 2.0 * w * d;
+        if let Some(q) = self.q.get_mut(i) {
+            *q -= 2.0 * w * d;
+        }
         if let Some(j) = j {
             self.add_p(j, j, 2.0 * w);
             self.add_p(i, j, -2.0 * w);
-            self.q[j] += 2.0 * w * d;
+            if let Some(q) = self.q.get_mut(j) {
+                *q += 2.0 * w * d;
+            }
         }
         self.constant += w * d * d;
     }
 
-    /// ½xᵀPx + qᵀx + c.
+    /// ½xᵀPx + qᵀx + c; NaN when `x` is not one value per variable or the
+    /// problem indexes past it (a problem [`Miqp::check`] refuses).
     pub fn objective(&self, x: &[f64]) -> f64 {
+        if x.len() != self.n_vars() || x.len() != self.q.len() {
+            return f64::NAN;
+        }
+        let x = |i: usize| x.get(i).copied().unwrap_or(f64::NAN);
         let mut v = self.constant;
         for (i, qi) in self.q.iter().enumerate() {
-            v += qi * x[i];
+            v += qi * x(i);
         }
         for &(i, j, p) in &self.p {
-            v += if i == j { 0.5 * p * x[i] * x[i] } else { p * x[i] * x[j] };
+            v += if i == j { 0.5 * p * x(i) * x(i) } else { p * x(i) * x(j) };
         }
         v
     }
 
-    /// The largest violation of any row or bound at `x` (0 when feasible).
+    /// The largest violation of any row or bound at `x` (0 when feasible);
+    /// infinite when `x` is not one value per variable or a row indexes
+    /// past it.
     pub fn max_violation(&self, x: &[f64]) -> f64 {
+        if x.len() != self.n_vars() || x.len() != self.lb.len() || x.len() != self.ub.len() {
+            return f64::INFINITY;
+        }
         let mut worst = 0.0_f64;
         for (i, &xi) in x.iter().enumerate() {
             worst = worst.max(self.lb[i] - xi).max(xi - self.ub[i]);
         }
         for row in &self.rows {
+            if row.terms.iter().any(|(j, _)| *j >= x.len()) {
+                return f64::INFINITY;
+            }
             worst = worst.max(row.violation(|j| x[j]));
         }
         worst
     }
 
     /// Checks the problem is well formed: one bound, cost and laziness per
-    /// variable, finite data, lb ≤ ub, binaries in [0, 1], indices in range,
+    /// variable, finite data, lb ≤ ub, binaries bounded by 0 or 1, indices in range,
     /// no variable twice in a row or P entry twice, and a P that passes the
     /// necessary tests of convexity (a non-negative diagonal and every 2 × 2
     /// principal minor P_ii P_jj − P_ij² ≥ 0). Those tests are not sufficient; a
@@ -194,7 +218,9 @@ impl Miqp {
             if b >= n {
                 return Err(format!("binary index {b} is not one of the {n} variables"));
             }
-            if self.lb[b] < 0.0 || self.ub[b] > 1.0 {
+            // A binary's bounds are 0 or 1 each: between them the branch
+            // and bound would fix it to a value outside them.
+            if ![self.lb[b], self.ub[b]].iter().all(|v| *v == 0.0 || *v == 1.0) {
                 return Err(format!(
                     "binary `{}` has bounds [{}, {}]",
                     self.names[b], self.lb[b], self.ub[b]
@@ -221,7 +247,9 @@ impl Miqp {
             }
         }
         if self.p.iter().any(|(i, j, v)| !v.is_finite() || i > j || *j >= n) || !self.constant.is_finite() {
-            return Err("the quadratic objective is not finite or not upper-triangular".into());
+            return Err(
+                "the quadratic objective is not finite, not upper-triangular or indexes past the variables".into(),
+            );
         }
         let mut entries: Vec<(usize, usize)> = self.p.iter().map(|&(i, j, _)| (i, j)).collect();
         entries.sort_unstable();

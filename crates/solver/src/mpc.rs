@@ -7,7 +7,7 @@ use crate::error::SolverError;
 use crate::miqp::{Miqp, Sense};
 use crate::node::NodeSolver;
 use crate::obstacles::{Bounds, HalfSpaces, Obstacle, Presolve, SideKey, WALL_NORMALS, add_outside, inflate};
-use caster_model::{Create2, LinearStep, wrap_angle};
+use caster_model::{Create2, LinearStep, MAX_COORDINATE, wrap_angle};
 use nalgebra::{Const, SMatrix, SVector, U1};
 use num_dual::DualSVec64;
 use std::collections::{BTreeMap, HashMap};
@@ -218,8 +218,12 @@ impl Footprint<'_> {
 
     /// How far the footprint at step `h` ≥ 1 reaches towards a face with
     /// outward unit normal `n`: max over vertices c and headings θ within
-    /// the band of θ_h of −n·R(θ)c.
+    /// the band of θ_h of −n·R(θ)c. With no headings, the most over every
+    /// heading (the footprint's reach turned any way).
     pub fn extent(&self, h: usize, n: [f64; 2]) -> f64 {
+        if self.headings.is_empty() {
+            return extent(self.vertices, 0.0, std::f64::consts::PI, n);
+        }
         extent(self.vertices, self.heading(h), self.band, n)
     }
 
@@ -636,6 +640,35 @@ fn pose_trajectory(
     let at = |h: usize| clearance[(h.max(1) - 1).min(clearance.len() - 1)];
     finite("start", x0)?;
     finite("goal", &goal)?;
+    // The pose is the first three components; a smaller state has none, and
+    // a value past MAX_COORDINATE (a velocity of 1e308) overflows the rows
+    // into NaN plans that the search would still call optimal.
+    if x0.len() < 3 {
+        return Err(SolverError::Mpc {
+            field: "start",
+            reason: format!("{} components; a state starts with the pose (x, y, θ)", x0.len()),
+        });
+    }
+    if let Some(v) = x0.iter().find(|v| v.abs() > MAX_COORDINATE) {
+        return Err(SolverError::Mpc {
+            field: "start",
+            reason: format!("component {v:?} is beyond ±{MAX_COORDINATE}"),
+        });
+    }
+    // Built in code, the walls are not checked by any file's parser; at ±∞
+    // the wall rows would hold infinities.
+    let b = &scene.walls;
+    if ![b.x_lo, b.x_hi, b.y_lo, b.y_hi]
+        .iter()
+        .all(|v| v.abs() <= MAX_COORDINATE)
+        || b.x_lo >= b.x_hi
+        || b.y_lo >= b.y_hi
+    {
+        return Err(SolverError::Mpc {
+            field: "scene.walls",
+            reason: format!("{b:?}: need finite walls within ±{MAX_COORDINATE}, lower below upper"),
+        });
+    }
     // A start outside the walls is bad input, not a plan: the bounds never
     // exclude the start (a start a little too near a wall may back away), so
     // it would be "solved" Optimal, standing still.

@@ -241,7 +241,15 @@ fn small() -> Miqp {
 fn a_malformed_problem_is_refused_by_name_before_any_node_is_solved() {
     assert!(small().check().is_ok());
     type Break = fn(&mut Miqp);
-    let cases: [(&str, Break); 7] = [
+    let cases: [(&str, Break); 10] = [
+        // The builders take an index past the variables without panicking,
+        // and the check names what it left.
+        ("`lazy` has 6 entries", |m| m.set_lazy(5, true, true)),
+        ("indexes past the variables", |m| m.add_square(1.0, 5, None, 0.0)),
+        // Between 0 and 1 the branching would fix the binary outside them.
+        ("binary `b` has bounds [0.3, 0.7]", |m| {
+            m.add_var("b", 0.3, 0.7, true);
+        }),
         ("`lb` has 1 entries", |m| m.lb.truncate(1)),
         ("`q` has 1 entries", |m| m.q.truncate(1)),
         ("`lazy` has 3 entries", |m| m.lazy.push((false, false))),
@@ -260,6 +268,18 @@ fn a_malformed_problem_is_refused_by_name_before_any_node_is_solved() {
             .unwrap_or_else(|| panic!("`{said}`: solved"));
         assert!(err.to_string().contains(said), "`{said}`: {err}");
     }
+}
+
+#[test]
+fn a_point_of_the_wrong_length_is_no_objective_and_violates_everything() {
+    let m = small();
+    // (x − y − 0.5)² at the origin.
+    assert_eq!(m.objective(&[0.0, 0.0]), 0.25);
+    assert!(m.objective(&[]).is_nan());
+    assert!(m.objective(&[0.0; 5]).is_nan());
+    assert_eq!(m.max_violation(&[0.0, 0.0]), 0.0);
+    assert_eq!(m.max_violation(&[0.0; 5]), f64::INFINITY);
+    assert_eq!(m.max_violation(&[]), f64::INFINITY);
 }
 
 #[test]

@@ -1,7 +1,7 @@
 //! The MPC problems: obstacle clearance checked with parry, infeasibility reported, the linearized
 //! plan against the nonlinear model, the curvature disjunction, and the MPS round trip.
 
-use caster_model::{Create2, Dynamics, PointMassWheel, PointMassWheelParams, StepConfig, Vec2, linearize};
+use caster_model::{Create2, Dynamics, LinearStep, PointMassWheel, PointMassWheelParams, StepConfig, Vec2, linearize};
 use caster_solver::mps;
 use caster_solver::route::along;
 use caster_solver::{
@@ -52,7 +52,7 @@ const WEIGHTS: Weights = Weights {
 fn plain<'a>(
     start: SVector<f64, 6>,
     goal: [f64; 3],
-    linear: &'a [caster_model::LinearStep<6>],
+    linear: &'a [LinearStep<6>],
     horizon: Horizon,
     scene: &'a Scene,
 ) -> ManipulationProblem<'a, 6> {
@@ -230,7 +230,7 @@ fn manipulation_plan(
     goal: [f64; 3],
     s: &Scene,
     iterations: usize,
-) -> (caster_solver::Plan, Vec<caster_model::LinearStep<6>>) {
+) -> (caster_solver::Plan, Vec<LinearStep<6>>) {
     let dt = 0.1;
     let horizon = Horizon {
         steps: 15,
@@ -253,7 +253,7 @@ fn manipulation_plan(
         axial: 20.0,
         lateral: 10.0,
     };
-    let solve = |linear: &[caster_model::LinearStep<6>]| {
+    let solve = |linear: &[LinearStep<6>]| {
         let p = ManipulationProblem {
             force: force.clone(),
             clearance: 0.36,
@@ -534,6 +534,59 @@ fn bad_problems_are_errors_not_panics() {
     let err = opt_manipulate(&plain(SVector::zeros(), [1.0, 1.0, 0.0], &[], h, &s));
     assert!(err.is_err());
     let _ = PointMassWheel::KIND;
+    // A start velocity past the coordinate cap overflowed the rows into a NaN
+    // plan called optimal; walls at ±∞, built in code, held infinities.
+    let states = vec![SVector::<f64, 6>::new(1.0, 1.0, 0.0, 0.0, 0.0, 0.0); h.steps + 1];
+    let inputs = vec![Vec2::zeros(); h.steps];
+    let linear =
+        linearize::<PointMassWheel, 6, 7>(&states, &inputs, &Vec2::new(0.2, 0.0), &walker(), &StepConfig::PAPER)
+            .expect("lengths");
+    let fast = SVector::<f64, 6>::new(1.0, 1.0, 0.0, 0.0, 1e308, 0.0);
+    let err = opt_manipulate(&plain(fast, [2.0, 2.0, 0.0], &linear, h, &s)).unwrap_err();
+    assert!(
+        err.to_string().contains("start") && err.to_string().contains("1e308"),
+        "{err}"
+    );
+    let mut open = scene(vec![]);
+    open.walls.x_hi = f64::INFINITY;
+    let err = nominal_traj([1.0, 1.0, 0.0], [2.0, 2.0, 0.0], &h, &WEIGHTS, &open, 0.2).unwrap_err();
+    assert!(err.to_string().contains("scene.walls"), "{err}");
+    // A state without a heading has no pose to plan.
+    let flat = vec![
+        LinearStep::<2> {
+            a: nalgebra::SMatrix::identity(),
+            b: nalgebra::SMatrix::zeros(),
+            c: SVector::zeros(),
+        };
+        h.steps
+    ];
+    let six = plain(states[0], [2.0, 2.0, 0.0], &linear, h, &s);
+    let two = ManipulationProblem::<2> {
+        footprint: None,
+        start: SVector::<f64, 2>::new(1.0, 1.0),
+        goal: six.goal,
+        linear: &flat,
+        horizon: h,
+        weights: WEIGHTS,
+        force: six.force.clone(),
+        scene: &s,
+        clearance: 0.2,
+        step_clearance: None,
+        force_rate: 0.0,
+        previous_force: None,
+        soft_clearance: None,
+    };
+    let err = opt_manipulate(&two).unwrap_err();
+    assert!(err.to_string().contains("start"), "{err}");
+    // With no headings the footprint's reach is the most over every heading.
+    let square = [[0.2, 0.2], [-0.2, 0.2], [-0.2, -0.2], [0.2, -0.2]];
+    let f = Footprint {
+        vertices: &square,
+        headings: &[],
+        band: 0.0,
+        own_faces: false,
+    };
+    assert!((f.extent(1, [1.0, 0.0]) - 0.2 * 2f64.sqrt()).abs() < 1e-12);
 }
 
 #[test]
@@ -1033,7 +1086,7 @@ fn square_problem(
     scene: &Scene,
     start: SVector<f64, 6>,
     goal: [f64; 3],
-    linear: &[caster_model::LinearStep<6>],
+    linear: &[LinearStep<6>],
     horizon: Horizon,
     margins: &[f64],
     own_faces: bool,
