@@ -290,10 +290,18 @@ impl Trajectory {
     }
 
     /// The velocity (ẋ, ẏ, θ̇) at sample `i` by the central difference of its
-    /// neighbours, defined for `1 ≤ i ≤ len − 2`.
+    /// neighbours for `1 ≤ i ≤ len − 2`, and the one-sided difference at
+    /// either end (the learner uses only the central ones).
     pub fn velocity(&self, i: usize) -> [f64; 3] {
-        let dt = self.t[i + 1] - self.t[i - 1];
-        let (a, b) = (self.pose[i - 1], self.pose[i + 1]);
+        // At the ends, where no central difference exists, the one-sided
+        // one; a trajectory of one sample has no velocity to measure.
+        let last = self.len().saturating_sub(1);
+        let (lo, hi) = (i.saturating_sub(1), (i + 1).min(last));
+        if lo >= hi {
+            return [0.0; 3];
+        }
+        let dt = self.t[hi] - self.t[lo];
+        let (a, b) = (self.pose[lo], self.pose[hi]);
         [(b[0] - a[0]) / dt, (b[1] - a[1]) / dt, (b[2] - a[2]) / dt]
     }
 
@@ -309,6 +317,23 @@ impl Trajectory {
     /// The samples that have a state of dimension `NX`: all of them for the
     /// pose-only state, all but the two ends when velocity is part of it.
     pub fn state_range<const NX: usize>(&self) -> std::ops::Range<usize> {
-        if NX > 3 { 1..self.len() - 1 } else { 0..self.len() }
+        if NX > 3 {
+            1..self.len().saturating_sub(1).max(1)
+        } else {
+            0..self.len()
+        }
+    }
+}
+
+/// Refuses a state dimension the models do not have: the pose alone (3) or
+/// the pose and its velocity (6). Another `NX` would index past the pose's
+/// three components, or learn from states that mean nothing to any model.
+pub(crate) fn state_dimension<const NX: usize>() -> Result<(), LearnError> {
+    if NX == 3 || NX == 6 {
+        Ok(())
+    } else {
+        Err(LearnError::Settings(format!(
+            "a state of dimension {NX}: the models' states are the pose (3) or the pose and its velocity (6)"
+        )))
     }
 }

@@ -340,6 +340,7 @@ pub fn transitions<const NX: usize>(
     legs: &[Vec2<f64>],
     substeps: u32,
 ) -> Result<Vec<Transition<NX>>, LearnError> {
+    crate::data::state_dimension::<NX>()?;
     let mut out = Vec::new();
     for traj in trajectories {
         traj.check()?;

@@ -291,9 +291,17 @@ pub fn summarize(chains: &[Vec<f64>]) -> Result<Summary, LearnError> {
     check(chains)?;
     let flat: Vec<f64> = chains.iter().flatten().copied().collect();
     let (hdi_3, hdi_97) = hdi(chains, 0.94)?;
+    let (mean, sd) = (mean(&flat), var(&flat).sqrt());
+    // Finite draws near ±f64::MAX overflow the sums (a spread of 1e308 has
+    // an infinite variance, and its mean loses every digit).
+    if !(mean.is_finite() && sd.is_finite()) {
+        return Err(LearnError::Diagnostics(format!(
+            "the draws' mean {mean} or sd {sd} overflows: draws this large are no posterior"
+        )));
+    }
     Ok(Summary {
-        mean: mean(&flat),
-        sd: var(&flat).sqrt(),
+        mean,
+        sd,
         hdi_3,
         hdi_97,
         mcse_mean: mcse_mean(chains)?,

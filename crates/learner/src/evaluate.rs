@@ -55,6 +55,12 @@ fn roll<M: Dynamics<NX, NP>, const NX: usize, const NP: usize>(
     substeps: u32,
 ) -> Result<Rollout, LearnError> {
     traj.check_legs(legs.len())?;
+    if let Some(leg) = legs.iter().find(|l| !(l.x.is_finite() && l.y.is_finite())) {
+        return Err(LearnError::Settings(format!(
+            "leg position ({}, {}) is not finite",
+            leg.x, leg.y
+        )));
+    }
     // Every model is evaluated over the same samples, 1..=n−2, where the
     // inertial models have a central-difference velocity.
     let (first, last) = (1, traj.len() - 2);
@@ -88,6 +94,16 @@ fn roll<M: Dynamics<NX, NP>, const NX: usize, const NP: usize>(
         let cfg = StepConfig::new(traj.t[i + 1] - traj.t[i], substeps)?;
         open = Integrator::extrapolate::<M, f64, NX, NP>(&weights, &open, &u, Some(&profile), &leg, p, &cfg)?;
         fb = Integrator::extrapolate::<M, f64, NX, NP>(&weights, &fb, &u, Some(&profile), &leg, p, &cfg)?;
+        // Parameters inside their domain can still be beyond what the step
+        // resolves (a friction of 1e300): a rollout gone non-finite is no
+        // prediction, and its error no number to average.
+        if !open.iter().chain(fb.iter()).all(|v| v.is_finite()) {
+            return Err(LearnError::Settings(format!(
+                "{}: the prediction went non-finite at {} s; the parameters are beyond what the step resolves",
+                traj.origin,
+                traj.t[i + 1]
+            )));
+        }
     }
     Ok(out)
 }

@@ -96,6 +96,7 @@ pub fn force_samples<const NX: usize>(
     legs: &[Vec2<f64>],
     smoother: Smoother,
 ) -> Result<Vec<ForceSample<NX>>, LearnError> {
+    crate::data::state_dimension::<NX>()?;
     smoother.validate()?;
     let h = smoother.window / 2;
     let mut out = Vec::new();

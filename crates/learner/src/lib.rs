@@ -92,8 +92,8 @@ pub use force_error::{
     FORCE_NOISE_NAMES, ForceErrorPosterior, ForceSample, Smoother, force_error_posterior, force_samples,
 };
 pub use sampler::{
-    ChainDraws, MAX_CHAINS, MAX_DRAW_BYTES, MIN_TUNE, MassMatrix, SamplerConfig, Samples, draw_bytes, find_start,
-    sample,
+    ChainDraws, MAX_CHAINS, MAX_DRAW_BYTES, MAX_ITERATIONS, MIN_TUNE, MassMatrix, SamplerConfig, Samples, draw_bytes,
+    find_start, sample,
 };
 pub use transform::ParamTransform;
 

@@ -14,6 +14,12 @@ use std::collections::HashMap;
 /// step size, and on the walker every draw of a chain was its start.
 pub const MIN_TUNE: usize = 10;
 
+/// The most warm-up iterations a chain may take, and the most steps
+/// [`find_start`] may: a thousand times the paper's 1000 warm-up draws, and
+/// five thousand times the start search's default. Neither is kept in
+/// memory, so only a cap stops a mistyped count from running for days.
+pub const MAX_ITERATIONS: usize = 1_000_000;
+
 /// The most chains [`sample`] runs: a chain per core of the largest machines,
 /// and far more than R̂ needs (four).
 pub const MAX_CHAINS: usize = 1024;
@@ -390,6 +396,13 @@ pub fn sample(density: &dyn LogDensity, cfg: &SamplerConfig) -> Result<Samples, 
     }
     if cfg.max_depth == 0 {
         return Err(LearnError::Settings("max_depth must be at least 1".into()));
+    }
+    for (name, n) in [("tune", cfg.tune), ("start_iterations", cfg.start_iterations)] {
+        if n > MAX_ITERATIONS {
+            return Err(LearnError::Settings(format!(
+                "{name} = {n} is more than {MAX_ITERATIONS} (MAX_ITERATIONS)"
+            )));
+        }
     }
     if cfg.tune < MIN_TUNE {
         return Err(LearnError::Settings(format!(

@@ -127,6 +127,69 @@ fn a_trajectory_too_short_to_predict_one_step_is_refused_not_scored_zero() {
 }
 
 #[test]
+fn state_dimensions_no_model_has_and_non_finite_legs_or_rollouts_are_refused() {
+    let spec = walker();
+    let data = [walker_data()];
+    let err = refused(force_samples::<4>(&data, &legs(&spec), Smoother::DEFAULT));
+    assert!(err.to_string().contains("dimension 4"), "{err}");
+    let err = refused(transitions::<4>(&data, &legs(&spec), 2));
+    assert!(err.to_string().contains("dimension 4"), "{err}");
+    let p = priors(&spec).map(|p| p.mean);
+    let nan_legs = vec![Vec2::new(f64::NAN, 0.0); spec.legs.len()];
+    let err = predict(ModelKind::PointMassWheel, &p, &nan_legs, &data[0], 2.0, 2).unwrap_err();
+    assert!(err.to_string().contains("leg position"), "{err}");
+    // Frictions inside their domain, beyond what the step resolves.
+    let mut stiff = p;
+    stiff[4] = 1e300;
+    stiff[5] = 1e300;
+    let err = predict(ModelKind::PointMassWheel, &stiff, &legs(&spec), &data[0], 2.0, 2).unwrap_err();
+    assert!(err.to_string().contains("non-finite"), "{err}");
+}
+
+#[test]
+fn the_ends_of_a_trajectory_have_one_sided_velocities_and_an_empty_one_no_states() {
+    let t = walker_data();
+    let n = t.len();
+    let one_sided = |i: usize, j: usize| {
+        let dt = t.t[j] - t.t[i];
+        [0, 1, 2].map(|k| (t.pose[j][k] - t.pose[i][k]) / dt)
+    };
+    assert_eq!(t.velocity(0), one_sided(0, 1));
+    assert_eq!(t.velocity(n - 1), one_sided(n - 2, n - 1));
+    assert_eq!(t.velocity(5), one_sided(4, 6), "the central difference inside");
+    let mut empty = t.clone();
+    empty.t.clear();
+    assert!(empty.state_range::<6>().is_empty());
+    assert!(empty.state_range::<3>().is_empty());
+}
+
+#[test]
+fn draws_too_large_to_summarize_are_refused_not_given_an_infinite_sd() {
+    let err = diagnostics::summarize(&[vec![1e308, -1e308, 1e308, -1e308, 1e308, -1e308]]).unwrap_err();
+    assert!(err.to_string().contains("overflows"), "{err}");
+}
+
+#[test]
+fn warm_up_and_start_search_lengths_are_capped_before_any_work() {
+    let spec = walker();
+    let ts = transitions::<6>(&[walker_data()], &legs(&spec), 2).unwrap();
+    let post = Posterior::<PointMassWheel, 6, 7>::new(ts, priors(&spec)).unwrap();
+    for cfg in [
+        SamplerConfig {
+            tune: 1_000_000_000_000,
+            ..SamplerConfig::default()
+        },
+        SamplerConfig {
+            start_iterations: usize::MAX,
+            ..SamplerConfig::default()
+        },
+    ] {
+        let err = refused(sample(&post, &cfg));
+        assert!(err.to_string().contains("MAX_ITERATIONS"), "{err}");
+    }
+}
+
+#[test]
 fn a_feedback_period_must_be_positive_and_substeps_bounded() {
     let spec = walker();
     let data = walker_data();
