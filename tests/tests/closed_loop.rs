@@ -378,6 +378,16 @@ fn a_trial_with_a_nan_time_limit_a_long_latency_or_an_empty_region_is_refused_by
         ..ok
     };
     run_trial(&cell, &at_bound, None).unwrap_or_else(|e| panic!("{e}"));
+    // The draws are a public field: emptied after `Cell::new`, a model
+    // plant has nothing to draw its truth from.
+    let mut emptied = walker_task_1();
+    emptied.draws.clear();
+    let model = TrialSpec {
+        plant: PlantKind::Model,
+        ..ok
+    };
+    let err = run_trial(&emptied, &model, None).expect_err("refused");
+    assert!(err.to_string().contains("no posterior draws"), "{err}");
 }
 
 #[test]

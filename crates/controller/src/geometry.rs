@@ -1,7 +1,7 @@
 //! Planar geometry of grasping: legs in the world, approach headings, grasp poses, the
 //! stuck-between-legs test, and steering the gripper point.
 
-use caster_model::{Create2, Twist, Vec2, inside_convex_ccw, wrap_angle};
+use caster_model::{Create2, MAX_COORDINATE, Twist, Vec2, inside_convex_ccw, wrap_angle};
 
 /// The object as the controller sees it: legs, centre of mass, footprint.
 #[derive(Clone, Debug, PartialEq)]
@@ -40,7 +40,10 @@ impl ObjectGeometry {
     /// infinite vertex would make the edge scans sample forever. The
     /// error names the field.
     pub fn validate(&self) -> Result<(), String> {
-        let finite = |v: &Vec2<f64>| v.x.is_finite() && v.y.is_finite();
+        // Finite and within the model crate's coordinate cap: a footprint of
+        // 1e12 m is finite, and the guards' sampling along its edges would
+        // never end.
+        let finite = |v: &Vec2<f64>| v.x.abs() <= MAX_COORDINATE && v.y.abs() <= MAX_COORDINATE;
         if self.legs.is_empty() {
             return Err("object.legs: none".into());
         }
@@ -53,7 +56,10 @@ impl ObjectGeometry {
             ));
         }
         if let Some(i) = self.legs.iter().position(|l| !finite(l)) {
-            return Err(format!("object.legs[{i}]: {:?} is not finite", self.legs[i]));
+            return Err(format!(
+                "object.legs[{i}]: {:?} is not finite within ±{MAX_COORDINATE} m",
+                self.legs[i]
+            ));
         }
         if let Some(i) = self.leg_radius.iter().position(|r| !(r.is_finite() && *r >= 0.0)) {
             return Err(format!(
@@ -68,18 +74,27 @@ impl ObjectGeometry {
             ));
         }
         if let Some(i) = self.footprint.iter().position(|v| !finite(v)) {
-            return Err(format!("object.footprint[{i}]: {:?} is not finite", self.footprint[i]));
+            return Err(format!(
+                "object.footprint[{i}]: {:?} is not finite within ±{MAX_COORDINATE} m",
+                self.footprint[i]
+            ));
         }
         if !finite(&self.com) {
-            return Err(format!("object.com: {:?} is not finite", self.com));
+            return Err(format!(
+                "object.com: {:?} is not finite within ±{MAX_COORDINATE} m",
+                self.com
+            ));
         }
         for (field, value) in [
             ("object.radius", self.radius),
             ("object.lateral_force_max", self.lateral_force_max),
         ] {
-            if !value.is_finite() {
-                return Err(format!("{field}: not finite"));
+            if !(value.is_finite() && value > 0.0 && value <= MAX_COORDINATE) {
+                return Err(format!("{field}: {value} must be finite and positive"));
             }
+        }
+        if !self.graspable.iter().any(|g| *g) {
+            return Err("object.graspable: no leg can be grasped, so Algorithm 1 has nothing to choose".into());
         }
         Ok(())
     }

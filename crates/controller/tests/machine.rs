@@ -41,6 +41,26 @@ fn chair() -> ObjectGeometry {
     }
 }
 
+#[test]
+fn a_geometry_too_large_without_a_graspable_leg_or_a_grip_is_refused_by_field() {
+    assert_eq!(chair().validate(), Ok(()));
+    let mut huge = chair();
+    for v in &mut huge.footprint {
+        *v *= 1e12;
+    }
+    assert!(huge.validate().unwrap_err().contains("object.footprint[0]"));
+    let none = ObjectGeometry {
+        graspable: vec![false; 4],
+        ..chair()
+    };
+    assert!(none.validate().unwrap_err().contains("object.graspable"));
+    let slips = ObjectGeometry {
+        lateral_force_max: -1.0,
+        ..chair()
+    };
+    assert!(slips.validate().unwrap_err().contains("object.lateral_force_max"));
+}
+
 fn plan(states: Vec<Vec<f64>>) -> Plan {
     Plan {
         status: Status::Optimal,

@@ -90,6 +90,25 @@ pub struct Room {
     pub obstacles: Vec<Obstacle>,
 }
 
+impl Room {
+    /// The checks [`parse_room`] makes, for a room built in code: finite,
+    /// non-empty walls, and every obstacle convex, counter-clockwise and
+    /// inside them. The message names the obstacle by index and name.
+    pub fn validate(&self) -> Result<(), String> {
+        self.walls.check().map_err(|r| format!("walls: {r}"))?;
+        for (i, o) in self.obstacles.iter().enumerate() {
+            check_convex_ccw(&o.polygon).map_err(|e| format!("obstacles[{i}] `{}`: {}", o.name, e.reason))?;
+            if let Some(p) = o.polygon.iter().find(|p| !self.walls.contains(**p)) {
+                return Err(format!(
+                    "obstacles[{i}] `{}` reaches ({}, {}), outside the walls",
+                    o.name, p[0], p[1]
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RoomFile {

@@ -13,6 +13,15 @@ pub enum SimError {
         /// Why it is rejected.
         reason: &'static str,
     },
+    /// The room cannot be simulated (walls or obstacles built in code that
+    /// the room file's parser would refuse).
+    #[error("room `{room}`: {reason}")]
+    Room {
+        /// The room's name.
+        room: String,
+        /// What is wrong with it.
+        reason: String,
+    },
     /// The object description cannot be simulated.
     #[error("object `{object}`: {reason}")]
     Object {
@@ -24,8 +33,8 @@ pub enum SimError {
     /// A learned-model plant was given unusable parameters.
     #[error("model plant: {0}")]
     Model(#[from] caster_model::ModelError),
-    /// An initial state is non-finite.
-    #[error("initial {what} {value:?} is not finite")]
+    /// An initial state is non-finite or beyond the coordinate cap.
+    #[error("initial {what} {value:?} is not finite within ±{} m", caster_model::MAX_COORDINATE)]
     Initial {
         /// Which pose.
         what: &'static str,

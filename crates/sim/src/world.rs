@@ -161,8 +161,12 @@ impl Sim {
         config.validate()?;
         robot.validate()?;
         plant.validate()?;
+        room.validate().map_err(|reason| SimError::Room {
+            room: room.name.clone(),
+            reason,
+        })?;
         for (what, value) in [("object pose", object_pose), ("robot pose", robot_pose)] {
-            if !value.iter().all(|v| v.is_finite()) {
+            if !value.iter().all(|v| v.abs() <= caster_model::MAX_COORDINATE) {
                 return Err(SimError::Initial { what, value });
             }
         }

@@ -516,6 +516,37 @@ fn in_the_model_plant_the_body_passes_the_legs_it_does_not_hold() {
 }
 
 #[test]
+fn a_room_built_in_code_that_its_file_would_not_pass_or_a_far_off_pose_is_refused() {
+    let build = |room: &Room, object: [f64; 3]| {
+        Sim::new(
+            &walker(),
+            &robot(),
+            room,
+            Plant::Hifi,
+            quiet(),
+            object,
+            [-1.0, 0.0, 0.0],
+            1,
+        )
+        .err()
+        .map(|e| e.to_string())
+    };
+    assert_eq!(build(&open_room(), [0.0; 3]), None);
+    let mut nan = open_room();
+    nan.walls.x_max = f64::NAN;
+    assert!(build(&nan, [0.0; 3]).is_some_and(|e| e.contains("room `lab`: walls")));
+    let mut clockwise = open_room();
+    clockwise.obstacles.push(caster_scenario::Obstacle {
+        name: "box".into(),
+        polygon: vec![[2.0, 2.0], [2.0, 3.0], [3.0, 3.0], [3.0, 2.0]],
+    });
+    let err = build(&clockwise, [0.0; 3]).expect("refused");
+    assert!(err.contains("obstacles[0] `box`"), "{err}");
+    let err = build(&open_room(), [1e300, 1e300, 0.0]).expect("refused");
+    assert!(err.contains("initial object pose"), "{err}");
+}
+
+#[test]
 fn an_implausibly_light_object_is_refused_with_its_mass_named_instead_of_running_for_days() {
     // The shipped objects step at the 1 ms cap: 100 substeps per period.
     let config = SimConfig::default();

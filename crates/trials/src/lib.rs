@@ -562,8 +562,15 @@ impl Cell {
 
     /// A trial's true parameters: a posterior draw picked by a multiplicative
     /// hash of its seed.
-    fn truth(&self, seed: u64) -> Draw {
-        self.draws[(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 33) as usize % self.draws.len()]
+    fn truth(&self, seed: u64) -> Result<Draw, TrialError> {
+        // `Cell::new` refuses an empty list, but the field is public.
+        if self.draws.is_empty() {
+            return Err(TrialError::Invalid {
+                field: "draws",
+                reason: format!("no posterior draws for `{}` to draw a model plant from", self.spec.name),
+            });
+        }
+        Ok(self.draws[(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 33) as usize % self.draws.len()])
     }
 }
 
@@ -583,7 +590,7 @@ pub fn run_trial(cell: &Cell, t: &TrialSpec, trace: Option<&mut dyn FnMut(String
         });
     }
     let drawn = match t.plant {
-        PlantKind::Model => Some(cell.truth(t.seed)),
+        PlantKind::Model => Some(cell.truth(t.seed)?),
         PlantKind::Hifi => None,
     };
     let plant = match drawn {
