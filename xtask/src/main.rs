@@ -478,27 +478,15 @@ mod tests {
             "1",
             "--latency",
             "-0.1",
-        ])
-        .unwrap_or_else(|e| panic!("{e}"));
-        let Task::Simulate { latency, .. } = cli.task else {
-            panic!("not simulate")
-        };
-        assert_eq!(latency, -0.1);
-        // A list whose first value is negative too.
-        let cli = Cli::try_parse_from([
-            "cargo xtask",
-            "simulate",
-            "--object",
-            "walker",
-            "--task",
-            "1",
+            // A list whose first value is negative too.
             "--region",
             "-0.1,0.2",
         ])
         .unwrap_or_else(|e| panic!("{e}"));
-        let Task::Simulate { region, .. } = cli.task else {
+        let Task::Simulate { latency, region, .. } = cli.task else {
             panic!("not simulate")
         };
+        assert_eq!(latency, -0.1);
         assert_eq!(region, [-0.1, 0.2]);
         // A u64 seed of -1 is clap's own error about the value, not about a flag `-1`.
         let err = Cli::try_parse_from(["cargo xtask", "reproduce", "--seed", "-1"])
