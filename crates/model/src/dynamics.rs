@@ -29,11 +29,23 @@ impl StepConfig {
     /// at its 0.1 s, where a bigger count is a mistake that would run for hours.
     pub const MAX_SUBSTEPS: u32 = 10_000;
 
-    /// A validated configuration: `dt` finite and positive, 1 to [`Self::MAX_SUBSTEPS`] substeps.
+    /// The shortest step [s].
+    pub const MIN_DT: f64 = 1e-9;
+
+    /// The longest step [s].
+    pub const MAX_DT: f64 = 3600.0;
+
+    /// A validated configuration: `dt` from [`Self::MIN_DT`] to [`Self::MAX_DT`], 1 to
+    /// [`Self::MAX_SUBSTEPS`] substeps.
     pub fn new(dt: f64, substeps: u32) -> Result<Self, ModelError> {
-        if !(dt.is_finite() && dt > 0.0) {
+        // Between a nanosecond and an hour: below, dt / substeps can
+        // underflow to a zero substep (5e-324 s did); above, a step is no
+        // step of an object's motion (1e300 s overflowed every model to NaN).
+        if !(dt.is_finite() && (Self::MIN_DT..=Self::MAX_DT).contains(&dt)) {
             return Err(ModelError::InvalidStep(format!(
-                "dt must be finite and positive, got {dt}"
+                "dt must be from {:e} to {} s, got {dt}",
+                Self::MIN_DT,
+                Self::MAX_DT
             )));
         }
         if !(1..=Self::MAX_SUBSTEPS).contains(&substeps) {

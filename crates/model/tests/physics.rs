@@ -342,6 +342,9 @@ fn parameters_round_trip_and_validate() {
     assert!(
         StepConfig::new(0.0, 1).is_err() && StepConfig::new(0.1, 0).is_err() && StepConfig::new(f64::NAN, 1).is_err()
     );
+    // A step whose substep underflows to zero, or one no model survives.
+    assert!(StepConfig::new(5e-324, 10_000).is_err() && StepConfig::new(1e300, 1).is_err());
+    assert!(StepConfig::new(StepConfig::MIN_DT, 1).is_ok() && StepConfig::new(StepConfig::MAX_DT, 1).is_ok());
 }
 
 /// The inverse dynamics undo the forward ones: the force residual of the

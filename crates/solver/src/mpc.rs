@@ -1159,6 +1159,20 @@ pub fn opt_motion(p: &MotionProblem<'_>) -> Result<Built, SolverError> {
         reason: e.to_string(),
     })?;
     check_goal(p.scene, p.goal)?;
+    // Commands past the robot's own limits by far are a caller's mistake,
+    // not a path: linearized about 1e300 m/s, the rows made the problem
+    // merely "infeasible".
+    if let Some(u) = p
+        .nominal
+        .iter()
+        .flatten()
+        .find(|v| !v.is_finite() || v.abs() > MAX_COORDINATE)
+    {
+        return Err(SolverError::Mpc {
+            field: "nominal",
+            reason: format!("command component {u:?} is not finite within ±{MAX_COORDINATE}"),
+        });
+    }
     let (steps, dt) = (p.horizon.steps, p.horizon.dt);
     let mut b = pose_trajectory(
         "r",

@@ -131,6 +131,9 @@ pub fn read(text: &str) -> Result<Miqp, SolverError> {
         let f: Vec<&str> = raw.split_whitespace().collect();
         if !raw.starts_with(' ') {
             section = f[0];
+            if section == "ENDATA" {
+                return Ok(m);
+            }
             continue;
         }
         match section {
@@ -236,5 +239,10 @@ pub fn read(text: &str) -> Result<Miqp, SolverError> {
             other => return Err(bad(line, format!("data in unknown section `{other}`"))),
         }
     }
-    Ok(m)
+    // Every MPS file ends with ENDATA (the writer's does): without it the
+    // text is empty or was cut short, and would read as a smaller problem.
+    Err(bad(
+        text.lines().count(),
+        "no ENDATA line: the file is empty or cut short",
+    ))
 }

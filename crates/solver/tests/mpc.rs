@@ -433,6 +433,12 @@ fn mps_round_trips_exactly() {
         assert_eq!((&a.name, a.sense, a.rhs, ta), (&b.name, b.sense, b.rhs, tb));
     }
     assert!(mps::read("ROWS\n X bad\n").is_err());
+    // Empty, or cut short before ENDATA, the text would read as a smaller problem.
+    let half = text[..text.len() / 2].rfind('\n').expect("lines");
+    for cut in ["", &text[..=half]] {
+        let err = mps::read(cut).unwrap_err().to_string();
+        assert!(err.contains("no ENDATA"), "{err}");
+    }
     // A value Rust would read as NaN or infinity, and a column naming a row
     // twice, are the file's errors at their line.
     let head = "NAME t\nROWS\n N obj\n L c\nCOLUMNS\n";
@@ -476,6 +482,11 @@ fn robot_motion_respects_the_curvature_disjunction() {
         weights: WEIGHTS,
         scene: &s,
     };
+    // Nominal commands no robot has are refused, not linearized into an
+    // "infeasible" problem.
+    let wild = [[1e300, 1e300]; 12];
+    let err = opt_motion(&MotionProblem { nominal: &wild, ..p }).unwrap_err();
+    assert!(err.to_string().contains("nominal"), "{err}");
     let plan = opt_motion(&p)
         .expect("valid")
         .solve(&mut ClarabelNode::default(), &settings(), None)
