@@ -46,6 +46,9 @@ impl NodeSolverChoice {
 /// bound, 20 s at the default period, thirteen times the default's 15 steps.
 pub const MAX_HORIZON: usize = caster_solver::MAX_HORIZON_STEPS;
 
+/// The largest cost weight, cost or weight ratio a configuration may set.
+pub const MAX_WEIGHT: f64 = 1e6;
+
 /// The controller's configuration (the `[controller]` table of a scenario).
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -346,6 +349,32 @@ impl ControllerConfig {
                 return Err(format!("controller.{name} = {v} must be finite and ≥ 0"));
             }
         }
+        // The plan's cost terms are weighed against each other, the least
+        // (effort, 1e-4) against the largest (clearance_penalty, 1e3); a
+        // weight past MAX_WEIGHT would swamp the rest beyond what the node
+        // solvers' 1e-8 tolerances resolve, and is almost surely a typo.
+        for (name, v) in [
+            ("path_position", self.path_position),
+            ("terminal_position", self.terminal_position),
+            ("effort", self.effort),
+            ("force_rate", self.force_rate),
+            ("clearance_penalty", self.clearance_penalty),
+            ("preferred_clearance_penalty", self.preferred_clearance_penalty),
+            ("motion_cost_per_metre", self.motion_cost_per_metre),
+            ("reposition_cost", self.reposition_cost),
+            ("path_heading_ratio.near", self.path_heading_ratio.near),
+            ("path_heading_ratio.far", self.path_heading_ratio.far),
+            ("terminal_heading_ratio.near", self.terminal_heading_ratio.near),
+            ("terminal_heading_ratio.far", self.terminal_heading_ratio.far),
+            ("regrasp_cost.near", self.regrasp_cost.near),
+            ("regrasp_cost.far", self.regrasp_cost.far),
+        ] {
+            if v > MAX_WEIGHT {
+                return Err(format!(
+                    "controller.{name} = {v:e} is more than the largest weight accepted, {MAX_WEIGHT:e}"
+                ));
+            }
+        }
         // Angles past a half turn mean nothing here (a heading error or band
         // of π already takes every heading); past it the value is almost
         // surely in degrees.
@@ -415,6 +444,27 @@ impl ControllerConfig {
 #[cfg(test)]
 mod tests {
     use super::ControllerConfig;
+
+    #[test]
+    fn a_weight_past_the_cap_is_refused_by_name() {
+        let at_cap = ControllerConfig {
+            clearance_penalty: super::MAX_WEIGHT,
+            ..ControllerConfig::default()
+        };
+        assert!(at_cap.validate().is_ok());
+        let c = ControllerConfig {
+            clearance_penalty: 1e300,
+            ..ControllerConfig::default()
+        };
+        assert!(
+            c.validate()
+                .unwrap_err()
+                .contains("controller.clearance_penalty = 1e300 is more than the largest weight accepted")
+        );
+        let mut c = ControllerConfig::default();
+        c.regrasp_cost.far = 2e6;
+        assert!(c.validate().unwrap_err().contains("controller.regrasp_cost.far"));
+    }
 
     #[test]
     fn an_angle_in_degrees_is_refused_by_name() {

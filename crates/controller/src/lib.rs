@@ -16,7 +16,7 @@ pub mod mpc;
 pub mod planner;
 
 pub use baseline::LqrControl;
-pub use config::{ControllerConfig, MAX_HORIZON, NodeSolverChoice, Schedule};
+pub use config::{ControllerConfig, MAX_HORIZON, MAX_WEIGHT, NodeSolverChoice, Schedule};
 pub use error::ControllerError;
 pub use geometry::{ObjectGeometry, go_to, grasp_target, segment_distance, steer_gripper};
 pub use lqr::{Tracker, tv_lqr};

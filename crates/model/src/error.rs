@@ -46,4 +46,16 @@ pub enum ModelError {
         /// Why it is rejected.
         reason: &'static str,
     },
+    /// A robot description value is past the largest accepted.
+    #[error("robot field `{field}` is {value} {unit}: more than the largest accepted, {cap} {unit}")]
+    RobotTooLarge {
+        /// The field name.
+        field: &'static str,
+        /// The offending value.
+        value: f64,
+        /// The largest value accepted.
+        cap: f64,
+        /// The field's unit.
+        unit: &'static str,
+    },
 }

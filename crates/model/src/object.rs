@@ -16,7 +16,7 @@ use serde::Deserialize;
 
 use crate::dynamics::ModelKind;
 use crate::params::{Domain, FrictionOnlyParams, MAX_ANGLE, ParamSet, PointMassWheelParams, TwoWheelParams};
-use crate::polygon::inside_convex_ccw;
+use crate::polygon::{MAX_COORDINATE, inside_convex_ccw};
 
 /// Why an object description is rejected: the offending field's path and the reason.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
@@ -122,6 +122,13 @@ pub enum Contact {
         /// Speed below which the Coulomb force is smoothed towards zero [m/s].
         v_reg: f64,
     },
+}
+
+impl Contact {
+    /// Longest caster trail accepted [m]. A furniture caster's is a few
+    /// centimetres (the shipped ones 4–5 cm); a wheel trailing further than
+    /// this swings outside any leg, and its lever makes the plant stiff.
+    pub const MAX_TRAIL: f64 = 0.5;
 }
 
 /// A truncated normal prior N_t(mean, sd, lower, upper) of one parameter.
@@ -316,22 +323,27 @@ fn check_prior(field: &str, p: &Prior, domain: Domain) -> Result<(), SpecError> 
     }
     // The learner samples inside [lower, upper]; bounds reaching outside the
     // parameter's physical domain would let it propose an invalid model.
-    let domain_ok = match domain {
-        Domain::Positive => p.lower > 0.0,
-        Domain::NonNegative => p.lower >= 0.0,
-        Domain::Real => true,
-        Domain::Angle => p.lower >= -MAX_ANGLE && p.upper <= MAX_ANGLE,
+    let (low_ok, high_ok, need) = match domain {
+        Domain::Positive => (p.lower > 0.0, true, "positive"),
+        Domain::NonNegative => (p.lower >= 0.0, true, "non-negative"),
+        Domain::Real => (
+            p.lower >= -MAX_COORDINATE,
+            p.upper <= MAX_COORDINATE,
+            "positions within ±1e4 m (MAX_COORDINATE)",
+        ),
+        Domain::Angle => (
+            p.lower >= -MAX_ANGLE,
+            p.upper <= MAX_ANGLE,
+            "angles within ±2π rad (degrees?)",
+        ),
     };
-    if !domain_ok {
-        let need = match domain {
-            Domain::Positive => "positive",
-            Domain::Angle => "angles within ±2π rad (degrees?)",
-            _ => "non-negative",
-        };
-        return Err(SpecError::new(
-            format_args!("{field}.lower"),
-            format_args!("{} lets the prior reach values that are not {need}", p.lower),
-        ));
+    for (ok, key, value) in [(low_ok, "lower", p.lower), (high_ok, "upper", p.upper)] {
+        if !ok {
+            return Err(SpecError::new(
+                format_args!("{field}.{key}"),
+                format_args!("{value} lets the prior reach values that are not {need}"),
+            ));
+        }
     }
     Ok(())
 }
@@ -483,6 +495,15 @@ impl ObjectSpec {
                 swivel_damping,
             } => {
                 positive(&contact("trail"), trail, "m")?;
+                if trail > Contact::MAX_TRAIL {
+                    return Err(SpecError::new(
+                        contact("trail"),
+                        format_args!(
+                            "{trail} m is longer than the longest caster trail accepted, {} m",
+                            Contact::MAX_TRAIL
+                        ),
+                    ));
+                }
                 non_negative(&contact("rolling"), rolling, "N s/m")?;
                 non_negative(&contact("lateral"), lateral, "N s/m")?;
                 non_negative(&contact("swivel_damping"), swivel_damping, "N m s/rad")?;
@@ -528,18 +549,14 @@ fn non_negative(field: &str, value: f64, unit: &str) -> Result<(), SpecError> {
 }
 
 fn finite_point(field: &str, p: [f64; 2]) -> Result<(), SpecError> {
-    if p.iter()
-        .all(|v| v.is_finite() && v.abs() <= crate::polygon::MAX_COORDINATE)
-    {
+    if p.iter().all(|v| v.is_finite() && v.abs() <= MAX_COORDINATE) {
         Ok(())
     } else {
         Err(SpecError::new(
             field,
             format_args!(
                 "({}, {}) is not finite or is more than {} m from the origin",
-                p[0],
-                p[1],
-                crate::polygon::MAX_COORDINATE
+                p[0], p[1], MAX_COORDINATE
             ),
         ))
     }
@@ -846,6 +863,9 @@ mod tests {
             }
         };
         assert_eq!(rejects(set(0.0, 1.0, 1.0, 1.0)).field, "legs[3].contact.trail");
+        let e = rejects(set(4.5, 1.0, 1.0, 1.0));
+        assert_eq!(e.field, "legs[3].contact.trail");
+        assert!(e.reason.contains("longest caster trail"), "{e}");
         assert_eq!(rejects(set(0.04, -1.0, 1.0, 1.0)).field, "legs[3].contact.rolling");
         assert_eq!(rejects(set(0.04, 1.0, -1.0, 1.0)).field, "legs[3].contact.lateral");
         assert_eq!(
@@ -952,6 +972,11 @@ mod tests {
         });
         assert_eq!(e.field, "priors.point_mass_wheel.theta_mu.lower");
         assert!(e.reason.contains("degrees"), "{e}");
+        // A position prior reaching past the bound on every coordinate names
+        // the bound that does.
+        let e = rejects(|s| s.priors.two_wheel.insert("x_c".into(), prior(0.0, 0.1, -0.3, 2e4)));
+        assert_eq!(e.field, "priors.two_wheel.x_c.upper");
+        assert!(e.reason.contains("MAX_COORDINATE"), "{e}");
     }
 
     #[test]

@@ -2,6 +2,7 @@
 
 use crate::error::ModelError;
 use crate::math::Scalar;
+use crate::polygon::MAX_COORDINATE;
 
 /// A parameter set that converts to and from a flat array of `N` scalars, in
 /// the order of [`ParamSet::NAMES`] (the paper's order). The learner samples
@@ -26,7 +27,8 @@ pub enum Domain {
     Positive,
     /// Zero or positive (viscous friction coefficients).
     NonNegative,
-    /// Any finite value (positions).
+    /// A position [m] within ±`MAX_COORDINATE`, the bound on every
+    /// coordinate the crates take.
     Real,
     /// An angle in radians, within ±2π: beyond it the value is almost
     /// surely degrees, which a finite check alone would take.
@@ -44,7 +46,7 @@ pub fn check_params<P: ParamSet<f64, N>, const N: usize>(p: &P) -> Result<(), Mo
             && match domain {
                 Domain::Positive => value > 0.0,
                 Domain::NonNegative => value >= 0.0,
-                Domain::Real => true,
+                Domain::Real => value.abs() <= MAX_COORDINATE,
                 Domain::Angle => value.abs() <= MAX_ANGLE,
             };
         if !ok {

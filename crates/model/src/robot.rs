@@ -2,6 +2,7 @@
 
 use crate::error::ModelError;
 use crate::math::{Scalar, Vec2, c};
+use crate::polygon::MAX_COORDINATE;
 use serde::Deserialize;
 
 /// A body-frame velocity command: forward speed `v` [m/s] and turn rate `omega` [rad/s].
@@ -48,6 +49,13 @@ pub struct Create2 {
 }
 
 impl Create2 {
+    /// Largest wheel speed accepted [m/s]: twenty times the Create2's.
+    pub const MAX_SPEED: f64 = 10.0;
+    /// Largest wheel base, body radius and gripper offset accepted [m].
+    pub const MAX_LENGTH: f64 = 10.0;
+    /// Largest gripper force limit accepted [N].
+    pub const MAX_FORCE: f64 = 1e5;
+
     /// Checks every field is finite, positive and geometrically consistent.
     pub fn validate(&self) -> Result<(), ModelError> {
         let fields = [
@@ -65,6 +73,29 @@ impl Create2 {
                     field,
                     value,
                     reason: "must be finite and positive",
+                });
+            }
+        }
+        // Caps past which the inputs are not a mobile manipulator any more
+        // but a unit slip or a typo; beyond them the planner's bounds
+        // (2·max_speed/wheel_base, positions from gripper_offset) can
+        // overflow or swamp the problem's other scales.
+        let capped = [
+            ("max_speed", self.max_speed, Self::MAX_SPEED, "m/s"),
+            ("max_radius", self.max_radius, MAX_COORDINATE, "m"),
+            ("wheel_base", self.wheel_base, Self::MAX_LENGTH, "m"),
+            ("body_radius", self.body_radius, Self::MAX_LENGTH, "m"),
+            ("gripper_offset", self.gripper_offset, Self::MAX_LENGTH, "m"),
+            ("axial_force_max", self.axial_force_max, Self::MAX_FORCE, "N"),
+            ("lateral_force_max", self.lateral_force_max, Self::MAX_FORCE, "N"),
+        ];
+        for (field, value, cap, unit) in capped {
+            if value > cap {
+                return Err(ModelError::RobotTooLarge {
+                    field,
+                    value,
+                    cap,
+                    unit,
                 });
             }
         }

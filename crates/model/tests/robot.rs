@@ -136,3 +136,28 @@ fn invalid_robots_name_the_field() {
             .contains("lateral_force_max")
     );
 }
+
+#[test]
+fn robots_past_the_caps_are_refused_with_the_cap() {
+    type Setter = fn(&mut Create2, f64);
+    let cases: [(&str, Setter, f64); 5] = [
+        ("max_speed", |r, v| r.max_speed = v, Create2::MAX_SPEED),
+        ("max_radius", |r, v| r.max_radius = v, caster_model::MAX_COORDINATE),
+        ("gripper_offset", |r, v| r.gripper_offset = v, Create2::MAX_LENGTH),
+        ("axial_force_max", |r, v| r.axial_force_max = v, Create2::MAX_FORCE),
+        ("lateral_force_max", |r, v| r.lateral_force_max = v, Create2::MAX_FORCE),
+    ];
+    for (field, set, cap) in cases {
+        let mut robot = create2();
+        // The force limits are ordered, so the axial one grows with either.
+        robot.axial_force_max = Create2::MAX_FORCE;
+        set(&mut robot, cap);
+        robot.validate().unwrap_or_else(|e| panic!("{field} at its cap: {e}"));
+        set(&mut robot, cap * 1.5);
+        let message = robot.validate().expect_err(field).to_string();
+        assert!(
+            message.contains(field) && message.contains("largest accepted"),
+            "{message}"
+        );
+    }
+}
