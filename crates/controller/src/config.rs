@@ -324,36 +324,11 @@ impl ControllerConfig {
                 return Err(format!("controller.{name} = {v} must be finite and positive"));
             }
         }
-        let non_negative = [
-            ("effort", self.effort),
-            ("force_rate", self.force_rate),
-            ("clearance_penalty", self.clearance_penalty),
-            ("clearance_slack", self.clearance_slack),
-            ("preferred_clearance", self.preferred_clearance),
-            ("preferred_clearance_penalty", self.preferred_clearance_penalty),
-            ("heading_band", self.heading_band),
-            ("motion_cost_per_metre", self.motion_cost_per_metre),
-            ("reposition_cost", self.reposition_cost),
-            ("stuck_margin", self.stuck_margin),
-            ("stand_margin", self.stand_margin),
-            ("stall_time", self.stall_time),
-            ("path_heading_ratio.near", self.path_heading_ratio.near),
-            ("path_heading_ratio.far", self.path_heading_ratio.far),
-            ("terminal_heading_ratio.near", self.terminal_heading_ratio.near),
-            ("terminal_heading_ratio.far", self.terminal_heading_ratio.far),
-            ("regrasp_cost.near", self.regrasp_cost.near),
-            ("regrasp_cost.far", self.regrasp_cost.far),
-        ];
-        for (name, v) in non_negative {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(format!("controller.{name} = {v} must be finite and ≥ 0"));
-            }
-        }
         // The plan's cost terms are weighed against each other, the least
         // (effort, 1e-4) against the largest (clearance_penalty, 1e3); a
         // weight past MAX_WEIGHT would swamp the rest beyond what the node
         // solvers' 1e-8 tolerances resolve, and is almost surely a typo.
-        for (name, v) in [
+        let weights = [
             ("path_position", self.path_position),
             ("terminal_position", self.terminal_position),
             ("effort", self.effort),
@@ -368,7 +343,21 @@ impl ControllerConfig {
             ("terminal_heading_ratio.far", self.terminal_heading_ratio.far),
             ("regrasp_cost.near", self.regrasp_cost.near),
             ("regrasp_cost.far", self.regrasp_cost.far),
-        ] {
+        ];
+        let non_negative = [
+            ("clearance_slack", self.clearance_slack),
+            ("preferred_clearance", self.preferred_clearance),
+            ("heading_band", self.heading_band),
+            ("stuck_margin", self.stuck_margin),
+            ("stand_margin", self.stand_margin),
+            ("stall_time", self.stall_time),
+        ];
+        for (name, v) in non_negative.into_iter().chain(weights) {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!("controller.{name} = {v} must be finite and ≥ 0"));
+            }
+        }
+        for (name, v) in weights {
             if v > MAX_WEIGHT {
                 return Err(format!(
                     "controller.{name} = {v:e} is more than the largest weight accepted, {MAX_WEIGHT:e}"
