@@ -296,7 +296,6 @@ fn stray(path: &Path) -> anyhow::Error {
     )
 }
 
-/// `cargo xtask datasets [--check] [--plot]`.
 /// Where `on_disk` first departs from what the generator `made`, in words:
 /// a line that differs, or, when every line both have agrees, how their
 /// lengths differ (a file cut at a line end, or with a blank line more).
@@ -311,6 +310,7 @@ fn first_difference(on_disk: &str, made: &str) -> String {
     }
 }
 
+/// `cargo xtask datasets [--check] [--plot]`.
 pub fn run(scenario_dir: &Path, out_dir: &Path, check: bool, plot: bool, two_axis: bool) -> Result<()> {
     // Before the minutes of simulation: a folder that cannot be read (a
     // file of that name, say) fails now.

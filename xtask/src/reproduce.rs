@@ -149,6 +149,11 @@ pub(crate) fn trial_seed(base: u64, phase: Phase, object: &str, task: u32, trial
     z ^ (z >> 31)
 }
 
+/// A trial's key in `trials.jsonl`: `phase/object/task/method/trial`.
+fn trial_key(phase: Phase, object: &str, task: u32, method: Method, trial: usize) -> String {
+    format!("{}/{object}/{task}/{}/{trial}", phase.name(), method.name())
+}
+
 /// The most worker threads `--jobs` may ask for.
 pub(crate) const MAX_JOBS: usize = 1024;
 
@@ -183,14 +188,7 @@ impl Record {
     /// number out of range, or a success outside its phase's goal region
     /// or with a collision. Such a line was edited or damaged.
     fn problem(&self) -> Option<String> {
-        let key = format!(
-            "{}/{}/{}/{}/{}",
-            self.phase.name(),
-            self.object,
-            self.task,
-            self.method.name(),
-            self.trial
-        );
+        let key = trial_key(self.phase, &self.object, self.task, self.method, self.trial);
         if self.key != key {
             return Some(format!(
                 "its key `{}` disagrees with its fields, which make `{key}`",
@@ -668,7 +666,7 @@ fn trials_phase(
         let cell = simulate::cell(loaded, &o.scenarios, &object, task, Some(draws))?;
         for &method in methods {
             for k in 0..n {
-                let key = format!("{}/{object}/{task}/{}/{k}", phase.name(), method.name());
+                let key = trial_key(phase, &object, task, method, k);
                 if !done.contains(&(key.clone(), config.clone())) {
                     todo.push((object.clone(), task, method, k, key, config.clone()));
                 }

@@ -85,12 +85,12 @@ impl ObjectGeometry {
                 self.com
             ));
         }
-        for (field, value) in [
-            ("object.radius", self.radius),
-            ("object.lateral_force_max", self.lateral_force_max),
+        for (field, value, cap) in [
+            ("object.radius", self.radius, MAX_COORDINATE),
+            ("object.lateral_force_max", self.lateral_force_max, Create2::MAX_FORCE),
         ] {
-            if !(value.is_finite() && value > 0.0 && value <= MAX_COORDINATE) {
-                return Err(format!("{field}: {value} must be finite and positive"));
+            if !(value.is_finite() && value > 0.0 && value <= cap) {
+                return Err(format!("{field}: {value} must be finite, positive and at most {cap}"));
             }
         }
         if !self.graspable.iter().any(|g| *g) {

@@ -58,29 +58,11 @@ impl Create2 {
 
     /// Checks every field is finite, positive and geometrically consistent.
     pub fn validate(&self) -> Result<(), ModelError> {
-        let fields = [
-            ("max_speed", self.max_speed),
-            ("max_radius", self.max_radius),
-            ("wheel_base", self.wheel_base),
-            ("body_radius", self.body_radius),
-            ("gripper_offset", self.gripper_offset),
-            ("axial_force_max", self.axial_force_max),
-            ("lateral_force_max", self.lateral_force_max),
-        ];
-        for (field, value) in fields {
-            if !(value.is_finite() && value > 0.0) {
-                return Err(ModelError::InvalidRobot {
-                    field,
-                    value,
-                    reason: "must be finite and positive",
-                });
-            }
-        }
         // Caps past which the inputs are not a mobile manipulator any more
         // but a unit slip or a typo; beyond them the planner's bounds
         // (2·max_speed/wheel_base, positions from gripper_offset) can
         // overflow or swamp the problem's other scales.
-        let capped = [
+        let fields = [
             ("max_speed", self.max_speed, Self::MAX_SPEED, "m/s"),
             ("max_radius", self.max_radius, MAX_COORDINATE, "m"),
             ("wheel_base", self.wheel_base, Self::MAX_LENGTH, "m"),
@@ -89,7 +71,14 @@ impl Create2 {
             ("axial_force_max", self.axial_force_max, Self::MAX_FORCE, "N"),
             ("lateral_force_max", self.lateral_force_max, Self::MAX_FORCE, "N"),
         ];
-        for (field, value, cap, unit) in capped {
+        for (field, value, cap, unit) in fields {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(ModelError::InvalidRobot {
+                    field,
+                    value,
+                    reason: "must be finite and positive",
+                });
+            }
             if value > cap {
                 return Err(ModelError::RobotTooLarge {
                     field,

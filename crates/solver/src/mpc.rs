@@ -638,21 +638,13 @@ fn pose_trajectory(
     }
     // Step h ≥ 1 keeps clearance[h − 1] (or the one value).
     let at = |h: usize| clearance[(h.max(1) - 1).min(clearance.len() - 1)];
-    finite("start", x0)?;
-    finite("goal", &goal)?;
-    // The pose is the first three components; a smaller state has none, and
-    // a value past MAX_COORDINATE (a velocity of 1e308) overflows the rows
-    // into NaN plans that the search would still call optimal.
+    within_cap("start", x0)?;
+    within_cap("goal", &goal)?;
+    // The pose is the first three components; a smaller state has none.
     if x0.len() < 3 {
         return Err(SolverError::Mpc {
             field: "start",
             reason: format!("{} components; a state starts with the pose (x, y, θ)", x0.len()),
-        });
-    }
-    if let Some(v) = x0.iter().find(|v| v.abs() > MAX_COORDINATE) {
-        return Err(SolverError::Mpc {
-            field: "start",
-            reason: format!("component {v:?} is beyond ±{MAX_COORDINATE}"),
         });
     }
     // Built in code, the walls are not checked by any file's parser; at ±∞
@@ -1034,14 +1026,18 @@ pub fn opt_manipulate<const NX: usize>(p: &ManipulationProblem<'_, NX>) -> Resul
 }
 
 /// Refuses a pose or state with a NaN or infinite entry, naming `field`.
-fn finite(field: &'static str, v: &[f64]) -> Result<(), SolverError> {
-    if v.iter().all(|x| x.is_finite()) {
-        return Ok(());
+/// Refuses values that are not finite or lie past `MAX_COORDINATE`: a start
+/// velocity of 1e308 overflowed the rows into NaN plans the search still
+/// called optimal, and nominal commands of 1e300 m/s made the problem merely
+/// "infeasible".
+fn within_cap(field: &'static str, v: &[f64]) -> Result<(), SolverError> {
+    match v.iter().position(|x| !x.is_finite() || x.abs() > MAX_COORDINATE) {
+        None => Ok(()),
+        Some(k) => Err(SolverError::Mpc {
+            field,
+            reason: format!("component {k}, {:?}, is not finite within ±{MAX_COORDINATE}", v[k]),
+        }),
     }
-    Err(SolverError::Mpc {
-        field,
-        reason: format!("{v:?} is not finite"),
-    })
 }
 
 /// Refuses a goal the room cannot hold: outside the walls, or inside an
@@ -1049,7 +1045,7 @@ fn finite(field: &'static str, v: &[f64]) -> Result<(), SolverError> {
 /// clearance lets and the plan reported `Optimal`, for ever short of it.
 fn check_goal(scene: &Scene, goal: [f64; 3]) -> Result<(), SolverError> {
     // First, since the distances below fold NaN away (max and min skip it).
-    finite("goal", &goal)?;
+    within_cap("goal", &goal)?;
     let p = [goal[0], goal[1]];
     if scene.walls.inner_distance(p) < 0.0 {
         return Err(SolverError::Mpc {
@@ -1159,20 +1155,7 @@ pub fn opt_motion(p: &MotionProblem<'_>) -> Result<Built, SolverError> {
         reason: e.to_string(),
     })?;
     check_goal(p.scene, p.goal)?;
-    // Commands past the robot's own limits by far are a caller's mistake,
-    // not a path: linearized about 1e300 m/s, the rows made the problem
-    // merely "infeasible".
-    if let Some(u) = p
-        .nominal
-        .iter()
-        .flatten()
-        .find(|v| !v.is_finite() || v.abs() > MAX_COORDINATE)
-    {
-        return Err(SolverError::Mpc {
-            field: "nominal",
-            reason: format!("command component {u:?} is not finite within ±{MAX_COORDINATE}"),
-        });
-    }
+    within_cap("nominal", p.nominal.as_flattened())?;
     let (steps, dt) = (p.horizon.steps, p.horizon.dt);
     let mut b = pose_trajectory(
         "r",
